@@ -1,0 +1,43 @@
+//! # bt-core
+//!
+//! The BehaviorTree.CPP tree model that the rest of mmbt builds on.
+//!
+//! * [`xml`]: a tinyxml2-compatible XML reader (BT.CPP's parser, leniencies included) with byte
+//!   spans, and writers for canonical v4 and the dataset's v3 layout.
+//! * [`tree`]: the typed model, document → `<BehaviorTree>`s → nodes (control, decorator,
+//!   action, condition, subtree), attributes in source order.
+//! * [`registry`], [`builtins`], [`library`]: the node types a BT.CPP factory knows, BT.CPP 4.8.2's
+//!   builtins plus a primitive library loaded from JSON (PAL v1 embedded by default).
+//! * [`extract`]: the scene analysis and the tree from free model text.
+//!
+//! ```
+//! use bt_core::{parse, Registry, xml::write::{to_xml, Layout}};
+//!
+//! let registry = Registry::pal_v1();
+//! let doc = parse(r#"<root BTCPP_format="4"><BehaviorTree ID="Main">
+//!     <Sequence><NAVIGATE_TO obj="table"/><GRASP obj="cup"/></Sequence>
+//! </BehaviorTree></root>"#, &registry)?;
+//! let ids: Vec<&str> = doc.main_tree().unwrap().walk().map(|n| n.id.as_str()).collect();
+//! assert_eq!(ids, ["Sequence", "NAVIGATE_TO", "GRASP"]);
+//! assert!(to_xml(&doc, Layout::V3).contains(r#"<Action ID="GRASP" obj="cup"/>"#));
+//! # Ok::<(), bt_core::ParseError>(())
+//! ```
+//!
+//! **Invariant:** no I/O except [`library::PrimitiveLibrary::from_path`]; nothing here knows about
+//! BDDL, models or validation verdicts.
+
+pub mod builtins;
+pub mod extract;
+pub mod kind;
+pub mod library;
+pub mod manifest;
+pub mod registry;
+pub mod span;
+pub mod tree;
+pub mod xml;
+
+pub use kind::{NodeKind, PortDirection, PortType};
+pub use library::PrimitiveLibrary;
+pub use registry::Registry;
+pub use span::{LineColumn, LineIndex, Span};
+pub use tree::{parse, Attribute, BehaviorTree, Child, Comment, Document, Node, NodeForm, ParseError, RootItem};

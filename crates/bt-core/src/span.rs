@@ -1,0 +1,83 @@
+//! Byte spans into the input text and their conversion to line and column.
+
+use serde::Serialize;
+
+/// A half-open byte range `start..end` into the text a document was parsed from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize)]
+pub struct Span {
+    /// First byte of the range.
+    pub start: usize,
+    /// One past the last byte of the range.
+    pub end: usize,
+}
+
+impl Span {
+    /// The range `start..end`.
+    pub const fn new(start: usize, end: usize) -> Self {
+        Self { start, end }
+    }
+
+    /// An empty range at `at`.
+    pub const fn point(at: usize) -> Self {
+        Self { start: at, end: at }
+    }
+
+    /// This span moved forward by `offset` bytes (for text that was cut out of a larger input).
+    pub const fn shifted(self, offset: usize) -> Self {
+        Self { start: self.start + offset, end: self.end + offset }
+    }
+}
+
+/// A 1-based line and column; the column counts characters, not bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct LineColumn {
+    /// 1-based line number.
+    pub line: usize,
+    /// 1-based column, in characters.
+    pub column: usize,
+}
+
+/// Maps byte offsets of one text to lines and columns.
+#[derive(Debug, Clone)]
+pub struct LineIndex {
+    line_starts: Vec<usize>,
+}
+
+impl LineIndex {
+    /// Indexes the line starts of `text` (`\n` ends a line).
+    pub fn new(text: &str) -> Self {
+        let mut line_starts = vec![0];
+        line_starts.extend(text.bytes().enumerate().filter(|&(_, b)| b == b'\n').map(|(i, _)| i + 1));
+        Self { line_starts }
+    }
+
+    /// The line and column of byte `offset` in `text` (the text this index was built from).
+    pub fn line_column(&self, text: &str, offset: usize) -> LineColumn {
+        let offset = offset.min(text.len());
+        let line = self.line_starts.partition_point(|&start| start <= offset) - 1;
+        let start = self.line_starts[line];
+        let mut end = offset;
+        while !text.is_char_boundary(end) {
+            end -= 1;
+        }
+        LineColumn { line: line + 1, column: text[start..end].chars().count() + 1 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_and_column_count_characters() {
+        let text = "ab\nçd\n\nx";
+        let index = LineIndex::new(text);
+        assert_eq!(index.line_column(text, 0), LineColumn { line: 1, column: 1 });
+        assert_eq!(index.line_column(text, 3), LineColumn { line: 2, column: 1 });
+        // 'd' sits after the two-byte 'ç'.
+        assert_eq!(index.line_column(text, 5), LineColumn { line: 2, column: 2 });
+        assert_eq!(index.line_column(text, 7), LineColumn { line: 3, column: 1 });
+        assert_eq!(index.line_column(text, 8), LineColumn { line: 4, column: 1 });
+        assert_eq!(index.line_column(text, 99), LineColumn { line: 4, column: 2 });
+    }
+}

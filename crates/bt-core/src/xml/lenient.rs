@@ -1,0 +1,374 @@
+//! A parser that accepts exactly what tinyxml2 11 (vendored in BehaviorTree.CPP 4.8.2) accepts.
+//!
+//! It is iterative (an explicit stack of open elements), so no input can overflow the call stack,
+//! and it stops at [`MAX_ELEMENT_DEPTH`] as tinyxml2 does.
+
+use super::entities::decode;
+use super::{XmlAttribute, XmlDocument, XmlElement, XmlError, XmlErrorKind, XmlNode};
+use crate::span::Span;
+
+/// tinyxml2's `TINYXML2_MAX_ELEMENT_DEPTH`: the parse fails when its nesting counter (the document
+/// counts one, each open element one more) reaches this value.
+pub const MAX_ELEMENT_DEPTH: usize = 500;
+
+/// Parses `text` as tinyxml2 does. Parsing stops at the first NUL byte, as tinyxml2 reads a C string.
+pub fn parse(text: &str) -> Result<XmlDocument, XmlError> {
+    let parsed_len = text.find('\0').unwrap_or(text.len());
+    let mut parser = Parser { src: &text[..parsed_len], pos: 0 };
+    let nodes = parser.document()?;
+    Ok(XmlDocument { nodes, parsed_len })
+}
+
+struct Parser<'a> {
+    src: &'a str,
+    pos: usize,
+}
+
+/// How a tag ended.
+#[derive(PartialEq)]
+enum Closing {
+    /// `<x …>`: content follows.
+    Open,
+    /// `<x …/>`.
+    Closed,
+    /// `</x>`.
+    EndTag,
+}
+
+fn is_space(b: u8) -> bool {
+    matches!(b, b' ' | b'\t' | b'\n' | b'\r' | 0x0b | 0x0c)
+}
+
+fn is_name_start(b: u8) -> bool {
+    b >= 0x80 || b.is_ascii_alphabetic() || b == b':' || b == b'_'
+}
+
+fn is_name_char(b: u8) -> bool {
+    is_name_start(b) || b.is_ascii_digit() || b == b'.' || b == b'-'
+}
+
+fn error(kind: XmlErrorKind, message: impl Into<String>, span: Span) -> XmlError {
+    XmlError { kind, message: message.into(), span }
+}
+
+impl<'a> Parser<'a> {
+    fn rest(&self) -> &'a str {
+        &self.src[self.pos..]
+    }
+
+    fn peek(&self) -> Option<u8> {
+        self.src.as_bytes().get(self.pos).copied()
+    }
+
+    fn skip_space(&mut self) {
+        while self.peek().is_some_and(is_space) {
+            self.pos += 1;
+        }
+    }
+
+    /// Moves past the next `terminator`, returning the text before it.
+    fn until(&mut self, terminator: &str) -> Option<&'a str> {
+        let found = self.rest().find(terminator)?;
+        let text = &self.rest()[..found];
+        self.pos += found + terminator.len();
+        Some(text)
+    }
+
+    fn name(&mut self) -> &'a str {
+        let start = self.pos;
+        if self.peek().is_some_and(is_name_start) {
+            self.pos += 1;
+            while self.peek().is_some_and(is_name_char) {
+                self.pos += 1;
+            }
+        }
+        // Names end on ASCII bytes or at the end, so this is a char boundary.
+        &self.src[start..self.pos]
+    }
+
+    fn document(&mut self) -> Result<Vec<XmlNode>, XmlError> {
+        self.skip_space();
+        if self.rest().starts_with('\u{feff}') {
+            self.pos += '\u{feff}'.len_utf8();
+        }
+        if self.pos == self.src.len() {
+            return Err(error(XmlErrorKind::EmptyDocument, "the document is empty", Span::point(0)));
+        }
+        let mut top: Vec<XmlNode> = Vec::new();
+        let mut open: Vec<XmlElement> = Vec::new();
+        loop {
+            let before_space = self.pos;
+            self.skip_space();
+            let start = self.pos;
+            if start == self.src.len() {
+                if let Some(innermost) = open.last() {
+                    return Err(error(
+                        XmlErrorKind::Parsing,
+                        format!("element <{}> is never closed", innermost.name),
+                        innermost.span,
+                    ));
+                }
+                return Ok(top);
+            }
+            let rest = self.rest();
+            let node = if rest.starts_with("<?") {
+                self.pos += 2;
+                self.until("?>").ok_or_else(|| {
+                    error(XmlErrorKind::ParsingDeclaration, "unterminated XML declaration", Span::point(start))
+                })?;
+                let well_located = open.is_empty()
+                    && (top.is_empty()
+                        || matches!(top.first(), Some(XmlNode::Declaration { .. }))
+                            && matches!(top.last(), Some(XmlNode::Declaration { .. })));
+                let span = Span::new(start, self.pos);
+                if !well_located {
+                    return Err(error(
+                        XmlErrorKind::ParsingDeclaration,
+                        "an XML declaration may only come before everything else",
+                        span,
+                    ));
+                }
+                XmlNode::Declaration { span }
+            } else if rest.starts_with("<!--") {
+                self.pos += 4;
+                let text = self.until("-->").ok_or_else(|| {
+                    error(XmlErrorKind::ParsingComment, "unterminated comment", Span::point(start))
+                })?;
+                XmlNode::Comment { text: text.to_owned(), span: Span::new(start, self.pos) }
+            } else if rest.starts_with("<![CDATA[") {
+                self.pos += 9;
+                let text = self.until("]]>").ok_or_else(|| {
+                    error(XmlErrorKind::ParsingCData, "unterminated CDATA section", Span::point(start))
+                })?;
+                XmlNode::Text { text: text.replace("\r\n", "\n"), span: Span::new(start, self.pos) }
+            } else if rest.starts_with("<!") {
+                self.pos += 2;
+                self.until(">").ok_or_else(|| {
+                    error(XmlErrorKind::ParsingUnknown, "unterminated <!…> construct", Span::point(start))
+                })?;
+                XmlNode::Unknown { span: Span::new(start, self.pos) }
+            } else if rest.starts_with('<') {
+                let (element, closing) = self.tag(start)?;
+                match closing {
+                    Closing::EndTag => {
+                        // A stray end tag at document level ends the parse without an error.
+                        let Some(finished) = open.pop() else { return Ok(top) };
+                        if finished.name != element.name {
+                            return Err(error(
+                                XmlErrorKind::MismatchedElement,
+                                format!("</{}> does not close <{}>", element.name, finished.name),
+                                element.span,
+                            ));
+                        }
+                        XmlNode::Element(finished)
+                    }
+                    Closing::Closed => XmlNode::Element(element),
+                    Closing::Open if self.pos == self.src.len() => {
+                        return Err(error(
+                            XmlErrorKind::MismatchedElement,
+                            format!("element <{}> is never closed", element.name),
+                            element.span,
+                        ));
+                    }
+                    Closing::Open => {
+                        open.push(element);
+                        if open.len() + 1 >= MAX_ELEMENT_DEPTH {
+                            return Err(error(
+                                XmlErrorKind::ElementDepthExceeded,
+                                format!("elements are nested {} deep", open.len()),
+                                open.last().map_or(Span::point(start), |e| e.span),
+                            ));
+                        }
+                        continue;
+                    }
+                }
+            } else {
+                // Text runs to the next '<'; with none left, tinyxml2 fails.
+                let Some(lt) = rest.find('<') else {
+                    return Err(error(
+                        XmlErrorKind::ParsingText,
+                        "text after the last element",
+                        Span::new(start, self.src.len()),
+                    ));
+                };
+                self.pos += lt;
+                let raw = &self.src[before_space..self.pos];
+                XmlNode::Text { text: decode(raw), span: Span::new(before_space, self.pos) }
+            };
+            match open.last_mut() {
+                Some(parent) => parent.children.push(node),
+                None => top.push(node),
+            }
+        }
+    }
+
+    /// Parses a start, empty or end tag beginning at `start` (the `<`).
+    fn tag(&mut self, start: usize) -> Result<(XmlElement, Closing), XmlError> {
+        self.pos += 1;
+        self.skip_space();
+        let mut closing = Closing::Open;
+        if self.peek() == Some(b'/') {
+            closing = Closing::EndTag;
+            self.pos += 1;
+        }
+        let name_start = self.pos;
+        let name = self.name();
+        if name.is_empty() {
+            return Err(error(XmlErrorKind::Parsing, "expected an element name after '<'", Span::point(start)));
+        }
+        let mut element = XmlElement {
+            name: name.to_owned(),
+            attributes: Vec::new(),
+            children: Vec::new(),
+            span: Span::new(start, self.pos),
+            name_span: Span::new(name_start, self.pos),
+        };
+        loop {
+            self.skip_space();
+            match self.peek() {
+                None => {
+                    return Err(error(
+                        XmlErrorKind::ParsingElement,
+                        format!("the tag <{}> is not closed", element.name),
+                        Span::new(start, self.pos),
+                    ));
+                }
+                Some(b) if is_name_start(b) => {
+                    let attribute = self.attribute().ok_or_else(|| {
+                        error(
+                            XmlErrorKind::ParsingAttribute,
+                            format!("malformed attribute in <{}>", element.name),
+                            Span::new(self.pos, self.pos),
+                        )
+                    })?;
+                    if element.find_attribute(&attribute.name).is_some() {
+                        return Err(error(
+                            XmlErrorKind::ParsingAttribute,
+                            format!("duplicate attribute '{}' in <{}>", attribute.name, element.name),
+                            attribute.name_span,
+                        ));
+                    }
+                    element.attributes.push(attribute);
+                }
+                Some(b'>') => {
+                    self.pos += 1;
+                    break;
+                }
+                Some(b'/') if self.rest().starts_with("/>") => {
+                    self.pos += 2;
+                    closing = Closing::Closed;
+                    break;
+                }
+                Some(_) => {
+                    return Err(error(
+                        XmlErrorKind::ParsingElement,
+                        format!("unexpected character in <{}>", element.name),
+                        Span::point(self.pos),
+                    ));
+                }
+            }
+        }
+        element.span.end = self.pos;
+        Ok((element, closing))
+    }
+
+    /// `name = "value"` or `name='value'`; `None` when malformed (the position is then meaningless).
+    fn attribute(&mut self) -> Option<XmlAttribute> {
+        let name_start = self.pos;
+        let name = self.name();
+        let name_span = Span::new(name_start, self.pos);
+        self.skip_space();
+        if self.peek()? != b'=' {
+            return None;
+        }
+        self.pos += 1;
+        self.skip_space();
+        let quote = self.peek().filter(|&q| q == b'"' || q == b'\'')?;
+        self.pos += 1;
+        let value_start = self.pos;
+        let raw = self.until(if quote == b'"' { "\"" } else { "'" })?;
+        Some(XmlAttribute {
+            name: name.to_owned(),
+            value: decode(raw),
+            name_span,
+            value_span: Span::new(value_start, value_start + raw.len()),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn kind(text: &str) -> Option<XmlErrorKind> {
+        parse(text).err().map(|e| e.kind)
+    }
+
+    #[test]
+    fn reads_elements_attributes_and_comments_with_spans() {
+        let text = "<root a=\"1\" b='x &amp; y'>\n  <!-- hi -->\n  <A/>\n</root>";
+        let doc = parse(text).unwrap();
+        let root = doc.root_element().unwrap();
+        assert_eq!(root.name, "root");
+        assert_eq!(root.attribute("b"), Some("x & y"));
+        assert_eq!(&text[root.attributes[1].value_span.start..root.attributes[1].value_span.end], "x &amp; y");
+        assert_eq!(&text[root.span.start..root.span.end], "<root a=\"1\" b='x &amp; y'>");
+        let comments: Vec<_> = root
+            .children
+            .iter()
+            .filter_map(|n| match n {
+                XmlNode::Comment { text, .. } => Some(text.as_str()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(comments, [" hi "]);
+        assert_eq!(root.child_elements().map(|e| e.name.as_str()).collect::<Vec<_>>(), ["A"]);
+    }
+
+    #[test]
+    fn tinyxml2_leniencies_are_accepted() {
+        for text in [
+            "<root/><second/>",
+            "junk before <root/>",
+            "<root/> trailing text <!-- then a comment -->",
+            "<root a=\"x < y & z &foo;\"/>",
+            "<root><!-- a -- b --></root>",
+            "<!DOCTYPE root><root/>",
+            "\u{feff}<root/>",
+            "<root a='1'b='2'/>",
+            "<root/></stray> anything <at all",
+        ] {
+            assert!(parse(text).is_ok(), "{text:?} should parse");
+        }
+    }
+
+    #[test]
+    fn tinyxml2_errors_are_reported_with_their_kind() {
+        use XmlErrorKind::*;
+        assert_eq!(kind(""), Some(EmptyDocument));
+        assert_eq!(kind("  \n "), Some(EmptyDocument));
+        assert_eq!(kind("<root></Root>"), Some(MismatchedElement));
+        assert_eq!(kind("<root a=1/>"), Some(ParsingAttribute));
+        assert_eq!(kind("<root a/>"), Some(ParsingAttribute));
+        assert_eq!(kind("<root a='1' a='2'/>"), Some(ParsingAttribute));
+        assert_eq!(kind("<root/>\n```"), Some(ParsingText));
+        assert_eq!(kind("<root><!-- open</root>"), Some(ParsingComment));
+        assert_eq!(kind("<root>"), Some(MismatchedElement));
+        assert_eq!(kind("<root> "), Some(Parsing));
+        assert_eq!(kind("<root><a></root>"), Some(MismatchedElement));
+    }
+
+    #[test]
+    fn parsing_stops_at_nul() {
+        let doc = parse("<root/>\0 garbage that would fail").unwrap();
+        assert_eq!(doc.parsed_len, 7);
+    }
+
+    #[test]
+    fn deep_nesting_is_bounded() {
+        let deep = "<a>".repeat(100_000);
+        assert_eq!(kind(&deep), Some(XmlErrorKind::ElementDepthExceeded));
+        let ok = format!("{}{}", "<a>".repeat(400), "</a>".repeat(400));
+        assert!(parse(&ok).is_ok());
+    }
+}
