@@ -3,7 +3,7 @@
 
 Usage:
     btcpp_oracle.py [--library data/primitives/pal_v1.json] [--tick] [--timeout S]
-                    [--no-shim] [--stack-mb N] [--family] [FILE...]
+                    [--no-shim] [--stack-mb N] [--family] [-j N] [FILE...]
 
 With FILE arguments each file is one XML case (id = the path). Without, JSONL
 lines {"id": ..., "xml": ...} are read from stdin. One JSON line is written per
@@ -31,12 +31,26 @@ on the raw bytes, following tinyxml2's tokenisation (comments, CDATA,
 declarations, `<!...>` and quoted values are skipped), so line numbers and
 everything else are unchanged. `--no-shim` disables it.
 
-Exit status: 0 when every case was processed, 2 on bad input lines or usage.
+Families (--family) follow the spec section 5 prefixes, matched as substrings,
+plus: include (FILE_NOT_FOUND / <include> / ros_pkg messages); missing-id also
+for "The attribute [ID] is mandatory" (root-level explicit tag with a model);
+subtree-model also for "Missing attribute [name] in port (SubTree model)";
+script also for bare script-parser diagnostics ("error: while parsing
+Grammar::...", "Empty Script"), which Script/ScriptCondition/Precondition emit
+without the "Error in the script" prefix; subtree-cycle for a crashed worker.
+Anything else that fails is "other"; null when it loads or no verdict exists.
+
+-j N runs N workers at once (default: CPU count, at most 8); output stays in
+input order. A case with no verdict (timeout while loading, unreadable file,
+bad input line) has "loads": null.
+
+Exit status: 0 when every case was processed, 2 on bad input lines or unreadable files.
 
 Python 3.11+, stdlib only besides behaviortreepy.
 """
 
 import argparse
+import collections
 import json
 import os
 import select
@@ -79,7 +93,7 @@ FAMILY_PATTERNS = [
 
 def error_family(loads, error, crashed=False):
     """Family of a load failure, per spec section 5; None when it loads."""
-    if loads:
+    if loads or loads is None:
         return None
     if crashed:
         return "subtree-cycle"  # 4.8.2 only crashes on SubTree recursion
@@ -337,7 +351,18 @@ def _make_libc_fflush():
         return lambda _x: 0
 
 
-def run_case(ctx, case_id, xml):
+def _new_out_fd():
+    try:
+        return os.memfd_create("btcpp_oracle_stdout")
+    except (AttributeError, OSError):
+        import tempfile
+        fd, path = tempfile.mkstemp(prefix="btcpp_oracle_")
+        os.unlink(path)
+        return fd
+
+
+def start_case(ctx, case_id, xml):
+    """Fork a worker for one case; returns a handle for finish_case."""
     if isinstance(xml, str):
         data = xml.encode("utf-8", "surrogatepass")
     else:
@@ -345,9 +370,7 @@ def run_case(ctx, case_id, xml):
     if ctx.shim:
         data, _ = apply_obj_shim(data, ctx.obj_nodes)
 
-    out_fd = ctx.out_fd
-    os.ftruncate(out_fd, 0)
-    os.lseek(out_fd, 0, os.SEEK_SET)
+    out_fd = _new_out_fd()
     r_fd, w_fd = os.pipe()
     sys.stdout.flush()
     sys.stderr.flush()
@@ -357,9 +380,18 @@ def run_case(ctx, case_id, xml):
         os.close(r_fd)
         _child_main(ctx, data, w_fd, out_fd)
     os.close(w_fd)
+    return {"id": case_id, "pid": pid, "r_fd": r_fd, "out_fd": out_fd,
+            "deadline": time.monotonic() + ctx.timeout}
 
+
+def run_case(ctx, case_id, xml):
+    return finish_case(ctx, start_case(ctx, case_id, xml))
+
+
+def finish_case(ctx, h):
+    """Wait for a worker (up to its deadline) and build the output record."""
+    case_id, pid, r_fd, out_fd, deadline = h["id"], h["pid"], h["r_fd"], h["out_fd"], h["deadline"]
     buf = b""
-    deadline = time.monotonic() + ctx.timeout
     timed_out = False
     try:
         while True:
@@ -386,6 +418,7 @@ def run_case(ctx, case_id, xml):
 
     size = os.fstat(out_fd).st_size
     captured = os.pread(out_fd, size, 0) if size else b""
+    os.close(out_fd)
 
     msgs = {}
     for line in buf.decode("utf-8", "replace").splitlines():
@@ -461,13 +494,6 @@ def make_context(library=DEFAULT_LIBRARY, tick=False, timeout=10.0, shim=True,
     ctx.stack_bytes = max(int(stack_mb * 1024 * 1024), 65536)
     ctx.family = family
     ctx.libc_fflush = _make_libc_fflush()
-    try:
-        ctx.out_fd = os.memfd_create("btcpp_oracle_stdout")
-    except (AttributeError, OSError):
-        import tempfile
-        f = tempfile.TemporaryFile()
-        ctx._tmp = f
-        ctx.out_fd = f.fileno()
     return ctx
 
 
@@ -479,7 +505,7 @@ def iter_cases(args, bad):
                     yield path, f.read()
             except OSError as e:
                 bad.append(path)
-                yield path, OSError(str(e))
+                yield path, OSError("oracle: cannot read %s: %s" % (path, e.strerror or e))
         return
     for lineno, line in enumerate(sys.stdin, 1):
         if not line.strip():
@@ -506,6 +532,8 @@ def main(argv=None):
     ap.add_argument("--no-shim", dest="shim", action="store_false", help="disable the obj port shim")
     ap.add_argument("--stack-mb", type=float, default=2.0, help="worker stack in MB (default 2)")
     ap.add_argument("--family", action="store_true", help="add the spec section 5 error family")
+    ap.add_argument("--jobs", "-j", type=int, default=min(os.cpu_count() or 1, 8),
+                    help="workers running at once (default: CPUs, at most 8); output order is the input order")
     ap.add_argument("files", nargs="*", metavar="FILE")
     args = ap.parse_args(argv)
 
@@ -514,15 +542,29 @@ def main(argv=None):
     ctx = make_context(args.library, args.tick, args.timeout, args.shim, args.stack_mb, args.family)
     bad = []
     out = sys.stdout
+    jobs = max(1, args.jobs)
+    pending = collections.deque()  # handles or finished records, in input order
+
+    def flush_one():
+        item = pending.popleft()
+        rec = finish_case(ctx, item) if "pid" in item else item
+        out.write(json.dumps(rec) + "\n")
+        out.flush()
+
     for cid, xml in iter_cases(args, bad):
         if isinstance(xml, Exception):
             rec = {"id": cid, "loads": None, "error": str(xml)}
             if ctx.family:
                 rec["family"] = None
+            pending.append(rec)
         else:
-            rec = run_case(ctx, cid, xml)
-        out.write(json.dumps(rec) + "\n")
-        out.flush()
+            while sum(1 for p in pending if "pid" in p) >= jobs:
+                flush_one()
+            pending.append(start_case(ctx, cid, xml))
+        while pending and "pid" not in pending[0]:
+            flush_one()
+    while pending:
+        flush_one()
     return 2 if bad else 0
 
 

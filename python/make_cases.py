@@ -108,7 +108,7 @@ case("xml", T('<GRASP obj="cup" obj="mug"/>'), "duplicate attribute: XML_ERROR_P
 case("xml", T('<GRASP name="a" name="b" obj="cup"/>'), "duplicate non-port attribute: parse error")
 case("xml", T("<GRASP obj='cup' name='single quotes'/>"), "single-quoted attribute values")
 case("xml", T('<GRASP obj = "cup"/>'), "whitespace around '=' in an attribute")
-case("xml", T('<GRASP obj="cup"name="x"/>'), "no whitespace between two attributes")
+case("xml", T('<GRASP obj="cup"name="x"/>'), "no whitespace between two attributes: tinyxml2 accepts (expat rejects)")
 case("xml", "", "empty text: XML_ERROR_EMPTY_DOCUMENT")
 case("xml", "  \n\t \n", "whitespace-only text: XML_ERROR_EMPTY_DOCUMENT (not 'missing root element')")
 case("xml", depth_inverters(499), "element depth 499 (root > BehaviorTree > 496 Inverters > self-closing leaf): loads")
@@ -892,7 +892,8 @@ def main():
                 sys.exit("oracle gave no verdict for %s: %s" % (cid, r["error"]))
             if cid in ticked:
                 tk = ticked[cid]
-                note += " [tick: %s%s]" % (tk.get("tick"), (": " + tk["tick_error"]) if tk.get("tick_error") else "")
+                err = " ".join((tk.get("tick_error") or "").split())  # keep the note on one line
+                note += " [tick: %s%s]" % (tk.get("tick"), (": " + err) if err else "")
             rec = {"id": cid, "xml": x, "loads": r["loads"], "family": r["family"],
                    "xml_valid": xml_valid(x), "note": note}
             f.write(json.dumps(rec, ensure_ascii=False) + "\n")

@@ -42,6 +42,9 @@ pub struct PrimitiveSpec {
     /// Free text.
     #[serde(default)]
     pub description: Option<String>,
+    /// Other names models use for this primitive (`GRAB` for `GRASP`), for "did you mean" hints.
+    #[serde(default)]
+    pub synonyms: Vec<String>,
 }
 
 /// Why a library could not be loaded.
@@ -149,6 +152,13 @@ impl PrimitiveLibrary {
             .collect()
     }
 
+    /// The primitive that `name` is a listed synonym of.
+    pub fn synonym_of(&self, name: &str) -> Option<&str> {
+        self.primitives.iter().chain(&self.conditions).find_map(|(id, spec)| {
+            spec.synonyms.iter().any(|s| s.eq_ignore_ascii_case(name)).then_some(id.as_str())
+        })
+    }
+
     /// Whether `id` is one of the library's actions or conditions.
     pub fn contains(&self, id: &str) -> bool {
         self.primitives.contains_key(id) || self.conditions.contains_key(id)
@@ -185,6 +195,8 @@ mod tests {
             assert_eq!(spec.required, ["obj"], "{id}");
         }
         assert!(pal.conditions.contains_key("IS_REACHABLE"));
+        assert_eq!(pal.synonym_of("grab"), Some("GRASP"));
+        assert_eq!(pal.synonym_of("GRASP"), None);
     }
 
     #[test]

@@ -64,6 +64,32 @@ impl LineIndex {
     }
 }
 
+/// Lines and columns of many offsets in one pass over `text`, linear however long its lines are.
+/// The result is in the order of `offsets`.
+pub fn line_columns(text: &str, offsets: &[usize]) -> Vec<LineColumn> {
+    let mut order: Vec<usize> = (0..offsets.len()).collect();
+    order.sort_by_key(|&i| offsets[i]);
+    let mut result = vec![LineColumn { line: 1, column: 1 }; offsets.len()];
+    let (mut at, mut line, mut column) = (0, 1, 1);
+    for i in order {
+        let mut target = offsets[i].min(text.len());
+        while !text.is_char_boundary(target) {
+            target -= 1;
+        }
+        for c in text[at..target].chars() {
+            if c == '\n' {
+                line += 1;
+                column = 1;
+            } else {
+                column += 1;
+            }
+        }
+        at = target;
+        result[i] = LineColumn { line, column };
+    }
+    result
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -79,5 +105,10 @@ mod tests {
         assert_eq!(index.line_column(text, 7), LineColumn { line: 3, column: 1 });
         assert_eq!(index.line_column(text, 8), LineColumn { line: 4, column: 1 });
         assert_eq!(index.line_column(text, 99), LineColumn { line: 4, column: 2 });
+        let offsets = [8, 0, 5, 3];
+        let many = line_columns(text, &offsets);
+        for (offset, at) in offsets.iter().zip(many) {
+            assert_eq!(index.line_column(text, *offset), at);
+        }
     }
 }

@@ -1,1 +1,204 @@
-//! placeholder
+//! # bt-validate
+//!
+//! Judges BehaviorTree.CPP XML the way the paper scores generated trees, with three verdicts:
+//!
+//! * `xml_valid`: strict XML 1.0 well-formedness (roxmltree);
+//! * `btcpp_valid`: BehaviorTree.CPP 4.8.2's `createTreeFromText` would accept the text with the
+//!   primitive library registered: tinyxml2's leniencies and BT.CPP's quirks included (undeclared
+//!   attributes rejected, `_`-prefixed ones ignored, typed port values converted at load, unused
+//!   trees walked structurally but not instantiated, …). Cross-checked against the real library
+//!   (the `behaviortreepy` oracle) on a corpus of hand-written cases and the reference data;
+//! * `conformant`: only allowed primitives, with their required parameters and nothing else.
+//!
+//! Every problem is a [`Diagnostic`] with a stable [`Code`], a span, line and column in the input
+//! and a fix hint where one exists. Rules BT.CPP checks only at tick are warnings.
+//!
+//! ```
+//! use bt_validate::{Validator, Options};
+//!
+//! let validator = Validator::new(bt_core::Registry::pal_v1(), Options::default());
+//! let report = validator.validate(r#"<root main_tree_to_execute="MainTree">
+//!   <BehaviorTree ID="MainTree"><Sequence>
+//!     <Action ID="GRAB" obj="cup"/>
+//!   </Sequence></BehaviorTree>
+//! </root>"#);
+//! assert!(report.xml_valid);
+//! assert!(!report.btcpp_valid);
+//! let first = &report.diagnostics[1];
+//! assert_eq!(first.message, "Node not recognized: GRAB");
+//! assert_eq!(first.help.as_deref(), Some("did you mean GRASP? (GRAB is not a primitive of this library)"));
+//! ```
+//!
+//! **Invariant:** rules never print; rendering is the caller's ([`render`] holds the JSON shape).
+
+pub mod checks;
+pub mod codes;
+pub mod convert;
+pub mod diagnostic;
+pub mod render;
+pub mod script;
+pub mod suggest;
+
+pub use codes::{Code, Severity, Verdict};
+pub use diagnostic::Diagnostic;
+
+use bt_core::tree::Document;
+use bt_core::{line_columns, Registry};
+use std::collections::BTreeSet;
+
+/// What a tree is allowed to use.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// The allowed Action primitives (a prompt's "Allowed Actions"); `None`: every primitive of the
+    /// library.
+    pub allowed_actions: Option<BTreeSet<String>>,
+    /// The allowed Condition primitives; `None`: every condition of the library.
+    pub allowed_conditions: Option<BTreeSet<String>>,
+}
+
+/// The verdicts and findings for one input.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Report {
+    /// Strict XML 1.0 well-formedness.
+    pub xml_valid: bool,
+    /// BehaviorTree.CPP 4.8.2 would load it.
+    pub btcpp_valid: bool,
+    /// Only allowed primitives with their required parameters (false when there is no tree).
+    pub conformant: bool,
+    /// Findings, in BT.CPP's order within each verdict (the first load error is the one BT.CPP
+    /// would raise).
+    pub diagnostics: Vec<Diagnostic>,
+}
+
+impl Report {
+    /// The first error that fails `btcpp_valid`, if any.
+    pub fn load_error(&self) -> Option<&Diagnostic> {
+        self.diagnostics.iter().find(|d| d.is_error() && d.code.verdict() == Verdict::Btcpp)
+    }
+}
+
+/// A validator for one registry and one set of options; cheap to share across threads.
+#[derive(Debug, Clone)]
+pub struct Validator {
+    registry: Registry,
+    options: Options,
+}
+
+impl Validator {
+    /// A validator for trees that run against `registry`.
+    pub fn new(registry: Registry, options: Options) -> Self {
+        Self { registry, options }
+    }
+
+    /// The registry trees are checked against.
+    pub fn registry(&self) -> &Registry {
+        &self.registry
+    }
+
+    /// Validates raw bytes: invalid UTF-8 is replaced as BT.CPP would read it byte-wise, and makes
+    /// the text not well-formed.
+    pub fn validate_bytes(&self, bytes: &[u8]) -> Report {
+        match std::str::from_utf8(bytes) {
+            Ok(text) => self.validate(text),
+            Err(error) => {
+                let text = String::from_utf8_lossy(bytes);
+                let mut report = self.validate(&text);
+                report.xml_valid = false;
+                let mut d = Diagnostic::new(
+                    Code::InvalidUtf8,
+                    bt_core::Span::point(error.valid_up_to()),
+                    format!("invalid UTF-8 at byte {}", error.valid_up_to()),
+                );
+                locate(&text, std::slice::from_mut(&mut d));
+                report.diagnostics.insert(0, d);
+                report
+            }
+        }
+    }
+
+    /// Validates one XML text.
+    pub fn validate(&self, text: &str) -> Report {
+        let mut diagnostics = Vec::new();
+        let strict = checks::strict::check(text);
+        let xml_valid = strict.is_none();
+        let doc = match bt_core::xml::parse(text) {
+            Ok(xml) => {
+                diagnostics.extend(strict);
+                match Document::from_xml(&xml, &self.registry) {
+                    Ok(doc) => Some(doc),
+                    Err(e) => {
+                        diagnostics.push(Diagnostic::new(Code::MissingRoot, e.span(), e.to_string()).with_help("put the trees inside <root BTCPP_format=\"4\"> … </root>"));
+                        None
+                    }
+                }
+            }
+            Err(e) => {
+                let help = parse_help(text, &e);
+                diagnostics.push(Diagnostic::new(Code::XmlParse, e.span, format!("Error parsing the XML: {e}")).with_help_opt(help));
+                None
+            }
+        };
+        if let Some(doc) = &doc {
+            if let Some(registered) = checks::structure::check(doc, &self.registry, &mut diagnostics) {
+                checks::load::check(doc, &self.registry, &registered, &mut diagnostics);
+            }
+            checks::conformance::check(doc, &self.registry, &self.options, &mut diagnostics);
+        }
+        let failed = |verdict: Verdict| diagnostics.iter().any(|d| d.is_error() && d.code.verdict() == verdict);
+        let btcpp_valid = doc.is_some() && !failed(Verdict::Btcpp);
+        let unknown_nodes = diagnostics.iter().any(|d| d.code == Code::UnknownNode);
+        let conformant = doc.is_some() && !failed(Verdict::Conformance) && !unknown_nodes;
+        cap(&mut diagnostics);
+        locate(text, &mut diagnostics);
+        Report { xml_valid, btcpp_valid, conformant, diagnostics }
+    }
+}
+
+/// A hint for the tinyxml2 errors models cause most.
+fn parse_help(text: &str, error: &bt_core::xml::XmlError) -> Option<String> {
+    use bt_core::xml::XmlErrorKind::*;
+    match error.kind {
+        ParsingText if text[error.span.start..].trim_start().starts_with("```") => {
+            Some("remove the markdown fence after the XML (or lint the raw model output, which is extracted first)".into())
+        }
+        ParsingText => Some("nothing but comments may follow the last element".into()),
+        ParsingAttribute => Some("attribute values must be quoted and each attribute given once".into()),
+        MismatchedElement | Parsing => Some("check that every element is closed, in order".into()),
+        _ => None,
+    }
+}
+
+/// Fills in line and column of each diagnostic.
+fn locate(text: &str, diagnostics: &mut [Diagnostic]) {
+    let offsets: Vec<usize> = diagnostics.iter().map(|d| d.span.start).collect();
+    for (d, at) in diagnostics.iter_mut().zip(line_columns(text, &offsets)) {
+        d.line = at.line;
+        d.column = at.column;
+    }
+}
+
+/// Keeps the first [`MAX_PER_CODE`] findings of each code and counts the rest in a closing note,
+/// so that a 100 MB tree of one repeated mistake still yields a readable report.
+fn cap(diagnostics: &mut Vec<Diagnostic>) {
+    let mut seen: std::collections::HashMap<Code, usize> = std::collections::HashMap::new();
+    let mut dropped: Vec<(Code, usize)> = Vec::new();
+    diagnostics.retain(|d| {
+        let count = seen.entry(d.code).or_default();
+        *count += 1;
+        *count <= MAX_PER_CODE
+    });
+    for (code, count) in seen {
+        if count > MAX_PER_CODE {
+            dropped.push((code, count - MAX_PER_CODE));
+        }
+    }
+    dropped.sort_by_key(|&(code, _)| code.as_str());
+    for (code, more) in dropped {
+        let mut note = Diagnostic::new(code, bt_core::Span::point(0), format!("{more} more {} ({}) findings not shown", code.as_str(), code.name()));
+        note.severity = Severity::Info;
+        diagnostics.push(note);
+    }
+}
+
+/// Findings of one code kept in a report; verdicts count them all.
+pub const MAX_PER_CODE: usize = 200;

@@ -1,0 +1,83 @@
+//! `conformant`: the tree uses only the allowed primitives, each with its required parameters and
+//! no others. This is the reference system's check (`validate_bt_xml`), extended to every tree of
+//! the document, to conditions and to the compact form. BT.CPP would load many non-conformant trees
+//! (a missing `obj` only fails at tick), so these rules never change `btcpp_valid`.
+
+use crate::codes::Code;
+use crate::diagnostic::Diagnostic;
+use crate::suggest;
+use crate::Options;
+use bt_core::tree::{Document, Node, NodeForm};
+use bt_core::{NodeKind, Registry};
+
+/// Checks every node of every tree.
+pub fn check(doc: &Document, registry: &Registry, options: &Options, out: &mut Vec<Diagnostic>) {
+    for tree in doc.trees() {
+        for node in tree.walk() {
+            check_node(node, registry, options, out);
+        }
+    }
+}
+
+fn check_node(node: &Node, registry: &Registry, options: &Options, out: &mut Vec<Diagnostic>) {
+    let Some(kind) = node.kind else { return };
+    if let NodeForm::Explicit(written) = node.form {
+        if written != kind && written != NodeKind::SubTree {
+            out.push(
+                Diagnostic::new(
+                    Code::CategoryMismatch,
+                    node.span,
+                    format!("{} is a {kind} but is written as <{}>", node.id, written.explicit_tag()),
+                )
+                .with_help(format!("write <{} ID=\"{}\" …>", kind.explicit_tag(), node.id)),
+            );
+        }
+    }
+    if !matches!(kind, NodeKind::Action | NodeKind::Condition) {
+        return;
+    }
+    let library = registry.library();
+    let Some(spec) = library.get(&node.id) else {
+        out.push(
+            Diagnostic::new(Code::NotAllowed, node.id_span, format!("{} is a BehaviorTree.CPP builtin, not a robot primitive", node.id))
+                .with_help("use only the primitives of the library"),
+        );
+        return;
+    };
+    let allowed = match kind {
+        NodeKind::Condition => options.allowed_conditions.as_ref(),
+        _ => options.allowed_actions.as_ref(),
+    };
+    if let Some(allowed) = allowed.filter(|a| !a.contains(&node.id)) {
+        let list: Vec<_> = allowed.iter().map(String::as_str).collect();
+        let noun = if kind == NodeKind::Condition { "conditions" } else { "actions" };
+        out.push(Diagnostic::new(
+            Code::NotAllowed,
+            node.id_span,
+            format!("{} is not among the allowed {noun} [{}]", node.id, list.join(", ")),
+        ));
+    }
+    for required in &spec.required {
+        if node.attribute(required).is_none() {
+            out.push(
+                Diagnostic::new(Code::MissingParam, node.span, format!("{} lacks its required parameter '{required}'", node.id))
+                    .with_help(format!("add {required}=\"…\"")),
+            );
+        }
+    }
+    for attribute in node.attributes.iter().filter(|a| a.name != "name") {
+        match spec.params.get(&attribute.name) {
+            None => {
+                let manifest = registry.get(&node.id).expect("library nodes are registered");
+                out.push(
+                    Diagnostic::new(Code::UnknownParam, attribute.name_span, format!("{} has no parameter '{}'", node.id, attribute.name))
+                        .with_help(suggest::undeclared_port(&attribute.name, manifest)),
+                );
+            }
+            Some(ty) if ty == "string" && attribute.value.trim().is_empty() => {
+                out.push(Diagnostic::new(Code::EmptyParam, attribute.value_span, format!("{}'s parameter '{}' is empty", node.id, attribute.name)));
+            }
+            Some(_) => {}
+        }
+    }
+}

@@ -1,0 +1,66 @@
+//! `xml_valid`: strict XML 1.0 well-formedness, independent of BT.CPP's leniencies.
+
+use crate::codes::Code;
+use crate::diagnostic::Diagnostic;
+use bt_core::Span;
+
+/// Entity declarations allowed in a DTD before the document counts as hostile.
+const MAX_ENTITY_DECLARATIONS: usize = 1_000;
+
+/// Checks well-formedness; `None` when the text is well-formed XML 1.0.
+pub fn check(text: &str) -> Option<Diagnostic> {
+    if text.contains("<!ENTITY") && text.matches("<!ENTITY").count() > MAX_ENTITY_DECLARATIONS {
+        return Some(Diagnostic::new(
+            Code::NotWellFormed,
+            Span::point(text.find("<!ENTITY").unwrap_or(0)),
+            format!("more than {MAX_ENTITY_DECLARATIONS} entity declarations; refused as hostile"),
+        ));
+    }
+    let options = roxmltree::ParsingOptions { allow_dtd: true, ..roxmltree::ParsingOptions::default() };
+    let error = roxmltree::Document::parse_with_options(text, options).err()?;
+    // Namespace binding is not part of XML 1.0 well-formedness (expat without namespace
+    // processing accepts `<a:GRASP/>`); roxmltree checks it anyway.
+    if matches!(error, roxmltree::Error::UnknownNamespace(..)) {
+        return None;
+    }
+    let at = offset_of(text, error.pos());
+    Some(Diagnostic::new(Code::NotWellFormed, Span::point(at), format!("not well-formed XML 1.0: {error}")))
+}
+
+/// The byte offset of roxmltree's 1-based row and column (columns count characters).
+fn offset_of(text: &str, pos: roxmltree::TextPos) -> usize {
+    let line_start = text
+        .split_inclusive('\n')
+        .take(pos.row.saturating_sub(1) as usize)
+        .map(str::len)
+        .sum::<usize>()
+        .min(text.len());
+    let column = pos.col.saturating_sub(1) as usize;
+    text[line_start..].char_indices().nth(column).map_or(text.len(), |(i, _)| line_start + i)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::check;
+
+    #[test]
+    fn strict_xml_rejects_what_tinyxml2_tolerates() {
+        assert!(check("<root><a/></root>").is_none());
+        assert!(check("<?xml version=\"1.0\"?>\n<!DOCTYPE root>\n<root/>").is_none());
+        for lenient in ["<root/><second/>", "text <root/>", "<root a=\"x < y\"/>", "<root>&foo;</root>", "<root><!-- a -- b --></root>"] {
+            assert!(check(lenient).is_some(), "{lenient}");
+        }
+    }
+
+    #[test]
+    fn unbound_prefixes_are_well_formed_xml_1_0() {
+        assert!(check("<root><a:GRASP obj='x'/></root>").is_none());
+    }
+
+    #[test]
+    fn the_position_points_into_the_input() {
+        let text = "<root>\n  <a></b>\n</root>";
+        let d = check(text).unwrap();
+        assert_eq!(&text[d.span.start..d.span.start + 1], "<");
+    }
+}

@@ -1,0 +1,3 @@
+//! Wire formats of reports. Human-readable rendering lives in the `bt-lint` binary.
+
+pub mod json;
