@@ -1,1 +1,20 @@
-fn main() {}
+//! `bt-lint`: judge BehaviorTree.CPP XML and raw model outputs as BehaviorTree.CPP 4.8.2 would.
+
+mod args;
+mod inputs;
+mod lint;
+mod render;
+
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args = args::Args::parse();
+    match lint::run(&args) {
+        Ok(status) => status.into(),
+        Err(error) => {
+            eprintln!("bt-lint: error: {error:#}");
+            ExitCode::from(2)
+        }
+    }
+}

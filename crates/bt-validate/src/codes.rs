@@ -76,6 +76,7 @@ codes! {
     NotWellFormed = "X001", "not-well-formed", "xml", Warning, Xml, "The text is not well-formed XML 1.0, although BT.CPP's parser (tinyxml2) accepts it.";
     InvalidUtf8 = "X002", "invalid-utf8", "xml", Warning, Xml, "The input is not valid UTF-8.";
     XmlParse = "E001", "xml-parse", "xml-parse", Error, Btcpp, "tinyxml2, and so BT.CPP, cannot parse the XML.";
+    NoTree = "E022", "no-tree", "xml-parse", Error, Btcpp, "A model output that contains no tree (no <root> and no <BehaviorTree>).";
     MissingRoot = "E002", "missing-root", "xml-parse", Error, Btcpp, "The document has no element at all.";
     RootName = "E003", "root-name", "root-name", Error, Btcpp, "The first element is not called <root>.";
     Include = "E004", "include", "include", Error, Btcpp, "<include> loads other files; generated trees must be self-contained.";

@@ -116,6 +116,32 @@ impl Validator {
         }
     }
 
+    /// Validates a model's raw answer: XML as it is when the text starts with `<`, otherwise the tree
+    /// is extracted first ([`bt_core::extract::extract_tree`]). Positions refer to `text`.
+    pub fn validate_model_output(&self, text: &str) -> Report {
+        if text.trim_start().starts_with('<') {
+            return self.validate(text);
+        }
+        let tree = match bt_core::extract::extract_tree(text) {
+            Ok(tree) => tree,
+            Err(e) => {
+                let mut d = Diagnostic::new(Code::NoTree, bt_core::Span::point(0), e.to_string())
+                    .with_help("the answer must contain <root …> … </root>");
+                locate(text, std::slice::from_mut(&mut d));
+                return Report { xml_valid: false, btcpp_valid: false, conformant: false, diagnostics: vec![d] };
+            }
+        };
+        let mut report = self.validate(&tree.xml);
+        // The tree is a contiguous slice of `text` unless fence lines were cut out of its middle.
+        if text.get(tree.span.start..tree.span.end) == Some(tree.xml.as_str()) {
+            for d in &mut report.diagnostics {
+                d.span = d.span.shifted(tree.span.start);
+            }
+            locate(text, &mut report.diagnostics);
+        }
+        report
+    }
+
     /// Validates one XML text.
     pub fn validate(&self, text: &str) -> Report {
         let mut diagnostics = Vec::new();

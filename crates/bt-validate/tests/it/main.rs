@@ -5,4 +5,5 @@
 mod oracle;
 mod reference_data;
 mod hostile;
+mod live_oracle;
 mod util;

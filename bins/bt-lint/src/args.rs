@@ -1,0 +1,67 @@
+//! Command-line arguments.
+
+use clap::{Parser, ValueEnum};
+use std::path::PathBuf;
+
+/// Lint BehaviorTree.CPP XML trees and raw model outputs.
+///
+/// Each input gets three verdicts: xml_valid (well-formed XML 1.0), btcpp_valid (BehaviorTree.CPP
+/// 4.8.2 would load it with the primitive library registered) and conformant (only allowed
+/// primitives, with their required parameters). Raw model outputs (text that does not start with
+/// '<') have their tree extracted first.
+///
+/// Exit status: 0 when every input is btcpp_valid and conformant, 1 otherwise, 2 on usage or I/O
+/// errors.
+#[derive(Debug, Parser)]
+#[command(name = "bt-lint", version, max_term_width = 100)]
+pub struct Args {
+    /// XML files or model outputs; `-` or nothing reads standard input.
+    pub files: Vec<PathBuf>,
+
+    /// Primitive library (JSON, pal_v1 format) [default: the embedded PAL v1].
+    #[arg(long, value_name = "FILE", env = "MMBT_LIBRARY")]
+    pub library: Option<PathBuf>,
+
+    /// Allowed actions, comma-separated [default: every primitive of the library].
+    #[arg(long, value_name = "A,B,..", value_delimiter = ',')]
+    pub allowed: Option<Vec<String>>,
+
+    /// Allowed conditions, comma-separated [default: every condition of the library].
+    #[arg(long, value_name = "A,B,..", value_delimiter = ',')]
+    pub allowed_conditions: Option<Vec<String>>,
+
+    /// Print one JSON object per input (JSON Lines) instead of human-readable diagnostics.
+    #[arg(long)]
+    pub json: bool,
+
+    /// Read JSON Lines `{"id": .., "xml": ..}` (from the files, or standard input).
+    #[arg(long)]
+    pub jsonl: bool,
+
+    /// Show errors only (no warnings, no notes).
+    #[arg(short, long)]
+    pub quiet: bool,
+
+    /// Also show notes (e.g. the missing BTCPP_format attribute).
+    #[arg(short, long, conflicts_with = "quiet")]
+    pub verbose: bool,
+
+    /// When to colour the output.
+    #[arg(long, value_enum, default_value_t = Color::Auto)]
+    pub color: Color,
+
+    /// List the diagnostic codes and exit.
+    #[arg(long)]
+    pub rules: bool,
+}
+
+/// Colour choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Color {
+    /// Colour when writing to a terminal and NO_COLOR is unset.
+    Auto,
+    /// Always colour.
+    Always,
+    /// Never colour.
+    Never,
+}

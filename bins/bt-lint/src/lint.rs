@@ -1,0 +1,113 @@
+//! Resolving the arguments and running the validator over the inputs.
+
+use crate::args::{Args, Color};
+use crate::inputs::{self, InputError};
+use crate::render::{self, Style};
+use anyhow::{Context, Result};
+use bt_core::{PrimitiveLibrary, Registry};
+use bt_validate::render::json::JsonReport;
+use bt_validate::{Code, Options, Validator};
+use std::io::{IsTerminal, Write};
+use std::process::ExitCode;
+
+/// How the run ended.
+pub enum Status {
+    /// Every input is btcpp_valid and conformant.
+    Clean,
+    /// At least one input is not.
+    Findings,
+    /// An input could not be read.
+    Error,
+}
+
+impl From<Status> for ExitCode {
+    fn from(status: Status) -> Self {
+        ExitCode::from(match status {
+            Status::Clean => 0,
+            Status::Findings => 1,
+            Status::Error => 2,
+        })
+    }
+}
+
+/// Runs bt-lint.
+pub fn run(args: &Args) -> Result<Status> {
+    if args.rules {
+        return print_rules();
+    }
+    let library = match &args.library {
+        Some(path) => PrimitiveLibrary::from_path(path)?,
+        None => PrimitiveLibrary::pal_v1(),
+    };
+    let registry = Registry::new(library).context("the primitive library clashes with BehaviorTree.CPP's builtins")?;
+    let options = Options {
+        allowed_actions: args.allowed.as_ref().map(|a| a.iter().map(|s| s.trim().to_owned()).collect()),
+        allowed_conditions: args.allowed_conditions.as_ref().map(|a| a.iter().map(|s| s.trim().to_owned()).collect()),
+    };
+    if let Some(allowed) = &options.allowed_actions {
+        if let Some(unknown) = allowed.iter().find(|a| !registry.library().primitives.contains_key(*a)) {
+            anyhow::bail!("--allowed names '{unknown}', which is not a primitive of the library");
+        }
+    }
+    let validator = Validator::new(registry, options);
+    let style = Style {
+        color: match args.color {
+            Color::Always => true,
+            Color::Never => false,
+            Color::Auto => std::io::stdout().is_terminal() && std::env::var_os("NO_COLOR").is_none(),
+        },
+        quiet: args.quiet,
+        verbose: args.verbose,
+    };
+
+    let mut stdout = std::io::stdout().lock();
+    let (mut total, mut clean, mut failed_inputs) = (0usize, 0usize, 0usize);
+    for input in inputs::read(&args.files, args.jsonl)? {
+        let input = match input {
+            Ok(input) => input,
+            Err(InputError(message)) => {
+                eprintln!("bt-lint: error: {message}");
+                failed_inputs += 1;
+                continue;
+            }
+        };
+        let report = match std::str::from_utf8(&input.bytes) {
+            Ok(text) => validator.validate_model_output(text),
+            Err(_) => validator.validate_bytes(&input.bytes),
+        };
+        total += 1;
+        clean += usize::from(report.btcpp_valid && report.conformant);
+        let written = if args.json {
+            serde_json::to_writer(&mut stdout, &JsonReport::new(&input.id, &report))
+                .map_err(std::io::Error::from)
+                .and_then(|()| writeln!(stdout))
+        } else {
+            let source = String::from_utf8_lossy(&input.bytes);
+            write!(stdout, "{}", render::human(&input.id, &source, &report, &style))
+        };
+        if let Err(e) = written {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                return Ok(Status::Findings);
+            }
+            return Err(e).context("cannot write the report");
+        }
+    }
+    if !args.json {
+        let _ = writeln!(stdout, "{}", render::summary(total, clean, failed_inputs, &style));
+    }
+    Ok(if failed_inputs > 0 {
+        Status::Error
+    } else if clean == total {
+        Status::Clean
+    } else {
+        Status::Findings
+    })
+}
+
+fn print_rules() -> Result<Status> {
+    let mut stdout = std::io::stdout().lock();
+    for code in Code::ALL {
+        writeln!(stdout, "{}  {:<20} {:<8} {}", code.as_str(), code.name(), format!("{:?}", code.severity()).to_lowercase(), code.summary())?;
+    }
+    Ok(Status::Clean)
+}

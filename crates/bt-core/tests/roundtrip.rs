@@ -1,0 +1,291 @@
+//! Round trips of the typed model through the writer and the tinyxml2-compatible reader.
+//!
+//! * Property tests: a random [`Document`] written in a layout and read back is the same document,
+//!   and writing is idempotent (write → parse → write gives the same text), for both layouts.
+//! * The teacher corpus (`../shared/data/teacher_corpus.jsonl`, skipped with a message when absent)
+//!   round-trips byte for byte through the v3 layout.
+//!
+//! What the generated documents avoid, and why:
+//!
+//! * `\r` in attribute values and comments: tinyxml2 normalises `\r\n` and `\r` to `\n` (and the
+//!   reader does too for attribute values), so a `\r` cannot come back as written;
+//! * NUL anywhere: tinyxml2 reads a C string and stops at the first NUL (`&#0;` too ends a value);
+//! * `-->` inside comment text: it would close the comment (a lone `--`, or text ending in `-`, is
+//!   fine for tinyxml2 and is generated);
+//! * `RootItem::Other` (`<TreeNodesModel>`…): it is kept as raw XML with spans and text nodes that
+//!   `without_spans` does not clear, so structural equality does not apply to it;
+//! * an `ID` attribute on nodes a layout may write in explicit form (actions, conditions, subtrees),
+//!   where it would clash with the `ID` the writer adds; node forms are what
+//!   [`layout_form`] gives, since the writer chooses the form from the node's kind.
+
+use bt_core::kind::NodeKind;
+use bt_core::xml::write::{layout_form, to_xml, Layout};
+use bt_core::{parse, Attribute, BehaviorTree, Child, Comment, Document, Node, NodeForm, Registry, RootItem, Span};
+use proptest::prelude::*;
+use proptest::sample::select;
+use std::collections::HashSet;
+use std::sync::OnceLock;
+
+fn registry() -> &'static Registry {
+    static REGISTRY: OnceLock<Registry> = OnceLock::new();
+    REGISTRY.get_or_init(Registry::pal_v1)
+}
+
+fn ids_of(kind: NodeKind) -> Vec<String> {
+    let ids: Vec<String> =
+        registry().manifests().iter().filter(|m| m.kind == kind).map(|m| m.id.clone()).collect();
+    assert!(!ids.is_empty(), "the registry has no {kind} node");
+    ids
+}
+
+/// Compact names the registry does not know (never one of the five explicit tags).
+const UNKNOWN_NAMES: [&str; 9] =
+    ["MyCustomNode", "sequence", "SequenceStar", "TryCatch", "ns:Node", "Ünïcode_Näme", "_private", "a.b-c1", "BehaviorTree"];
+
+const TREE_IDS: [&str; 5] = ["MainTree", "Sub_1", "Grasp & go", "Ωmega \"tree\"", "<odd>"];
+
+const ATTRIBUTE_NAMES: [&str; 14] = [
+    "name", "obj", "num_attempts", "msec", "code", "value", "_skipIf", "_while", "_autoremap", "if", "ns:key",
+    "ünï", "a.b-c", "ID",
+];
+
+const FRAGMENTS: [&str; 14] = [
+    "&amp;", "&lt;", "&gt;", "&quot;", "&apos;", "&#10;", "&#x41;", "&#0;", "&foo;", "&", "<!--", "]]>", "{a}", "\u{feff}",
+];
+
+/// One piece of an attribute value: mostly printable characters (`\PC`: no control, format,
+/// private-use or unassigned code point), the characters XML escapes or normalises, entity-looking
+/// fragments, and now and then any other scalar value except `\r` and NUL.
+fn value_piece() -> impl Strategy<Value = String> {
+    prop_oneof![
+        8 => proptest::string::string_regex("\\PC").unwrap(),
+        4 => select(vec!['&', '<', '>', '"', '\'', '\n', '\t', ' ', ';', '#']).prop_map(String::from),
+        2 => select(FRAGMENTS.to_vec()).prop_map(String::from),
+        1 => any::<char>().prop_filter("no CR or NUL", |c| *c != '\r' && *c != '\0').prop_map(String::from),
+    ]
+}
+
+fn value() -> impl Strategy<Value = String> {
+    prop::collection::vec(value_piece(), 0..10).prop_map(|pieces| pieces.concat())
+}
+
+fn attribute_name() -> impl Strategy<Value = String> {
+    prop_oneof![
+        2 => select(ATTRIBUTE_NAMES.to_vec()).prop_map(String::from),
+        1 => proptest::string::string_regex("[A-Za-z_:][A-Za-z0-9_.:-]{0,8}").unwrap(),
+    ]
+}
+
+/// Up to `max` attributes with distinct names; `ID` only where `allow_id`.
+fn attributes(max: usize, allow_id: bool) -> impl Strategy<Value = Vec<Attribute>> {
+    prop::collection::vec((attribute_name(), value()), 0..=max).prop_map(move |pairs| {
+        let mut seen = HashSet::new();
+        pairs
+            .into_iter()
+            .filter(|(name, _)| (allow_id || name != "ID") && seen.insert(name.clone()))
+            .map(|(name, value)| Attribute::new(name, value))
+            .collect()
+    })
+}
+
+fn comment() -> impl Strategy<Value = Comment> {
+    let piece = prop_oneof![
+        6 => proptest::string::string_regex("\\PC").unwrap(),
+        3 => select(vec!["-", "--", ">", "<", "!", " ", "\n", "\t", "&amp;"]).prop_map(String::from),
+    ];
+    prop::collection::vec(piece, 0..12).prop_map(|pieces| {
+        let mut text = pieces.concat();
+        while text.contains("-->") {
+            text = text.replace("-->", "->");
+        }
+        Comment { text, span: Span::default() }
+    })
+}
+
+fn tree_id() -> impl Strategy<Value = String> {
+    prop_oneof![3 => select(TREE_IDS.to_vec()).prop_map(String::from), 1 => value()]
+}
+
+/// A node as the model holds it; its form is set per layout by [`set_forms`].
+fn node(id: String, attributes: Vec<Attribute>, children: Vec<Child>) -> Node {
+    Node { attributes, children, ..Node::compact(&id, registry()) }
+}
+
+/// A `<SubTree ID="id">` reference (its kind does not come from the registry).
+fn subtree(id: String, attributes: Vec<Attribute>) -> Node {
+    Node { kind: Some(NodeKind::SubTree), form: NodeForm::Explicit(NodeKind::SubTree), ..node(id, attributes, Vec::new()) }
+}
+
+fn leaf() -> impl Strategy<Value = Node> {
+    prop_oneof![
+        4 => (select(ids_of(NodeKind::Action)), attributes(3, false))
+            .prop_map(|(id, attributes)| node(id, attributes, Vec::new())),
+        2 => (select(ids_of(NodeKind::Condition)), attributes(2, false))
+            .prop_map(|(id, attributes)| node(id, attributes, Vec::new())),
+        1 => (tree_id(), attributes(3, false))
+            .prop_map(|(id, attributes)| subtree(id, attributes)),
+        1 => (select(UNKNOWN_NAMES.to_vec()), attributes(2, true))
+            .prop_map(|(id, attributes)| node(id.to_owned(), attributes, Vec::new())),
+    ]
+}
+
+/// A node or comment; nodes nest up to six levels below the `<BehaviorTree>`.
+fn child() -> impl Strategy<Value = Child> {
+    let base = prop_oneof![4 => leaf().prop_map(Child::Node), 1 => comment().prop_map(Child::Comment)];
+    base.prop_recursive(6, 64, 4, |inner| {
+        prop_oneof![
+            3 => (select(ids_of(NodeKind::Control)), attributes(2, true), prop::collection::vec(inner.clone(), 0..5))
+                .prop_map(|(id, attributes, children)| Child::Node(node(id, attributes, children))),
+            2 => (select(ids_of(NodeKind::Decorator)), attributes(2, true), prop::collection::vec(inner.clone(), 0..3))
+                .prop_map(|(id, attributes, children)| Child::Node(node(id, attributes, children))),
+            1 => (select(UNKNOWN_NAMES.to_vec()), attributes(2, true), prop::collection::vec(inner, 0..3))
+                .prop_map(|(id, attributes, children)| Child::Node(node(id.to_owned(), attributes, children))),
+        ]
+    })
+}
+
+fn tree() -> impl Strategy<Value = BehaviorTree> {
+    (prop::option::weighted(0.9, tree_id()), attributes(2, false), prop::collection::vec(child(), 0..3)).prop_map(
+        |(id, extra, children)| {
+            let mut attributes: Vec<Attribute> = id.iter().map(|id| Attribute::new("ID", id.clone())).collect();
+            attributes.extend(extra);
+            BehaviorTree { id, attributes, children, span: Span::default() }
+        },
+    )
+}
+
+/// What a document is made of, before a layout fixes its root attributes and node forms.
+#[derive(Debug, Clone)]
+struct Skeleton {
+    main_tree_to_execute: Option<String>,
+    items: Vec<RootItem>,
+}
+
+fn skeleton() -> impl Strategy<Value = Skeleton> {
+    (
+        prop::option::of(tree_id()),
+        prop::collection::vec(tree(), 1..=3),
+        prop::collection::vec((comment(), any::<prop::sample::Index>()), 0..3),
+    )
+        .prop_map(|(main_tree_to_execute, trees, comments)| {
+            let mut items: Vec<RootItem> = trees.into_iter().map(RootItem::Tree).collect();
+            for (comment, at) in comments {
+                let at = at.index(items.len() + 1);
+                items.insert(at, RootItem::Comment(comment));
+            }
+            Skeleton { main_tree_to_execute, items }
+        })
+}
+
+fn set_forms(children: &mut [Child], layout: Layout) {
+    for child in children {
+        if let Child::Node(node) = child {
+            node.form = layout_form(node.kind, layout);
+            set_forms(&mut node.children, layout);
+        }
+    }
+}
+
+impl Skeleton {
+    /// The document as `layout` writes it: `BTCPP_format="4"` first in v4, none in v3.
+    fn document(&self, layout: Layout) -> Document {
+        let mut root_attributes = Vec::new();
+        if layout == Layout::V4 {
+            root_attributes.push(Attribute::new("BTCPP_format", "4"));
+        }
+        if let Some(main) = &self.main_tree_to_execute {
+            root_attributes.push(Attribute::new("main_tree_to_execute", main.clone()));
+        }
+        let mut items = self.items.clone();
+        for item in &mut items {
+            if let RootItem::Tree(tree) = item {
+                set_forms(&mut tree.children, layout);
+            }
+        }
+        Document { root_tag: "root".into(), root_attributes, root_span: Span::default(), items }
+    }
+}
+
+fn check_round_trip(doc: &Document, layout: Layout) -> Result<(), TestCaseError> {
+    let text = to_xml(doc, layout);
+    let parsed = parse(&text, registry()).map_err(|e| TestCaseError::fail(format!("{e}\n{text}")))?;
+    prop_assert_eq!(&parsed.without_spans(), doc, "text:\n{}", text);
+    prop_assert_eq!(to_xml(&parsed, layout), text);
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 192, ..ProptestConfig::default() })]
+
+    #[test]
+    fn v4_documents_round_trip(skeleton in skeleton()) {
+        check_round_trip(&skeleton.document(Layout::V4), Layout::V4)?;
+    }
+
+    #[test]
+    fn v3_documents_round_trip(skeleton in skeleton()) {
+        check_round_trip(&skeleton.document(Layout::V3), Layout::V3)?;
+    }
+
+    /// Reading one layout and writing the other gives what writing the other directly gives.
+    #[test]
+    fn layouts_convert_into_each_other(skeleton in skeleton()) {
+        let (v4, v3) = (skeleton.document(Layout::V4), skeleton.document(Layout::V3));
+        let (v4_text, v3_text) = (to_xml(&v4, Layout::V4), to_xml(&v3, Layout::V3));
+        prop_assert_eq!(to_xml(&parse(&v4_text, registry()).unwrap(), Layout::V3), v3_text.clone());
+        prop_assert_eq!(to_xml(&parse(&v3_text, registry()).unwrap(), Layout::V4), v4_text);
+    }
+}
+
+#[test]
+fn hand_picked_values_round_trip() {
+    let skeleton = Skeleton {
+        main_tree_to_execute: Some("Main \"&\" <tree>".into()),
+        items: vec![
+            RootItem::Comment(Comment { text: " a -- b -".into(), span: Span::default() }),
+            RootItem::Tree(BehaviorTree {
+                id: Some("Main \"&\" <tree>".into()),
+                attributes: vec![Attribute::new("ID", "Main \"&\" <tree>")],
+                children: vec![Child::Node(node(
+                    "Sequence".into(),
+                    vec![Attribute::new("name", "&#0; &amp; &#x41; &foo; ' \"\n\t\u{feff}\u{7f}\u{1}")],
+                    vec![
+                        Child::Comment(Comment { text: String::new(), span: Span::default() }),
+                        Child::Node(node("GRASP".into(), vec![Attribute::new("obj", "")], Vec::new())),
+                        Child::Node(subtree("Sub".into(), vec![Attribute::new("_autoremap", "true")])),
+                    ],
+                ))],
+                span: Span::default(),
+            }),
+        ],
+    };
+    for layout in [Layout::V4, Layout::V3] {
+        check_round_trip(&skeleton.document(layout), layout).unwrap();
+    }
+}
+
+/// The base dataset's trees are written in the v3 layout: 2-space indent, `/>` without a space,
+/// leaves in explicit form. Every one must come back byte for byte.
+#[test]
+fn teacher_corpus_round_trips_byte_for_byte_in_v3() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/teacher_corpus.jsonl");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        eprintln!("SKIPPED teacher_corpus_round_trips_byte_for_byte_in_v3: {} is absent", path.display());
+        return;
+    };
+    let mut count = 0;
+    for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let record: serde_json::Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("line {}: {e}", i + 1));
+        let xml = record["conformance_xml"].as_str().unwrap_or_else(|| panic!("line {}: no conformance_xml", i + 1));
+        let doc = parse(xml, registry()).unwrap_or_else(|e| panic!("line {}: {e}", i + 1));
+        assert_eq!(to_xml(&doc, Layout::V3), xml, "line {} does not round-trip", i + 1);
+        assert_eq!(doc.root_attributes.first().map(|a| a.name.as_str()), Some("main_tree_to_execute"));
+        for tree in doc.trees() {
+            for node in tree.walk() {
+                assert_eq!(node.form, layout_form(node.kind, Layout::V3), "line {}: {}", i + 1, node.id);
+            }
+        }
+        count += 1;
+    }
+    assert_eq!(count, 1622, "the corpus has 1,622 records");
+}
