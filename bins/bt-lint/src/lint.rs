@@ -44,11 +44,10 @@ pub fn run(args: &Args) -> Result<Status> {
         allowed_actions: args.allowed.as_ref().map(|a| a.iter().map(|s| s.trim().to_owned()).collect()),
         allowed_conditions: args.allowed_conditions.as_ref().map(|a| a.iter().map(|s| s.trim().to_owned()).collect()),
     };
-    if let Some(allowed) = &options.allowed_actions {
-        if let Some(unknown) = allowed.iter().find(|a| !registry.library().primitives.contains_key(*a)) {
+    if let Some(allowed) = &options.allowed_actions
+        && let Some(unknown) = allowed.iter().find(|a| !registry.library().primitives.contains_key(*a)) {
             anyhow::bail!("--allowed names '{unknown}', which is not a primitive of the library");
         }
-    }
     let validator = Validator::new(registry, options);
     let style = Style {
         color: match args.color {

@@ -3,13 +3,13 @@
 use crate::builtins::builtin_manifests;
 use crate::library::PrimitiveLibrary;
 use crate::manifest::NodeManifest;
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 /// The node types a BT.CPP factory would have registered.
 #[derive(Debug, Clone)]
 pub struct Registry {
     manifests: Vec<NodeManifest>,
-    by_id: HashMap<String, usize>,
+    by_id: FxHashMap<String, usize>,
     library: PrimitiveLibrary,
 }
 
@@ -21,7 +21,7 @@ pub struct AlreadyRegistered(pub String);
 impl Registry {
     /// BT.CPP 4.8.2's builtins plus `library`.
     pub fn new(library: PrimitiveLibrary) -> Result<Self, AlreadyRegistered> {
-        let mut registry = Self { manifests: Vec::new(), by_id: HashMap::new(), library: library.clone() };
+        let mut registry = Self { manifests: Vec::new(), by_id: FxHashMap::default(), library: library.clone() };
         for manifest in builtin_manifests().into_iter().chain(library.manifests()) {
             if registry.by_id.contains_key(&manifest.id) {
                 return Err(AlreadyRegistered(manifest.id));

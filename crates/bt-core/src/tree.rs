@@ -36,6 +36,12 @@ impl From<&XmlAttribute> for Attribute {
     }
 }
 
+impl From<XmlAttribute> for Attribute {
+    fn from(a: XmlAttribute) -> Self {
+        Self { name: a.name, value: a.value, name_span: a.name_span, value_span: a.value_span }
+    }
+}
+
 /// A comment, without its delimiters.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Comment {
@@ -143,31 +149,35 @@ impl ParseError {
 /// Parses BT.CPP XML as BehaviorTree.CPP 4.8.2 reads it, classifying nodes with `registry`.
 pub fn parse(text: &str, registry: &Registry) -> Result<Document, ParseError> {
     let xml = xml::parse(text)?;
-    Document::from_xml(&xml, registry)
+    Document::from_xml(xml, registry)
 }
 
 impl Document {
-    /// Builds the typed model from a parsed XML document.
-    pub fn from_xml(xml: &XmlDocument, registry: &Registry) -> Result<Self, ParseError> {
-        let root = xml.root_element().ok_or(ParseError::MissingRoot)?;
+    /// Builds the typed model from a parsed XML document, taking its strings.
+    pub fn from_xml(xml: XmlDocument, registry: &Registry) -> Result<Self, ParseError> {
+        let root = xml.nodes.into_iter().find_map(|n| match n {
+            XmlNode::Element(e) => Some(e),
+            _ => None,
+        });
+        let root = root.ok_or(ParseError::MissingRoot)?;
         let items = root
             .children
-            .iter()
+            .into_iter()
             .filter_map(|child| match child {
                 XmlNode::Element(e) if e.name == "BehaviorTree" => Some(RootItem::Tree(BehaviorTree {
                     id: e.attribute("ID").map(str::to_owned),
-                    attributes: e.attributes.iter().map(Attribute::from).collect(),
-                    children: children(e, registry),
                     span: e.span,
+                    children: children(e.children, registry),
+                    attributes: e.attributes.into_iter().map(Attribute::from).collect(),
                 })),
-                XmlNode::Element(e) => Some(RootItem::Other(e.clone())),
-                XmlNode::Comment { text, span } => Some(RootItem::Comment(Comment { text: text.clone(), span: *span })),
+                XmlNode::Element(e) => Some(RootItem::Other(e)),
+                XmlNode::Comment { text, span } => Some(RootItem::Comment(Comment { text, span })),
                 _ => None,
             })
             .collect();
         Ok(Self {
-            root_tag: root.name.clone(),
-            root_attributes: root.attributes.iter().map(Attribute::from).collect(),
+            root_tag: root.name,
+            root_attributes: root.attributes.into_iter().map(Attribute::from).collect(),
             root_span: root.span,
             items,
         })
@@ -329,30 +339,27 @@ impl<'a> Iterator for Walk<'a> {
     }
 }
 
-fn children(element: &XmlElement, registry: &Registry) -> Vec<Child> {
-    element
-        .children
-        .iter()
+fn children(nodes: Vec<XmlNode>, registry: &Registry) -> Vec<Child> {
+    nodes
+        .into_iter()
         .filter_map(|child| match child {
             XmlNode::Element(e) => Some(Child::Node(node(e, registry))),
-            XmlNode::Comment { text, span } => Some(Child::Comment(Comment { text: text.clone(), span: *span })),
+            XmlNode::Comment { text, span } => Some(Child::Comment(Comment { text, span })),
             _ => None,
         })
         .collect()
 }
 
-fn node(element: &XmlElement, registry: &Registry) -> Node {
+fn node(mut element: XmlElement, registry: &Registry) -> Node {
     let explicit = NodeKind::from_explicit_tag(&element.name);
     let (id, id_span, form) = match explicit {
         Some(kind) => {
-            let id = element.find_attribute("ID");
-            (
-                id.map(|a| a.value.clone()).unwrap_or_default(),
-                id.map_or(element.name_span, |a| a.value_span),
-                NodeForm::Explicit(kind),
-            )
+            // The explicit form's ID becomes the node's id; it is not kept among the attributes.
+            let id = element.attributes.iter().position(|a| a.name == "ID").map(|i| element.attributes.remove(i));
+            let (id, span) = id.map_or((String::new(), element.name_span), |a| (a.value, a.value_span));
+            (id, span, NodeForm::Explicit(kind))
         }
-        None => (element.name.clone(), element.name_span, NodeForm::Compact),
+        None => (element.name, element.name_span, NodeForm::Compact),
     };
     let kind = match explicit {
         Some(NodeKind::SubTree) => Some(NodeKind::SubTree),
@@ -362,13 +369,8 @@ fn node(element: &XmlElement, registry: &Registry) -> Node {
         id,
         form,
         kind,
-        attributes: element
-            .attributes
-            .iter()
-            .filter(|a| explicit.is_none() || a.name != "ID")
-            .map(Attribute::from)
-            .collect(),
-        children: children(element, registry),
+        attributes: element.attributes.into_iter().map(Attribute::from).collect(),
+        children: children(element.children, registry),
         span: element.span,
         id_span,
     }

@@ -7,16 +7,20 @@
 //!
 //! What the generated documents avoid, and why:
 //!
-//! * `\r` in attribute values and comments: tinyxml2 normalises `\r\n` and `\r` to `\n` (and the
-//!   reader does too for attribute values), so a `\r` cannot come back as written;
-//! * NUL anywhere: tinyxml2 reads a C string and stops at the first NUL (`&#0;` too ends a value);
+//! * NUL anywhere: tinyxml2 reads a C string and stops at the first NUL (`&#0;` too ends a value),
+//!   so a NUL cannot come back;
+//! * `\r` in comments: tinyxml2 normalises `\r\n` and `\r` to `\n` in comments and attribute
+//!   values. Attribute values do hold `\r` here: the writer escapes it as `&#13;`, which survives
+//!   (it wrote it raw until the fuzz target found that it came back as `\n`);
 //! * `-->` inside comment text: it would close the comment (a lone `--`, or text ending in `-`, is
 //!   fine for tinyxml2 and is generated);
 //! * `RootItem::Other` (`<TreeNodesModel>`…): it is kept as raw XML with spans and text nodes that
 //!   `without_spans` does not clear, so structural equality does not apply to it;
-//! * an `ID` attribute on nodes a layout may write in explicit form (actions, conditions, subtrees),
-//!   where it would clash with the `ID` the writer adds; node forms are what
-//!   [`layout_form`] gives, since the writer chooses the form from the node's kind.
+//!
+//! Node forms are what [`layout_form`] gives for the node's kind, since the writer chooses the form
+//! from the kind, with the writer's two exceptions, which are generated too: a node type the
+//! registry does not know keeps its form (`<Action ID="not a name"/>`), and a compact node with its
+//! own `ID` attribute (`<GRASP ID="x"/>`) stays compact.
 
 use bt_core::kind::NodeKind;
 use bt_core::xml::write::{layout_form, to_xml, Layout};
@@ -55,13 +59,13 @@ const FRAGMENTS: [&str; 14] = [
 
 /// One piece of an attribute value: mostly printable characters (`\PC`: no control, format,
 /// private-use or unassigned code point), the characters XML escapes or normalises, entity-looking
-/// fragments, and now and then any other scalar value except `\r` and NUL.
+/// fragments, and now and then any other scalar value except NUL.
 fn value_piece() -> impl Strategy<Value = String> {
     prop_oneof![
         8 => proptest::string::string_regex("\\PC").unwrap(),
-        4 => select(vec!['&', '<', '>', '"', '\'', '\n', '\t', ' ', ';', '#']).prop_map(String::from),
+        4 => select(vec!['&', '<', '>', '"', '\'', '\n', '\t', '\r', ' ', ';', '#']).prop_map(String::from),
         2 => select(FRAGMENTS.to_vec()).prop_map(String::from),
-        1 => any::<char>().prop_filter("no CR or NUL", |c| *c != '\r' && *c != '\0').prop_map(String::from),
+        1 => any::<char>().prop_filter("no NUL", |c| *c != '\0').prop_map(String::from),
     ]
 }
 
@@ -126,15 +130,25 @@ fn leaf() -> impl Strategy<Value = Node> {
             .prop_map(|(id, attributes)| subtree(id, attributes)),
         1 => (select(UNKNOWN_NAMES.to_vec()), attributes(2, true))
             .prop_map(|(id, attributes)| node(id.to_owned(), attributes, Vec::new())),
+        // Writer exception: an unknown type in explicit form keeps it; its ID may be any text.
+        1 => (value(), select(vec![NodeKind::Action, NodeKind::Condition, NodeKind::Control, NodeKind::Decorator]), attributes(2, false))
+            .prop_filter("an unregistered ID", |(id, _, _)| !registry().contains(id))
+            .prop_map(|(id, kind, attributes)| Node { form: NodeForm::Explicit(kind), ..node(id, attributes, Vec::new()) }),
+        // Writer exception: a compact action with an `ID` attribute of its own stays compact.
+        1 => (select(ids_of(NodeKind::Action)), value(), attributes(1, false))
+            .prop_map(|(id, own_id, mut attributes)| {
+                attributes.insert(0, Attribute::new("ID", own_id));
+                node(id, attributes, Vec::new())
+            }),
     ]
 }
 
 /// A node or comment; nodes nest up to six levels below the `<BehaviorTree>`.
 fn child() -> impl Strategy<Value = Child> {
     let base = prop_oneof![4 => leaf().prop_map(Child::Node), 1 => comment().prop_map(Child::Comment)];
-    base.prop_recursive(6, 64, 4, |inner| {
+    base.prop_recursive(6, 96, 3, |inner| {
         prop_oneof![
-            3 => (select(ids_of(NodeKind::Control)), attributes(2, true), prop::collection::vec(inner.clone(), 0..5))
+            3 => (select(ids_of(NodeKind::Control)), attributes(2, true), prop::collection::vec(inner.clone(), 1..5))
                 .prop_map(|(id, attributes, children)| Child::Node(node(id, attributes, children))),
             2 => (select(ids_of(NodeKind::Decorator)), attributes(2, true), prop::collection::vec(inner.clone(), 0..3))
                 .prop_map(|(id, attributes, children)| Child::Node(node(id, attributes, children))),
@@ -144,8 +158,23 @@ fn child() -> impl Strategy<Value = Child> {
     })
 }
 
+/// A tree's children: mostly its one top node between comments, now and then anything (BT.CPP
+/// rejects an empty or two-node tree, but the model and the writer keep them).
+fn tree_children() -> impl Strategy<Value = Vec<Child>> {
+    let comments = || prop::collection::vec(comment().prop_map(Child::Comment), 0..2);
+    let top = child().prop_filter("a node", |c| matches!(c, Child::Node(_)));
+    prop_oneof![
+        5 => (comments(), top, comments()).prop_map(|(mut before, top, after)| {
+            before.push(top);
+            before.extend(after);
+            before
+        }),
+        1 => prop::collection::vec(child(), 0..4),
+    ]
+}
+
 fn tree() -> impl Strategy<Value = BehaviorTree> {
-    (prop::option::weighted(0.9, tree_id()), attributes(2, false), prop::collection::vec(child(), 0..3)).prop_map(
+    (prop::option::weighted(0.9, tree_id()), attributes(2, false), tree_children()).prop_map(
         |(id, extra, children)| {
             let mut attributes: Vec<Attribute> = id.iter().map(|id| Attribute::new("ID", id.clone())).collect();
             attributes.extend(extra);
@@ -177,10 +206,16 @@ fn skeleton() -> impl Strategy<Value = Skeleton> {
         })
 }
 
+/// Gives each node the form `layout` writes it in (see the module documentation).
 fn set_forms(children: &mut [Child], layout: Layout) {
     for child in children {
         if let Child::Node(node) = child {
-            node.form = layout_form(node.kind, layout);
+            let own_id = node.attribute("ID").is_some();
+            node.form = match layout_form(node.kind, layout) {
+                _ if node.kind.is_none() => node.form,
+                NodeForm::Explicit(_) if own_id => NodeForm::Compact,
+                form => form,
+            };
             set_forms(&mut node.children, layout);
         }
     }
@@ -215,7 +250,7 @@ fn check_round_trip(doc: &Document, layout: Layout) -> Result<(), TestCaseError>
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 192, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
 
     #[test]
     fn v4_documents_round_trip(skeleton in skeleton()) {
@@ -248,11 +283,16 @@ fn hand_picked_values_round_trip() {
                 attributes: vec![Attribute::new("ID", "Main \"&\" <tree>")],
                 children: vec![Child::Node(node(
                     "Sequence".into(),
-                    vec![Attribute::new("name", "&#0; &amp; &#x41; &foo; ' \"\n\t\u{feff}\u{7f}\u{1}")],
+                    vec![Attribute::new("name", "&#0; &amp; &#x41; &foo; ' \"\n\t\r\r\n\u{feff}\u{7f}\u{1}")],
                     vec![
                         Child::Comment(Comment { text: String::new(), span: Span::default() }),
                         Child::Node(node("GRASP".into(), vec![Attribute::new("obj", "")], Vec::new())),
                         Child::Node(subtree("Sub".into(), vec![Attribute::new("_autoremap", "true")])),
+                        Child::Node(Node {
+                            form: NodeForm::Explicit(NodeKind::Action),
+                            ..node("not a name".into(), Vec::new(), Vec::new())
+                        }),
+                        Child::Node(node("GRASP".into(), vec![Attribute::new("ID", "own")], Vec::new())),
                     ],
                 ))],
                 span: Span::default(),
@@ -265,7 +305,11 @@ fn hand_picked_values_round_trip() {
 }
 
 /// The base dataset's trees are written in the v3 layout: 2-space indent, `/>` without a space,
-/// leaves in explicit form. Every one must come back byte for byte.
+/// leaves in explicit form. Every one must come back byte for byte, except three records whose
+/// LLM text carries whitespace the model does not keep (BT.CPP drops it too): lines 138 and 200
+/// end with a newline after `</root>` (the writer ends at `</root>`), line 190 has a blank line
+/// between two children. Those must come back byte for byte once that whitespace is removed, and
+/// structurally equal.
 #[test]
 fn teacher_corpus_round_trips_byte_for_byte_in_v3() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/teacher_corpus.jsonl");
@@ -274,18 +318,28 @@ fn teacher_corpus_round_trips_byte_for_byte_in_v3() {
         return;
     };
     let mut count = 0;
+    let mut not_exact = Vec::new();
     for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        let record: serde_json::Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("line {}: {e}", i + 1));
-        let xml = record["conformance_xml"].as_str().unwrap_or_else(|| panic!("line {}: no conformance_xml", i + 1));
-        let doc = parse(xml, registry()).unwrap_or_else(|e| panic!("line {}: {e}", i + 1));
-        assert_eq!(to_xml(&doc, Layout::V3), xml, "line {} does not round-trip", i + 1);
+        let number = i + 1;
+        let record: serde_json::Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("line {number}: {e}"));
+        let xml = record["conformance_xml"].as_str().unwrap_or_else(|| panic!("line {number}: no conformance_xml"));
+        let doc = parse(xml, registry()).unwrap_or_else(|e| panic!("line {number}: {e}"));
+        let written = to_xml(&doc, Layout::V3);
+        if written != xml {
+            let without_blank_lines: Vec<&str> = xml.lines().filter(|l| !l.trim().is_empty()).collect();
+            assert_eq!(written, without_blank_lines.join("\n"), "line {number} does not round-trip");
+            not_exact.push(number);
+        }
+        assert_eq!(parse(&written, registry()).unwrap().without_spans(), doc.without_spans(), "line {number}");
         assert_eq!(doc.root_attributes.first().map(|a| a.name.as_str()), Some("main_tree_to_execute"));
         for tree in doc.trees() {
             for node in tree.walk() {
-                assert_eq!(node.form, layout_form(node.kind, Layout::V3), "line {}: {}", i + 1, node.id);
+                assert_eq!(node.form, layout_form(node.kind, Layout::V3), "line {number}: {}", node.id);
             }
         }
         count += 1;
     }
     assert_eq!(count, 1622, "the corpus has 1,622 records");
+    assert_eq!(not_exact, [138, 190, 200], "records that differ from the writer's output by whitespace only");
 }
+

@@ -150,7 +150,7 @@ impl Validator {
         let doc = match bt_core::xml::parse(text) {
             Ok(xml) => {
                 diagnostics.extend(strict);
-                match Document::from_xml(&xml, &self.registry) {
+                match Document::from_xml(xml, &self.registry) {
                     Ok(doc) => Some(doc),
                     Err(e) => {
                         diagnostics.push(Diagnostic::new(Code::MissingRoot, e.span(), e.to_string()).with_help("put the trees inside <root BTCPP_format=\"4\"> … </root>"));
@@ -206,6 +206,9 @@ fn locate(text: &str, diagnostics: &mut [Diagnostic]) {
 /// Keeps the first [`MAX_PER_CODE`] findings of each code and counts the rest in a closing note,
 /// so that a 100 MB tree of one repeated mistake still yields a readable report.
 fn cap(diagnostics: &mut Vec<Diagnostic>) {
+    if diagnostics.len() <= MAX_PER_CODE {
+        return;
+    }
     let mut seen: std::collections::HashMap<Code, usize> = std::collections::HashMap::new();
     let mut dropped: Vec<(Code, usize)> = Vec::new();
     diagnostics.retain(|d| {

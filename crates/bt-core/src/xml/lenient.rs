@@ -68,7 +68,17 @@ impl<'a> Parser<'a> {
 
     /// Moves past the next `terminator`, returning the text before it.
     fn until(&mut self, terminator: &str) -> Option<&'a str> {
-        let found = self.rest().find(terminator)?;
+        let rest = self.rest();
+        let first = terminator.as_bytes()[0];
+        // memchr on the first byte, then compare: faster than a substring searcher for short input.
+        let mut from = 0;
+        let found = loop {
+            let at = from + rest.as_bytes()[from..].iter().position(|&b| b == first)?;
+            if rest.as_bytes()[at..].starts_with(terminator.as_bytes()) {
+                break at;
+            }
+            from = at + 1;
+        };
         let text = &self.rest()[..found];
         self.pos += found + terminator.len();
         Some(text)

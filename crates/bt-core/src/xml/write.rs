@@ -8,6 +8,10 @@
 //! * [`Layout::V3`]: no `BTCPP_format`; leaves in explicit form (`<Action ID="GRASP" obj="cup"/>`,
 //!   `<Condition ID="IS_OPEN" …/>`, `<SubTree ID="…"/>`), controls and decorators compact, as in
 //!   the teacher corpus.
+//!
+//! In both, a node type the registry does not know keeps the form it was read in, and a compact
+//! node with an `ID` attribute of its own stays compact, so that every output reads back as the
+//! same document.
 
 use super::{XmlElement, XmlNode};
 use crate::kind::NodeKind;
@@ -114,10 +118,26 @@ fn write_children(out: &mut String, level: usize, children: &[Child], layout: La
     }
 }
 
+/// The form `node` is written in: [`layout_form`], except where that form cannot hold the node.
+///
+/// * A node type the registry does not know keeps the form it was read in: its category is
+///   unknown, and an explicit ID need not be a tag name (`<Action ID="a b"/>`, `<Action ID=""/>`).
+/// * A compact node that carries its own `ID` attribute (`<GRASP ID="x"/>`, which BT.CPP rejects)
+///   stays compact: the explicit form would write `ID` twice.
+fn node_form(node: &Node, layout: Layout) -> NodeForm {
+    if node.kind.is_none() {
+        return node.form;
+    }
+    match layout_form(node.kind, layout) {
+        NodeForm::Explicit(_) if node.form == NodeForm::Compact && node.attribute("ID").is_some() => NodeForm::Compact,
+        form => form,
+    }
+}
+
 /// Writes a node's start tag and returns the tag to close it with.
 fn open_node(out: &mut String, level: usize, node: &Node, layout: Layout) -> String {
     indent(out, level);
-    let form = layout_form(node.kind, layout);
+    let form = node_form(node, layout);
     let (tag, mut attributes) = match form {
         NodeForm::Compact => (node.id.clone(), Vec::new()),
         NodeForm::Explicit(kind) => (kind.explicit_tag().to_owned(), vec![Attribute::new("ID", node.id.clone())]),
@@ -159,6 +179,7 @@ fn escape(value: &str) -> String {
             '>' => out.push_str("&gt;"),
             '"' => out.push_str("&quot;"),
             '\n' => out.push_str("&#10;"),
+            '\r' => out.push_str("&#13;"),
             '\t' => out.push_str("&#9;"),
             _ => out.push(c),
         }
@@ -205,5 +226,46 @@ mod tests {
     #[test]
     fn values_are_escaped() {
         assert_eq!(escape("a<b & \"c\"\nd"), "a&lt;b &amp; &quot;c&quot;&#10;d");
+        // A raw `\r` would come back as `\n` (tinyxml2 normalises newlines in values).
+        assert_eq!(escape("a\rb"), "a&#13;b");
+    }
+
+    /// Writes `text` in both layouts and checks that the output reads back and writes identically.
+    fn assert_round_trips(text: &str) -> [String; 2] {
+        let registry = Registry::pal_v1();
+        let doc = parse(text, &registry).unwrap();
+        [Layout::V4, Layout::V3].map(|layout| {
+            let first = to_xml(&doc, layout);
+            let again = parse(&first, &registry).unwrap_or_else(|e| panic!("{layout:?}: {e}\n{first}"));
+            assert_eq!(to_xml(&again, layout), first, "{layout:?}");
+            first
+        })
+    }
+
+    #[test]
+    fn a_carriage_return_reference_survives_a_round_trip() {
+        let [v4, _] = assert_round_trips("<root><BehaviorTree><A x=\"1&#13;2\"/></BehaviorTree></root>");
+        assert!(v4.contains("x=\"1&#13;2\""), "{v4}");
+    }
+
+    #[test]
+    fn a_compact_node_with_an_id_attribute_stays_compact() {
+        // Found by fuzzing: the v3 layout wrote `<Action ID="GRASP" ID="GRASP" …/>`.
+        let [v4, v3] = assert_round_trips(
+            "<root><BehaviorTree ID=\"MainTree\"><GRASP ID=\"GRASP\" obj=\"cup\"/></BehaviorTree></root>",
+        );
+        assert!(v4.contains("<GRASP ID=\"GRASP\" obj=\"cup\"/>"), "{v4}");
+        assert!(v3.contains("<GRASP ID=\"GRASP\" obj=\"cup\"/>"), "{v3}");
+    }
+
+    #[test]
+    fn an_unknown_explicit_node_keeps_its_form() {
+        // A compact `<a b/>` or `</>` would not parse.
+        let [v4, v3] = assert_round_trips(
+            "<root><BehaviorTree><Action ID=\"a b\"/><Condition ID=\"\"/><Control ID=\"Mine\"/></BehaviorTree></root>",
+        );
+        for text in [v4, v3] {
+            assert!(text.contains("<Action ID=\"a b\"/>\n    <Condition ID=\"\"/>\n    <Control ID=\"Mine\"/>"), "{text}");
+        }
     }
 }

@@ -21,8 +21,8 @@ pub fn check(doc: &Document, registry: &Registry, options: &Options, out: &mut V
 
 fn check_node(node: &Node, registry: &Registry, options: &Options, out: &mut Vec<Diagnostic>) {
     let Some(kind) = node.kind else { return };
-    if let NodeForm::Explicit(written) = node.form {
-        if written != kind && written != NodeKind::SubTree {
+    if let NodeForm::Explicit(written) = node.form
+        && written != kind && written != NodeKind::SubTree {
             out.push(
                 Diagnostic::new(
                     Code::CategoryMismatch,
@@ -32,7 +32,6 @@ fn check_node(node: &Node, registry: &Registry, options: &Options, out: &mut Vec
                 .with_help(format!("write <{} ID=\"{}\" …>", kind.explicit_tag(), node.id)),
             );
         }
-    }
     if !matches!(kind, NodeKind::Action | NodeKind::Condition) {
         return;
     }

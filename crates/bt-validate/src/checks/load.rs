@@ -22,7 +22,9 @@ const EXTRA_NODE_BUDGET: usize = 1_000_000;
 
 /// Whether BT.CPP treats `name` as a port (first character an ASCII letter, not reserved).
 pub fn is_port_candidate(name: &str) -> bool {
-    name.chars().next().is_some_and(|c| c.is_ascii_alphabetic()) && !RESERVED_ATTRIBUTES.contains(&name)
+    // Of the reserved names only `name` and `ID` start with a letter.
+    debug_assert!(RESERVED_ATTRIBUTES.iter().all(|r| r.starts_with('_') || *r == "name" || *r == "ID"));
+    name.as_bytes().first().is_some_and(u8::is_ascii_alphabetic) && name != "name" && name != "ID"
 }
 
 /// The conversion check's notion of a blackboard reference: `{…}`, at least 3 characters, no trimming.
@@ -285,7 +287,8 @@ impl<'d> Loader<'_, 'd> {
             let Some(parent) = s.parent else { return (scope, key) };
             if let Some(mapped) = s.remap.get(&key) {
                 key = mapped.clone();
-            } else if !(s.autoremap && !key.starts_with('_')) {
+            } else if !s.autoremap || key.starts_with('_') {
+                // Not remapped, and autoremapping skips private `_` keys: the entry is local.
                 return (scope, key);
             }
             scope = parent;
@@ -388,12 +391,11 @@ pub fn node_checks(node: &Node, registry: &Registry, out: &mut Vec<Diagnostic>) 
         }
     }
     for hook in SCRIPT_HOOKS {
-        if let Some(a) = node.attributes.iter().find(|a| a.name == hook) {
-            if let Err(reason) = script::check(&a.value) {
+        if let Some(a) = node.attributes.iter().find(|a| a.name.starts_with('_') && a.name == hook)
+            && let Err(reason) = script::check(&a.value) {
                 out.push(Diagnostic::new(Code::Script, a.value_span, format!("Error in the script \"{}\" of {hook}: {reason}", a.value)));
                 return false;
             }
-        }
     }
     true
 }

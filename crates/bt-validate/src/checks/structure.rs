@@ -70,11 +70,10 @@ pub fn check<'a>(doc: &'a Document, registry: &Registry, out: &mut Vec<Diagnosti
     }
     if !models.is_empty() {
         for item in &doc.items {
-            if let RootItem::Other(e) = item {
-                if NodeKind::from_explicit_tag(&e.name).is_some() && e.attribute("ID").is_none_or(str::is_empty) {
+            if let RootItem::Other(e) = item
+                && NodeKind::from_explicit_tag(&e.name).is_some() && e.attribute("ID").is_none_or(str::is_empty) {
                     out.push(Diagnostic::new(Code::MissingId, e.span, format!("The tag <{}> must have the attribute [ID]", e.name)));
                 }
-            }
         }
     }
     let walk = Walker { registry, root_children: doc.items.iter().filter(|i| !matches!(i, RootItem::Comment(_))).count() };

@@ -22,8 +22,8 @@ pub fn node_warnings(node: &Node, manifest: &NodeManifest, out: &mut Vec<Diagnos
         }
     }
     let children = node.nodes().count();
-    if let Some(range) = &manifest.tick_children {
-        if !range.contains(&children) {
+    if let Some(range) = &manifest.tick_children
+        && !range.contains(&children) {
             let wanted = if range.start() == range.end() { range.start().to_string() } else { format!("{} to {}", range.start(), range.end()) };
             out.push(Diagnostic::new(
                 Code::TickChildCount,
@@ -31,7 +31,6 @@ pub fn node_warnings(node: &Node, manifest: &NodeManifest, out: &mut Vec<Diagnos
                 format!("{} must have {wanted} children (it has {children}); it fails at its first tick", node.id),
             ));
         }
-    }
     for (port, limit_name) in [("success_count", "Parallel"), ("failure_count", "Parallel"), ("max_failures", "ParallelAll")] {
         if node.id != limit_name {
             continue;
@@ -46,13 +45,12 @@ pub fn node_warnings(node: &Node, manifest: &NodeManifest, out: &mut Vec<Diagnos
         }
     }
     for port in manifest.ports.iter().filter(|p| p.ty == PortType::NodeStatus) {
-        if let Some(value) = node.attribute(&port.name) {
-            if !value.starts_with('{') && !convert::node_status(value) {
+        if let Some(value) = node.attribute(&port.name)
+            && !value.starts_with('{') && !convert::node_status(value) {
                 out.push(
                     Diagnostic::new(Code::TickBadValue, node.span, format!("{}=\"{value}\" is not a NodeStatus; {} fails at its first tick", port.name, node.id))
                         .with_help("use SUCCESS, FAILURE, RUNNING, IDLE or SKIPPED"),
                 );
             }
-        }
     }
 }

@@ -64,11 +64,10 @@ fn bt_validate_agrees_with_live_btcpp() {
     let (mut loads, mut fails) = (0, 0);
     for ((id, xml), (oracle_id, oracle_loads, oracle_family)) in cases.iter().zip(&verdicts) {
         assert_eq!(id, oracle_id);
-        if let Some(golden) = committed.get(id) {
-            if *golden != (*oracle_loads, oracle_family.clone()) {
+        if let Some(golden) = committed.get(id)
+            && *golden != (*oracle_loads, oracle_family.clone()) {
                 wrong.push(format!("{id}: the committed golden {golden:?} is stale; the oracle says {oracle_loads} {oracle_family:?}"));
             }
-        }
         let report = validator.validate(xml);
         if report.btcpp_valid != *oracle_loads || (!oracle_loads && family(&report) != oracle_family.as_deref()) {
             wrong.push(format!("{id}: bt-validate {} {:?}, BT.CPP {oracle_loads} {oracle_family:?}", report.btcpp_valid, family(&report)));
