@@ -9,7 +9,7 @@ const PREDEFINED: [(&str, char); 5] =
 
 /// Decodes `raw` as tinyxml2 decodes an attribute value or a text node.
 pub(crate) fn decode(raw: &str) -> String {
-    if !raw.contains(['&', '\r']) {
+    if memchr::memchr2(b'&', b'\r', raw.as_bytes()).is_none() {
         return raw.to_owned();
     }
     let mut out = String::with_capacity(raw.len());

@@ -13,7 +13,7 @@ pub const MAX_ELEMENT_DEPTH: usize = 500;
 
 /// Parses `text` as tinyxml2 does. Parsing stops at the first NUL byte, as tinyxml2 reads a C string.
 pub fn parse(text: &str) -> Result<XmlDocument, XmlError> {
-    let parsed_len = text.find('\0').unwrap_or(text.len());
+    let parsed_len = memchr::memchr(0, text.as_bytes()).unwrap_or(text.len());
     let mut parser = Parser { src: &text[..parsed_len], pos: 0 };
     let nodes = parser.document()?;
     Ok(XmlDocument { nodes, parsed_len })
@@ -47,6 +47,20 @@ fn is_name_char(b: u8) -> bool {
     is_name_start(b) || b.is_ascii_digit() || b == b'.' || b == b'-'
 }
 
+/// The first occurrence of `needle` in `haystack`: memchr on its first byte, then a comparison
+/// (cheaper than building a substring searcher for the short terminators used here).
+pub(crate) fn find(haystack: &[u8], needle: &[u8]) -> Option<usize> {
+    let (&first, tail) = needle.split_first()?;
+    let mut from = 0;
+    loop {
+        let at = from + memchr::memchr(first, &haystack[from..])?;
+        if haystack[at + 1..].starts_with(tail) {
+            return Some(at);
+        }
+        from = at + 1;
+    }
+}
+
 fn error(kind: XmlErrorKind, message: impl Into<String>, span: Span) -> XmlError {
     XmlError { kind, message: message.into(), span }
 }
@@ -69,17 +83,8 @@ impl<'a> Parser<'a> {
     /// Moves past the next `terminator`, returning the text before it.
     fn until(&mut self, terminator: &str) -> Option<&'a str> {
         let rest = self.rest();
-        let first = terminator.as_bytes()[0];
-        // memchr on the first byte, then compare: faster than a substring searcher for short input.
-        let mut from = 0;
-        let found = loop {
-            let at = from + rest.as_bytes()[from..].iter().position(|&b| b == first)?;
-            if rest.as_bytes()[at..].starts_with(terminator.as_bytes()) {
-                break at;
-            }
-            from = at + 1;
-        };
-        let text = &self.rest()[..found];
+        let found = find(rest.as_bytes(), terminator.as_bytes())?;
+        let text = &rest[..found];
         self.pos += found + terminator.len();
         Some(text)
     }
@@ -194,7 +199,7 @@ impl<'a> Parser<'a> {
                 }
             } else {
                 // Text runs to the next '<'; with none left, tinyxml2 fails.
-                let Some(lt) = rest.find('<') else {
+                let Some(lt) = memchr::memchr(b'<', rest.as_bytes()) else {
                     return Err(error(
                         XmlErrorKind::ParsingText,
                         "text after the last element",

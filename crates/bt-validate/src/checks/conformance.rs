@@ -8,7 +8,8 @@ use crate::diagnostic::Diagnostic;
 use crate::suggest;
 use crate::Options;
 use bt_core::tree::{Document, Node, NodeForm};
-use bt_core::{NodeKind, Registry};
+use bt_core::manifest::Requirement;
+use bt_core::{NodeKind, PortType, Registry};
 
 /// Checks every node of every tree.
 pub fn check(doc: &Document, registry: &Registry, options: &Options, out: &mut Vec<Diagnostic>) {
@@ -35,8 +36,9 @@ fn check_node(node: &Node, registry: &Registry, options: &Options, out: &mut Vec
     if !matches!(kind, NodeKind::Action | NodeKind::Condition) {
         return;
     }
-    let library = registry.library();
-    let Some(spec) = library.get(&node.id) else {
+    // Library nodes' manifests carry their parameters as ports and their required parameters as
+    // `Requirement::AtTick`.
+    let Some(manifest) = registry.get(&node.id).filter(|m| !m.builtin) else {
         out.push(
             Diagnostic::new(Code::NotAllowed, node.id_span, format!("{} is a BehaviorTree.CPP builtin, not a robot primitive", node.id))
                 .with_help("use only the primitives of the library"),
@@ -56,24 +58,23 @@ fn check_node(node: &Node, registry: &Registry, options: &Options, out: &mut Vec
             format!("{} is not among the allowed {noun} [{}]", node.id, list.join(", ")),
         ));
     }
-    for required in &spec.required {
-        if node.attribute(required).is_none() {
+    for port in manifest.ports.iter().filter(|p| p.required == Requirement::AtTick) {
+        if node.attribute(&port.name).is_none() {
             out.push(
-                Diagnostic::new(Code::MissingParam, node.span, format!("{} lacks its required parameter '{required}'", node.id))
-                    .with_help(format!("add {required}=\"…\"")),
+                Diagnostic::new(Code::MissingParam, node.span, format!("{} lacks its required parameter '{}'", node.id, port.name))
+                    .with_help(format!("add {}=\"…\"", port.name)),
             );
         }
     }
     for attribute in node.attributes.iter().filter(|a| a.name != "name") {
-        match spec.params.get(&attribute.name) {
+        match manifest.port(&attribute.name) {
             None => {
-                let manifest = registry.get(&node.id).expect("library nodes are registered");
                 out.push(
                     Diagnostic::new(Code::UnknownParam, attribute.name_span, format!("{} has no parameter '{}'", node.id, attribute.name))
                         .with_help(suggest::undeclared_port(&attribute.name, manifest)),
                 );
             }
-            Some(ty) if ty == "string" && attribute.value.trim().is_empty() => {
+            Some(port) if port.ty == PortType::String && attribute.value.trim().is_empty() => {
                 out.push(Diagnostic::new(Code::EmptyParam, attribute.value_span, format!("{}'s parameter '{}' is empty", node.id, attribute.name)));
             }
             Some(_) => {}

@@ -74,21 +74,14 @@ pub fn check(doc: &Document, registry: &Registry, registered: &Registered<'_>, o
             return;
         }
     };
-    let document_nodes: usize = doc.trees().map(|t| t.walk().count()).sum();
-    let mut loader = Loader {
-        registry,
-        registered,
-        out,
-        scopes: vec![Scope::new(main.0.clone(), None)],
-        reached: HashSet::from([main.0.clone()]),
-        budget: document_nodes + EXTRA_NODE_BUDGET,
-    };
-    if loader.instantiate(main.1).is_err() {
+    let mut loader = Loader { doc, registry, registered, out, scopes: vec![Scope::new(main.0.clone(), None)], budget: None };
+    if loader.instantiate(main.1).is_err() || registered.trees.len() == 1 {
         return;
     }
     // Unused trees: BT.CPP never instantiates them, so their problems are only warnings.
+    let reached: HashSet<&str> = loader.scopes.iter().map(|s| s.tree.as_str()).collect();
     for (name, tree) in &registered.trees {
-        if !loader.reached.contains(name) {
+        if !reached.contains(name.as_str()) {
             for node in tree.walk() {
                 let mut problems = Vec::new();
                 node_checks(node, registry, &mut problems);
@@ -120,12 +113,14 @@ impl Scope {
 struct Stop;
 
 struct Loader<'a, 'd> {
+    doc: &'a Document,
     registry: &'a Registry,
     registered: &'a Registered<'d>,
     out: &'a mut Vec<Diagnostic>,
     scopes: Vec<Scope>,
-    reached: HashSet<String>,
-    budget: usize,
+    /// Nodes left to instantiate; set when the first SubTree is expanded (before that, every node
+    /// instantiated is one of the document's own).
+    budget: Option<usize>,
 }
 
 impl<'d> Loader<'_, 'd> {
@@ -134,19 +129,25 @@ impl<'d> Loader<'_, 'd> {
     fn instantiate(&mut self, tree: &'d BehaviorTree) -> Result<(), Stop> {
         let mut stack: Vec<(&'d Node, usize)> = tree.top().map(|n| (n, 0)).into_iter().collect();
         while let Some((node, scope)) = stack.pop() {
-            if self.budget == 0 {
-                self.out.push(Diagnostic::new(
-                    Code::TooLarge,
-                    node.span,
-                    format!("expanding the SubTrees creates more than {EXTRA_NODE_BUDGET} extra nodes; refusing to continue"),
-                ));
-                return Err(Stop);
+            if let Some(budget) = &mut self.budget {
+                if *budget == 0 {
+                    self.out.push(Diagnostic::new(
+                        Code::TooLarge,
+                        node.span,
+                        format!("expanding the SubTrees creates more than {EXTRA_NODE_BUDGET} extra nodes; refusing to continue"),
+                    ));
+                    return Err(Stop);
+                }
+                *budget -= 1;
             }
-            self.budget -= 1;
             if !node_checks(node, self.registry, self.out) {
                 return Err(Stop);
             }
             if node.form == NodeForm::Explicit(NodeKind::SubTree) {
+                if self.budget.is_none() {
+                    let document_nodes: usize = self.doc.trees().map(|t| t.walk().count()).sum();
+                    self.budget = Some(document_nodes + EXTRA_NODE_BUDGET);
+                }
                 let (target, child_scope) = self.subtree(node, scope)?;
                 if let Some(top) = target.top() {
                     stack.push((top, child_scope));
@@ -243,7 +244,6 @@ impl<'d> Loader<'_, 'd> {
             }
         }
         self.scopes.push(scope);
-        self.reached.insert(node.id.clone());
         Ok((target, self.scopes.len() - 1))
     }
 

@@ -60,7 +60,7 @@ pub fn simple_subset_is_well_formed(text: &str) -> bool {
                 if !b[i..].starts_with(b"<!--") {
                     return false;
                 }
-                let Some(len) = text[i + 4..].find("--") else { return false };
+                let Some(len) = find(&b[i + 4..], b"--") else { return false };
                 // The first `--` must be the end of the comment.
                 if b.get(i + 4 + len + 2) != Some(&b'>') {
                     return false;
@@ -115,7 +115,7 @@ pub fn simple_subset_is_well_formed(text: &str) -> bool {
                             }
                             let q = skip_space(b, eq + 1);
                             let Some(&quote) = b.get(q).filter(|&&c| c == b'"' || c == b'\'') else { return false };
-                            let Some(len) = b[q + 1..].iter().position(|&c| c == quote) else { return false };
+                            let Some(len) = memchr::memchr(quote, &b[q + 1..]) else { return false };
                             let value = &b[q + 1..q + 1 + len];
                             if value.contains(&b'<') || !valid_text(value, true) {
                                 return false;
@@ -135,8 +135,20 @@ pub fn simple_subset_is_well_formed(text: &str) -> bool {
     open.is_empty() && roots == 1
 }
 
+/// The first occurrence of a short `needle` (memchr on its first byte, then compare).
+fn find(haystack: &[u8], needle: &[u8]) -> Option<usize> {
+    let mut from = 0;
+    loop {
+        let at = from + memchr::memchr(needle[0], &haystack[from..])?;
+        if haystack[at..].starts_with(needle) {
+            return Some(at);
+        }
+        from = at + 1;
+    }
+}
+
 fn memchr_lt(b: &[u8], from: usize) -> usize {
-    b[from..].iter().position(|&c| c == b'<').map_or(b.len(), |p| from + p)
+    memchr::memchr(b'<', &b[from..]).map_or(b.len(), |p| from + p)
 }
 
 fn skip_space(b: &[u8], mut i: usize) -> usize {
@@ -169,12 +181,12 @@ fn valid_text(t: &[u8], inside: bool) -> bool {
     if t.iter().all(plain) {
         return true;
     }
-    if !valid_chars(t) || t.windows(3).any(|w| w == b"]]>") {
+    if !valid_chars(t) || find(t, b"]]>").is_some() {
         return false;
     }
     let mut rest = t;
-    while let Some(amp) = rest.iter().position(|&c| c == b'&') {
-        let Some(semi) = rest[amp..].iter().position(|&c| c == b';') else { return false };
+    while let Some(amp) = memchr::memchr(b'&', rest) {
+        let Some(semi) = memchr::memchr(b';', &rest[amp..]) else { return false };
         if !valid_reference(&rest[amp + 1..amp + semi]) {
             return false;
         }
