@@ -3,7 +3,7 @@
 //! tree is loaded by the real library, and bt-validate must agree on each verdict and error family.
 //! Without the variable the test says so and checks only the committed goldens (oracle.rs).
 
-use crate::util::{family, goldens, jsonl, shared_data, validator, workspace};
+use crate::util::{family, fixtures, goldens, jsonl, shared_data, validator, workspace};
 use serde_json::{Value, json};
 use std::io::Write;
 use std::process::{Command, Stdio};
@@ -43,7 +43,7 @@ fn bt_validate_agrees_with_live_btcpp() {
         eprintln!("SKIPPED: set BT_ORACLE_PYTHON to a Python with behaviortreepy==0.1.4 to cross-check against BT.CPP 4.8.2");
         return;
     };
-    let fixtures = workspace().join("crates/bt-validate/tests/fixtures");
+    let fixtures = fixtures();
     let mut cases: Vec<(String, String)> = Vec::new();
     let mut committed = std::collections::HashMap::new();
     for file in ["cases.jsonl", "calibration_oracle.jsonl"] {

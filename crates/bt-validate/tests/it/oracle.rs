@@ -1,9 +1,9 @@
 //! Agreement with BehaviorTree.CPP on the hand-written case corpus and the calibration corpus.
 
-use crate::util::{disagreements, goldens, workspace};
+use crate::util::{disagreements, fixtures, goldens};
 
 fn fixture(name: &str) -> std::path::PathBuf {
-    workspace().join("crates/bt-validate/tests/fixtures").join(name)
+    fixtures().join(name)
 }
 
 #[test]

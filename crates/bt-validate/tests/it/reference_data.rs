@@ -1,7 +1,7 @@
 //! The reference system's data: every teacher tree loads, and the extraction of the calibration
 //! outputs matches the oracle goldens' inputs.
 
-use crate::util::{goldens, jsonl, shared_data, validator, workspace};
+use crate::util::{fixtures, goldens, jsonl, shared_data};
 use bt_core::extract::extract_tree;
 use bt_validate::Options;
 use std::collections::{BTreeSet, HashMap};
@@ -45,7 +45,7 @@ fn calibration_extraction_matches_the_oracle_inputs() {
     let Some(path) = shared_data("b1k_calibration.jsonl") else { return };
     let records = jsonl(&path);
     let golden: HashMap<String, String> =
-        goldens(&workspace().join("crates/bt-validate/tests/fixtures/calibration_oracle.jsonl"))
+        goldens(&fixtures().join("calibration_oracle.jsonl"))
             .into_iter()
             .map(|g| (g.id, g.xml))
             .collect();
@@ -65,5 +65,4 @@ fn calibration_extraction_matches_the_oracle_inputs() {
         }
     }
     assert!(compared >= 95, "only {compared} extractions compared");
-    let _ = validator();
 }

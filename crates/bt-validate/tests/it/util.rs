@@ -9,6 +9,11 @@ pub fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
+/// The committed oracle goldens.
+pub fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
+}
+
 /// `../shared/data/<name>`, or `None` (with a message) when the checkout has no shared data.
 pub fn shared_data(name: &str) -> Option<PathBuf> {
     let path = workspace().join("../shared/data").join(name);
