@@ -76,7 +76,6 @@ codes! {
     NotWellFormed = "X001", "not-well-formed", "xml", Warning, Xml, "The text is not well-formed XML 1.0, although BT.CPP's parser (tinyxml2) accepts it.";
     InvalidUtf8 = "X002", "invalid-utf8", "xml", Warning, Xml, "The input is not valid UTF-8.";
     XmlParse = "E001", "xml-parse", "xml-parse", Error, Btcpp, "tinyxml2, and so BT.CPP, cannot parse the XML.";
-    NoTree = "E022", "no-tree", "xml-parse", Error, Btcpp, "A model output that contains no tree (no <root> and no <BehaviorTree>).";
     MissingRoot = "E002", "missing-root", "xml-parse", Error, Btcpp, "The document has no element at all.";
     RootName = "E003", "root-name", "root-name", Error, Btcpp, "The first element is not called <root>.";
     Include = "E004", "include", "include", Error, Btcpp, "<include> loads other files; generated trees must be self-contained.";
@@ -94,15 +93,16 @@ codes! {
     MissingLoadPort = "E016", "missing-script-port", "script", Error, Btcpp, "The script port a node's constructor requires at load (Script.code, Precondition.if).";
     SubtreeModel = "E017", "subtree-model", "subtree-model", Error, Btcpp, "A <TreeNodesModel> SubTree entry is malformed or its mandatory port is not remapped.";
     SubtreeCycle = "E018", "subtree-cycle", "subtree-cycle", Error, Btcpp, "A tree reaches itself through SubTrees (BT.CPP 4.8.2 crashes).";
+    TooLarge = "E019", "too-large", "other", Error, Btcpp, "Expanding the SubTrees would create more nodes than the validator's limit.";
     MissingEntryPort = "E020", "missing-entry-port", "other", Error, Btcpp, "The `entry` port WasEntryUpdated, SkipUnlessUpdated and WaitValueUpdate require at load.";
     ModelWithoutId = "E021", "model-without-id", "other", Error, Btcpp, "A <TreeNodesModel> <SubTree> entry without ID (BT.CPP 4.8.2 fails with an internal error).";
-    TooLarge = "E019", "too-large", "other", Error, Btcpp, "Expanding the SubTrees would create more nodes than the validator's limit.";
+    NoTree = "E022", "no-tree", "xml-parse", Error, Btcpp, "A model output that contains no tree (no <root> and no <BehaviorTree>).";
     MissingFormat = "W001", "missing-format", "warning", Info, Btcpp, "<root> lacks BTCPP_format=\"4\"; BT.CPP prints a warning and loads.";
     DuplicateTree = "W002", "duplicate-tree", "warning", Warning, Btcpp, "Two <BehaviorTree>s share an ID; the later one silently replaces the earlier.";
     TickMissingPort = "W003", "tick-missing-port", "warning", Warning, Btcpp, "Loads, but fails at the first tick: a required port is missing.";
     TickChildCount = "W004", "tick-child-count", "warning", Warning, Btcpp, "Loads, but fails at the first tick: wrong number of children.";
     TickBadValue = "W005", "tick-bad-value", "warning", Warning, Btcpp, "Loads, but fails at the first tick: a NodeStatus value is not a status name.";
-    IgnoredAttribute = "W006", "ignored-attribute", "warning", Warning, Btcpp, "An attribute BT.CPP 4 ignores silently (v3's __shared_blackboard, names not starting with a letter).";
+    IgnoredAttribute = "W006", "ignored-attribute", "warning", Warning, Btcpp, "v3's __shared_blackboard, which BT.CPP 4 ignores silently (no blackboard is shared).";
     UnusedTree = "W007", "unused-tree", "warning", Warning, Btcpp, "A problem in a tree the main tree never reaches; BT.CPP does not check it at load.";
     NotAllowed = "C001", "not-allowed", "conformance", Error, Conformance, "A leaf that is not one of the allowed primitives.";
     MissingParam = "C002", "missing-param", "conformance", Error, Conformance, "A required parameter of a primitive is absent.";

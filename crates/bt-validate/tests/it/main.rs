@@ -3,6 +3,7 @@
 //! hostile input.
 
 mod oracle;
+mod rules;
 mod reference_data;
 mod hostile;
 mod live_oracle;

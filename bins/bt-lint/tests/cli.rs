@@ -1,0 +1,125 @@
+//! bt-lint as a user runs it: exit codes, output shapes, bad input.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::{Command, Output, Stdio};
+
+fn bt_lint(args: &[&str], stdin: &str) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_bt-lint"))
+        .args(args)
+        .current_dir(root())
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("bt-lint runs");
+    child.stdin.take().unwrap().write_all(stdin.as_bytes()).unwrap();
+    child.wait_with_output().unwrap()
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+#[test]
+fn clean_examples_exit_zero() {
+    let out = bt_lint(&["data/examples/pick_green_bottle.xml", "data/examples/place_with_retry_v4.xml"], "");
+    assert_eq!(out.status.code(), Some(0), "{}", stdout(&out));
+    assert!(stdout(&out).contains("2 input(s): 2 load in BehaviorTree.CPP and conform, 0 do not"));
+}
+
+#[test]
+fn a_broken_model_answer_gets_rustc_style_diagnostics_and_exit_one() {
+    let out = bt_lint(&["--color", "never", "data/examples/model_output_broken.txt"], "");
+    assert_eq!(out.status.code(), Some(1));
+    let text = stdout(&out);
+    assert!(text.contains("error[E009]: Node not recognized: GRAB"), "{text}");
+    assert!(text.contains("--> data/examples/model_output_broken.txt:13:19"), "{text}");
+    assert!(text.contains("help: did you mean GRASP?"), "{text}");
+    assert!(text.contains("help: PLACE_ON_TOP takes obj"), "{text}");
+}
+
+#[test]
+fn json_output_has_one_object_per_input() {
+    let out = bt_lint(&["--json", "data/examples/pick_green_bottle.xml", "data/examples/model_output_broken.txt"], "");
+    assert_eq!(out.status.code(), Some(1));
+    let lines: Vec<serde_json::Value> = stdout(&out).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[0]["id"], "data/examples/pick_green_bottle.xml");
+    assert_eq!(lines[0]["btcpp_valid"], true);
+    assert_eq!(lines[1]["conformant"], false);
+    let first_error = lines[1]["diagnostics"].as_array().unwrap().iter().find(|d| d["severity"] == "error").unwrap();
+    for key in ["code", "severity", "message", "line", "column"] {
+        assert!(first_error.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(first_error["code"], "E009");
+    assert_eq!(first_error["line"], 13);
+}
+
+#[test]
+fn jsonl_input_reports_bad_lines_and_scores_the_rest() {
+    let input = concat!(
+        r#"{"id":"good","xml":"<root BTCPP_format=\"4\"><BehaviorTree><GRASP obj=\"cup\"/></BehaviorTree></root>"}"#,
+        "\n{not json}\n",
+        r#"{"id":"noxml"}"#,
+        "\n",
+        r#"{"id":"bad","xml":"<root><Sequence/></root>"}"#,
+        "\n"
+    );
+    let out = bt_lint(&["--jsonl", "--json"], input);
+    assert_eq!(out.status.code(), Some(2), "malformed lines are input errors");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("<stdin>:2: malformed JSON line"), "{stderr}");
+    assert!(stderr.contains("<stdin>:3: the line has no string field \"xml\""), "{stderr}");
+    let ids: Vec<String> = stdout(&out)
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["id"].as_str().unwrap().to_owned())
+        .collect();
+    assert_eq!(ids, ["good", "bad"]);
+}
+
+#[test]
+fn allowed_list_and_custom_library_are_honoured() {
+    let out = bt_lint(&["--allowed", "NAVIGATE_TO", "data/examples/pick_green_bottle.xml"], "");
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stdout(&out).contains("GRASP is not among the allowed actions [NAVIGATE_TO]"));
+    let out = bt_lint(&["--allowed", "FLY", "-"], "<root/>");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--allowed names 'FLY'"));
+
+    let dir = std::env::temp_dir().join(format!("bt-lint-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let library = dir.join("lib.json");
+    std::fs::write(&library, r#"{"primitives":{"FLY":{"params":{"to":"string"},"required":["to"]}}}"#).unwrap();
+    let out = bt_lint(
+        &["--library", library.to_str().unwrap(), "-"],
+        "<root BTCPP_format=\"4\"><BehaviorTree><FLY to=\"moon\"/></BehaviorTree></root>",
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stdout(&out));
+    std::fs::write(&library, "{ broken").unwrap();
+    let out = bt_lint(&["--library", library.to_str().unwrap(), "-"], "<root/>");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("malformed primitive library"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn unreadable_files_are_reported_and_the_others_still_linted() {
+    let out = bt_lint(&["does/not/exist.xml", "data/examples/pick_green_bottle.xml"], "");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read does/not/exist.xml"));
+    assert!(stdout(&out).contains("pick_green_bottle.xml: xml_valid yes, btcpp_valid yes, conformant yes"));
+}
+
+#[test]
+fn rules_and_help_are_available() {
+    let out = bt_lint(&["--rules"], "");
+    assert_eq!(out.status.code(), Some(0));
+    assert!(stdout(&out).contains("E012  undeclared-port"));
+    let out = bt_lint(&["--help"], "");
+    assert!(stdout(&out).contains("Exit status: 0 when every input is btcpp_valid and conformant"));
+}
