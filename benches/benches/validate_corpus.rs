@@ -31,6 +31,20 @@ fn validate_corpus(c: &mut Criterion) {
     group.bench_function(&name, |b| {
         b.iter(|| trees.iter().filter(|t| validator.validate(t).btcpp_valid).count());
     });
+    // The validator is shared by reference across threads: every core works on its own share.
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    group.bench_function(format!("{name}/{threads}_threads"), |b| {
+        b.iter(|| {
+            let chunk = trees.len().div_ceil(threads);
+            std::thread::scope(|s| {
+                let handles: Vec<_> = trees
+                    .chunks(chunk)
+                    .map(|part| s.spawn(|| part.iter().filter(|t| validator.validate(t).btcpp_valid).count()))
+                    .collect();
+                handles.into_iter().map(|h| h.join().expect("no panic")).sum::<usize>()
+            })
+        });
+    });
     let registry = bt_core::Registry::pal_v1();
     group.bench_function(format!("{name}/parse_only"), |b| {
         b.iter(|| trees.iter().filter(|t| bt_core::parse(t, &registry).is_ok()).count());

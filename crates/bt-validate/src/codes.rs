@@ -1,6 +1,9 @@
 //! The diagnostic codes: one table of code, name, family, default severity and the verdict it
 //! affects. **Invariant:** a published code keeps its meaning; new rules get new codes.
 
+// The summaries double as doc comments and mention tags such as <root> in plain text.
+#![allow(rustdoc::invalid_html_tags)]
+
 use serde::Serialize;
 
 /// How bad a finding is.

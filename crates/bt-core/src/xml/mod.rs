@@ -4,7 +4,7 @@
 //! `<` inside an attribute value, undefined entities and more are accepted). [`parse`] reproduces
 //! tinyxml2 11's acceptance rules exactly so that the BT-CPP verdict can agree with the real library;
 //! strict XML 1.0 well-formedness is a separate check (bt-validate). Every element and attribute keeps
-//! its byte span in the input. [`write`] serialises the typed tree model back to XML.
+//! its byte span in the input. [`mod@write`] serialises the typed tree model back to XML.
 
 mod entities;
 mod lenient;
