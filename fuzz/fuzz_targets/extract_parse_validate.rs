@@ -1,16 +1,16 @@
 //! Arbitrary bytes through everything a user's input meets: the validator on raw bytes, tree
 //! extraction from model text and validation of what it finds, and the typed-model round trip.
 //!
-//! Beyond "no panic", one property is asserted: whatever `bt_core::tree::parse` accepts, writing it
-//! (in either layout) gives a text that parses again and writes back identically
-//! (write → parse → write is idempotent).
+//! Beyond "no panic", two properties are asserted: whatever `bt_core::tree::parse` accepts, writing
+//! it (in either layout) gives a text that parses again and writes back identically (write → parse
+//! → write is idempotent); and whatever the strict-XML fast path vouches for, roxmltree accepts.
 
 #![no_main]
 
+use bt_core::Registry;
 use bt_core::extract::extract_tree;
 use bt_core::tree::parse;
 use bt_core::xml::write::{Layout, to_xml};
-use bt_core::Registry;
 use bt_validate::{Options, Validator};
 use libfuzzer_sys::fuzz_target;
 use std::sync::OnceLock;
@@ -39,6 +39,9 @@ fuzz_target!(|data: &[u8]| {
     let _ = validator.validate_bytes(data);
     let Ok(text) = std::str::from_utf8(data) else { return };
     let _ = validator.validate_model_output(text);
+    if bt_validate::checks::strict::simple_subset_is_well_formed(text) {
+        assert!(bt_validate::checks::strict::full_check(text).is_none(), "the fast path accepted malformed XML: {text:?}");
+    }
     round_trip(text);
     if let Ok(tree) = extract_tree(text) {
         let _ = validator.validate(&tree.xml);

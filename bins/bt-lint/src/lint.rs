@@ -45,9 +45,10 @@ pub fn run(args: &Args) -> Result<Status> {
         allowed_conditions: args.allowed_conditions.as_ref().map(|a| a.iter().map(|s| s.trim().to_owned()).collect()),
     };
     if let Some(allowed) = &options.allowed_actions
-        && let Some(unknown) = allowed.iter().find(|a| !registry.library().primitives.contains_key(*a)) {
-            anyhow::bail!("--allowed names '{unknown}', which is not a primitive of the library");
-        }
+        && let Some(unknown) = allowed.iter().find(|a| !registry.library().primitives.contains_key(*a))
+    {
+        anyhow::bail!("--allowed names '{unknown}', which is not a primitive of the library");
+    }
     let validator = Validator::new(registry, options);
     let style = Style {
         color: match args.color {
@@ -106,7 +107,14 @@ pub fn run(args: &Args) -> Result<Status> {
 fn print_rules() -> Result<Status> {
     let mut stdout = std::io::stdout().lock();
     for code in Code::ALL {
-        writeln!(stdout, "{}  {:<20} {:<8} {}", code.as_str(), code.name(), format!("{:?}", code.severity()).to_lowercase(), code.summary())?;
+        writeln!(
+            stdout,
+            "{}  {:<20} {:<8} {}",
+            code.as_str(),
+            code.name(),
+            format!("{:?}", code.severity()).to_lowercase(),
+            code.summary()
+        )?;
     }
     Ok(Status::Clean)
 }

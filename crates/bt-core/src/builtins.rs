@@ -61,10 +61,7 @@ pub fn builtin_manifests() -> Vec<NodeManifest> {
     nodes.push(manifest(
         "Precondition",
         Decorator,
-        vec![
-            input("if", T::String).required(at_load).script(),
-            input("else", T::NodeStatus).default("FAILURE"),
-        ],
+        vec![input("if", T::String).required(at_load).script(), input("else", T::NodeStatus).default("FAILURE")],
     ));
     for (id, element, value) in [
         ("LoopInt", QueueElement::Int, T::Int),
@@ -95,10 +92,7 @@ pub fn builtin_manifests() -> Vec<NodeManifest> {
     nodes.push(manifest(
         "SetBlackboard",
         Action,
-        vec![
-            input("value", T::Any),
-            input("output_key", T::Any).direction(PortDirection::InOut).required(at_tick),
-        ],
+        vec![input("value", T::Any), input("output_key", T::Any).direction(PortDirection::InOut).required(at_tick)],
     ));
     nodes.push(manifest("UnsetBlackboard", Action, vec![input("key", T::String).required(at_tick)]));
     nodes.push(manifest("Sleep", Action, vec![input("msec", T::Unsigned).required(at_tick)]));

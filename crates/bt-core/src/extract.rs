@@ -12,7 +12,8 @@ use crate::span::Span;
 use serde::Serialize;
 
 /// The five fields of the scene analysis, in the order the prompt asks for them.
-pub const SCENE_FIELDS: [&str; 5] = ["target", "destination", "expanded_instruction", "scene_context", "expected_sequence"];
+pub const SCENE_FIELDS: [&str; 5] =
+    ["target", "destination", "expanded_instruction", "scene_context", "expected_sequence"];
 
 /// The model's scene analysis.
 #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize)]
@@ -73,7 +74,9 @@ pub enum ExtractError {
         line: usize,
     },
     /// A key that is not one of the five.
-    #[error("line {line}: '{field}' is not a scene_analysis field (expected one of target, destination, expanded_instruction, scene_context, expected_sequence)")]
+    #[error(
+        "line {line}: '{field}' is not a scene_analysis field (expected one of target, destination, expanded_instruction, scene_context, expected_sequence)"
+    )]
     UnknownField {
         /// The key.
         field: String,
@@ -142,9 +145,7 @@ pub fn extract_tree(text: &str) -> Result<ExtractedTree, ExtractError> {
 fn last_root_start(text: &str) -> Option<usize> {
     text.match_indices("<root")
         .map(|(i, _)| i)
-        .filter(|&i| {
-            text.as_bytes().get(i + 5).is_none_or(|&b| b.is_ascii_whitespace() || b == b'>' || b == b'/')
-        })
+        .filter(|&i| text.as_bytes().get(i + 5).is_none_or(|&b| b.is_ascii_whitespace() || b == b'>' || b == b'/'))
         .last()
 }
 
@@ -172,7 +173,10 @@ pub fn extract_scene_analysis(text: &str) -> Result<SceneAnalysis, ExtractError>
             break;
         }
         let Some((key, value)) = trimmed.split_once(':') else {
-            return Err(ExtractError::Malformed { line: number, reason: format!("expected 'key: value', found {trimmed:?}") });
+            return Err(ExtractError::Malformed {
+                line: number,
+                reason: format!("expected 'key: value', found {trimmed:?}"),
+            });
         };
         let key = key.trim();
         let Some(slot) = SCENE_FIELDS.iter().position(|f| *f == key) else {
@@ -183,9 +187,8 @@ pub fn extract_scene_analysis(text: &str) -> Result<SceneAnalysis, ExtractError>
         }
         fields[slot] = Some(scalar(value.trim()).map_err(|reason| ExtractError::Malformed { line: number, reason })?);
     }
-    let mut take = |i: usize| {
-        fields[i].take().ok_or(ExtractError::MissingField { field: SCENE_FIELDS[i], line: header + 1 })
-    };
+    let mut take =
+        |i: usize| fields[i].take().ok_or(ExtractError::MissingField { field: SCENE_FIELDS[i], line: header + 1 });
     Ok(SceneAnalysis {
         target: take(0)?,
         destination: take(1)?,
@@ -239,7 +242,11 @@ fn closing_double_quote(raw: &str) -> Option<usize> {
 
 fn trailing(rest: &str) -> Result<(), String> {
     let rest = rest.trim();
-    if rest.is_empty() || rest.starts_with('#') { Ok(()) } else { Err(format!("unexpected text after the quoted value: {rest:?}")) }
+    if rest.is_empty() || rest.starts_with('#') {
+        Ok(())
+    } else {
+        Err(format!("unexpected text after the quoted value: {rest:?}"))
+    }
 }
 
 #[cfg(test)]

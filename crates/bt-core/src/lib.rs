@@ -39,5 +39,5 @@ pub mod xml;
 pub use kind::{NodeKind, PortDirection, PortType};
 pub use library::PrimitiveLibrary;
 pub use registry::Registry;
-pub use span::{line_columns, LineColumn, LineIndex, Span};
-pub use tree::{parse, Attribute, BehaviorTree, Child, Comment, Document, Node, NodeForm, ParseError, RootItem};
+pub use span::{LineColumn, LineIndex, Span, line_columns};
+pub use tree::{Attribute, BehaviorTree, Child, Comment, Document, Node, NodeForm, ParseError, RootItem, parse};

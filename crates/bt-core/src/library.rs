@@ -62,7 +62,9 @@ pub enum LibraryError {
     #[error("malformed primitive library: {0}")]
     Json(#[from] serde_json::Error),
     /// A parameter has a type this crate does not know.
-    #[error("primitive {primitive}: parameter '{param}' has unknown type '{ty}' (expected string, int, unsigned, bool, double or any)")]
+    #[error(
+        "primitive {primitive}: parameter '{param}' has unknown type '{ty}' (expected string, int, unsigned, bool, double or any)"
+    )]
     UnknownType {
         /// Primitive ID.
         primitive: String,
@@ -154,9 +156,10 @@ impl PrimitiveLibrary {
 
     /// The primitive that `name` is a listed synonym of.
     pub fn synonym_of(&self, name: &str) -> Option<&str> {
-        self.primitives.iter().chain(&self.conditions).find_map(|(id, spec)| {
-            spec.synonyms.iter().any(|s| s.eq_ignore_ascii_case(name)).then_some(id.as_str())
-        })
+        self.primitives
+            .iter()
+            .chain(&self.conditions)
+            .find_map(|(id, spec)| spec.synonyms.iter().any(|s| s.eq_ignore_ascii_case(name)).then_some(id.as_str()))
     }
 
     /// Whether `id` is one of the library's actions or conditions.

@@ -3,7 +3,8 @@
 //! * Property tests: a random [`Document`] written in a layout and read back is the same document,
 //!   and writing is idempotent (write → parse → write gives the same text), for both layouts.
 //! * The teacher corpus (`../shared/data/teacher_corpus.jsonl`, skipped with a message when absent)
-//!   round-trips byte for byte through the v3 layout.
+//!   round-trips byte for byte through the v3 layout (three records up to whitespace the model
+//!   does not keep, see the test).
 //!
 //! What the generated documents avoid, and why:
 //!
@@ -11,11 +12,11 @@
 //!   so a NUL cannot come back;
 //! * `\r` in comments: tinyxml2 normalises `\r\n` and `\r` to `\n` in comments and attribute
 //!   values. Attribute values do hold `\r` here: the writer escapes it as `&#13;`, which survives
-//!   (it wrote it raw until the fuzz target found that it came back as `\n`);
+//!   (the writer used to write it raw, and it came back as `\n`);
 //! * `-->` inside comment text: it would close the comment (a lone `--`, or text ending in `-`, is
 //!   fine for tinyxml2 and is generated);
 //! * `RootItem::Other` (`<TreeNodesModel>`…): it is kept as raw XML with spans and text nodes that
-//!   `without_spans` does not clear, so structural equality does not apply to it;
+//!   `without_spans` does not clear, so structural equality does not apply to it.
 //!
 //! Node forms are what [`layout_form`] gives for the node's kind, since the writer chooses the form
 //! from the kind, with the writer's two exceptions, which are generated too: a node type the
@@ -23,8 +24,8 @@
 //! own `ID` attribute (`<GRASP ID="x"/>`) stays compact.
 
 use bt_core::kind::NodeKind;
-use bt_core::xml::write::{layout_form, to_xml, Layout};
-use bt_core::{parse, Attribute, BehaviorTree, Child, Comment, Document, Node, NodeForm, Registry, RootItem, Span};
+use bt_core::xml::write::{Layout, layout_form, to_xml};
+use bt_core::{Attribute, BehaviorTree, Child, Comment, Document, Node, NodeForm, Registry, RootItem, Span, parse};
 use proptest::prelude::*;
 use proptest::sample::select;
 use std::collections::HashSet;
@@ -36,25 +37,46 @@ fn registry() -> &'static Registry {
 }
 
 fn ids_of(kind: NodeKind) -> Vec<String> {
-    let ids: Vec<String> =
-        registry().manifests().iter().filter(|m| m.kind == kind).map(|m| m.id.clone()).collect();
+    let ids: Vec<String> = registry().manifests().iter().filter(|m| m.kind == kind).map(|m| m.id.clone()).collect();
     assert!(!ids.is_empty(), "the registry has no {kind} node");
     ids
 }
 
 /// Compact names the registry does not know (never one of the five explicit tags).
-const UNKNOWN_NAMES: [&str; 9] =
-    ["MyCustomNode", "sequence", "SequenceStar", "TryCatch", "ns:Node", "Ünïcode_Näme", "_private", "a.b-c1", "BehaviorTree"];
+const UNKNOWN_NAMES: [&str; 9] = [
+    "MyCustomNode",
+    "sequence",
+    "SequenceStar",
+    "TryCatch",
+    "ns:Node",
+    "Ünïcode_Näme",
+    "_private",
+    "a.b-c1",
+    "BehaviorTree",
+];
 
 const TREE_IDS: [&str; 5] = ["MainTree", "Sub_1", "Grasp & go", "Ωmega \"tree\"", "<odd>"];
 
 const ATTRIBUTE_NAMES: [&str; 14] = [
-    "name", "obj", "num_attempts", "msec", "code", "value", "_skipIf", "_while", "_autoremap", "if", "ns:key",
-    "ünï", "a.b-c", "ID",
+    "name",
+    "obj",
+    "num_attempts",
+    "msec",
+    "code",
+    "value",
+    "_skipIf",
+    "_while",
+    "_autoremap",
+    "if",
+    "ns:key",
+    "ünï",
+    "a.b-c",
+    "ID",
 ];
 
 const FRAGMENTS: [&str; 14] = [
-    "&amp;", "&lt;", "&gt;", "&quot;", "&apos;", "&#10;", "&#x41;", "&#0;", "&foo;", "&", "<!--", "]]>", "{a}", "\u{feff}",
+    "&amp;", "&lt;", "&gt;", "&quot;", "&apos;", "&#10;", "&#x41;", "&#0;", "&foo;", "&", "<!--", "]]>", "{a}",
+    "\u{feff}",
 ];
 
 /// One piece of an attribute value: mostly printable characters (`\PC`: no control, format,
@@ -117,7 +139,11 @@ fn node(id: String, attributes: Vec<Attribute>, children: Vec<Child>) -> Node {
 
 /// A `<SubTree ID="id">` reference (its kind does not come from the registry).
 fn subtree(id: String, attributes: Vec<Attribute>) -> Node {
-    Node { kind: Some(NodeKind::SubTree), form: NodeForm::Explicit(NodeKind::SubTree), ..node(id, attributes, Vec::new()) }
+    Node {
+        kind: Some(NodeKind::SubTree),
+        form: NodeForm::Explicit(NodeKind::SubTree),
+        ..node(id, attributes, Vec::new())
+    }
 }
 
 fn leaf() -> impl Strategy<Value = Node> {
@@ -174,13 +200,11 @@ fn tree_children() -> impl Strategy<Value = Vec<Child>> {
 }
 
 fn tree() -> impl Strategy<Value = BehaviorTree> {
-    (prop::option::weighted(0.9, tree_id()), attributes(2, false), tree_children()).prop_map(
-        |(id, extra, children)| {
-            let mut attributes: Vec<Attribute> = id.iter().map(|id| Attribute::new("ID", id.clone())).collect();
-            attributes.extend(extra);
-            BehaviorTree { id, attributes, children, span: Span::default() }
-        },
-    )
+    (prop::option::weighted(0.9, tree_id()), attributes(2, false), tree_children()).prop_map(|(id, extra, children)| {
+        let mut attributes: Vec<Attribute> = id.iter().map(|id| Attribute::new("ID", id.clone())).collect();
+        attributes.extend(extra);
+        BehaviorTree { id, attributes, children, span: Span::default() }
+    })
 }
 
 /// What a document is made of, before a layout fixes its root attributes and node forms.
@@ -342,4 +366,3 @@ fn teacher_corpus_round_trips_byte_for_byte_in_v3() {
     assert_eq!(count, 1622, "the corpus has 1,622 records");
     assert_eq!(not_exact, [138, 190, 200], "records that differ from the writer's output by whitespace only");
 }
-

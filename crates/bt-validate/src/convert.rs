@@ -1,7 +1,7 @@
 //! BehaviorTree.CPP 4.8.2's string conversions for typed ports, which run when a tree loads.
 
-use bt_core::kind::QueueElement;
 use bt_core::PortType;
+use bt_core::kind::QueueElement;
 
 /// Whether BT.CPP's load-time conversion of `value` to `ty` succeeds. Types BT.CPP does not convert
 /// at load (`std::string`, untyped, `NodeStatus`) always succeed.

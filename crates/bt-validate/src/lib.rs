@@ -43,7 +43,7 @@ pub use codes::{Code, Severity, Verdict};
 pub use diagnostic::Diagnostic;
 
 use bt_core::tree::Document;
-use bt_core::{line_columns, Registry};
+use bt_core::{Registry, line_columns};
 use std::collections::BTreeSet;
 
 /// What a tree is allowed to use.
@@ -153,14 +153,19 @@ impl Validator {
                 match Document::from_xml(xml, &self.registry) {
                     Ok(doc) => Some(doc),
                     Err(e) => {
-                        diagnostics.push(Diagnostic::new(Code::MissingRoot, e.span(), e.to_string()).with_help("put the trees inside <root BTCPP_format=\"4\"> … </root>"));
+                        diagnostics.push(
+                            Diagnostic::new(Code::MissingRoot, e.span(), e.to_string())
+                                .with_help("put the trees inside <root BTCPP_format=\"4\"> … </root>"),
+                        );
                         None
                     }
                 }
             }
             Err(e) => {
                 let help = parse_help(text, &e);
-                diagnostics.push(Diagnostic::new(Code::XmlParse, e.span, format!("Error parsing the XML: {e}")).with_help_opt(help));
+                diagnostics.push(
+                    Diagnostic::new(Code::XmlParse, e.span, format!("Error parsing the XML: {e}")).with_help_opt(help),
+                );
                 None
             }
         };
@@ -184,9 +189,9 @@ impl Validator {
 fn parse_help(text: &str, error: &bt_core::xml::XmlError) -> Option<String> {
     use bt_core::xml::XmlErrorKind::*;
     match error.kind {
-        ParsingText if text[error.span.start..].trim_start().starts_with("```") => {
-            Some("remove the markdown fence after the XML (or lint the raw model output, which is extracted first)".into())
-        }
+        ParsingText if text[error.span.start..].trim_start().starts_with("```") => Some(
+            "remove the markdown fence after the XML (or lint the raw model output, which is extracted first)".into(),
+        ),
         ParsingText => Some("nothing but comments may follow the last element".into()),
         ParsingAttribute => Some("attribute values must be quoted and each attribute given once".into()),
         MismatchedElement | Parsing => Some("check that every element is closed, in order".into()),
@@ -223,7 +228,11 @@ fn cap(diagnostics: &mut Vec<Diagnostic>) {
     }
     dropped.sort_by_key(|&(code, _)| code.as_str());
     for (code, more) in dropped {
-        let mut note = Diagnostic::new(code, bt_core::Span::point(0), format!("{more} more {} ({}) findings not shown", code.as_str(), code.name()));
+        let mut note = Diagnostic::new(
+            code,
+            bt_core::Span::point(0),
+            format!("{more} more {} ({}) findings not shown", code.as_str(), code.name()),
+        );
         note.severity = Severity::Info;
         diagnostics.push(note);
     }

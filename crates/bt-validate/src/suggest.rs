@@ -1,7 +1,7 @@
 //! Fix hints: "did you mean GRASP?" for unknown node names, "GRASP takes obj" for bad attributes.
 
-use bt_core::manifest::NodeManifest;
 use bt_core::Registry;
+use bt_core::manifest::NodeManifest;
 
 fn normalise(name: &str) -> String {
     name.trim().replace(['-', ' '], "_").to_ascii_uppercase()

@@ -4,8 +4,7 @@
 //! other `&` is kept as written (tinyxml2 does not reject undefined entities). `\r\n` and `\r`
 //! become `\n`. A reference to code point 0 ends the value, since tinyxml2 stores C strings.
 
-const PREDEFINED: [(&str, char); 5] =
-    [("quot", '"'), ("amp", '&'), ("apos", '\''), ("lt", '<'), ("gt", '>')];
+const PREDEFINED: [(&str, char); 5] = [("quot", '"'), ("amp", '&'), ("apos", '\''), ("lt", '<'), ("gt", '>')];
 
 /// Decodes `raw` as tinyxml2 decodes an attribute value or a text node.
 pub(crate) fn decode(raw: &str) -> String {

@@ -146,9 +146,9 @@ impl<'a> Parser<'a> {
                 XmlNode::Declaration { span }
             } else if rest.starts_with("<!--") {
                 self.pos += 4;
-                let text = self.until("-->").ok_or_else(|| {
-                    error(XmlErrorKind::ParsingComment, "unterminated comment", Span::point(start))
-                })?;
+                let text = self
+                    .until("-->")
+                    .ok_or_else(|| error(XmlErrorKind::ParsingComment, "unterminated comment", Span::point(start)))?;
                 XmlNode::Comment { text: text.to_owned(), span: Span::new(start, self.pos) }
             } else if rest.starts_with("<![CDATA[") {
                 self.pos += 9;

@@ -96,8 +96,7 @@ fn write_tree(out: &mut String, tree: &BehaviorTree, layout: Layout) {
 
 fn write_children(out: &mut String, level: usize, children: &[Child], layout: Layout) {
     // An explicit stack keeps deep trees off the call stack.
-    let mut stack: Vec<(usize, std::slice::Iter<'_, Child>, Option<String>)> =
-        vec![(level, children.iter(), None)];
+    let mut stack: Vec<(usize, std::slice::Iter<'_, Child>, Option<String>)> = vec![(level, children.iter(), None)];
     while let Some((level, iter, _)) = stack.last_mut() {
         let level = *level;
         match iter.next() {
@@ -150,11 +149,8 @@ fn open_node(out: &mut String, level: usize, node: &Node, layout: Layout) -> Str
 fn write_element(out: &mut String, level: usize, element: &XmlElement) {
     indent(out, level);
     let attributes: Vec<_> = element.attributes.iter().map(Attribute::from).collect();
-    let children: Vec<_> = element
-        .children
-        .iter()
-        .filter(|c| matches!(c, XmlNode::Element(_) | XmlNode::Comment { .. }))
-        .collect();
+    let children: Vec<_> =
+        element.children.iter().filter(|c| matches!(c, XmlNode::Element(_) | XmlNode::Comment { .. })).collect();
     open_tag(out, &element.name, &attributes, children.is_empty());
     for child in &children {
         match child {
@@ -265,7 +261,10 @@ mod tests {
             "<root><BehaviorTree><Action ID=\"a b\"/><Condition ID=\"\"/><Control ID=\"Mine\"/></BehaviorTree></root>",
         );
         for text in [v4, v3] {
-            assert!(text.contains("<Action ID=\"a b\"/>\n    <Condition ID=\"\"/>\n    <Control ID=\"Mine\"/>"), "{text}");
+            assert!(
+                text.contains("<Action ID=\"a b\"/>\n    <Condition ID=\"\"/>\n    <Control ID=\"Mine\"/>"),
+                "{text}"
+            );
         }
     }
 }

@@ -3,12 +3,12 @@
 //! the document, to conditions and to the compact form. BT.CPP would load many non-conformant trees
 //! (a missing `obj` only fails at tick), so these rules never change `btcpp_valid`.
 
+use crate::Options;
 use crate::codes::Code;
 use crate::diagnostic::Diagnostic;
 use crate::suggest;
-use crate::Options;
-use bt_core::tree::{Document, Node, NodeForm};
 use bt_core::manifest::Requirement;
+use bt_core::tree::{Document, Node, NodeForm};
 use bt_core::{NodeKind, PortType, Registry};
 
 /// Checks every node of every tree.
@@ -23,16 +23,18 @@ pub fn check(doc: &Document, registry: &Registry, options: &Options, out: &mut V
 fn check_node(node: &Node, registry: &Registry, options: &Options, out: &mut Vec<Diagnostic>) {
     let Some(kind) = node.kind else { return };
     if let NodeForm::Explicit(written) = node.form
-        && written != kind && written != NodeKind::SubTree {
-            out.push(
-                Diagnostic::new(
-                    Code::CategoryMismatch,
-                    node.span,
-                    format!("{} is a {kind} but is written as <{}>", node.id, written.explicit_tag()),
-                )
-                .with_help(format!("write <{} ID=\"{}\" …>", kind.explicit_tag(), node.id)),
-            );
-        }
+        && written != kind
+        && written != NodeKind::SubTree
+    {
+        out.push(
+            Diagnostic::new(
+                Code::CategoryMismatch,
+                node.span,
+                format!("{} is a {kind} but is written as <{}>", node.id, written.explicit_tag()),
+            )
+            .with_help(format!("write <{} ID=\"{}\" …>", kind.explicit_tag(), node.id)),
+        );
+    }
     if !matches!(kind, NodeKind::Action | NodeKind::Condition) {
         return;
     }
@@ -40,8 +42,12 @@ fn check_node(node: &Node, registry: &Registry, options: &Options, out: &mut Vec
     // `Requirement::AtTick`.
     let Some(manifest) = registry.get(&node.id).filter(|m| !m.builtin) else {
         out.push(
-            Diagnostic::new(Code::NotAllowed, node.id_span, format!("{} is a BehaviorTree.CPP builtin, not a robot primitive", node.id))
-                .with_help("use only the primitives of the library"),
+            Diagnostic::new(
+                Code::NotAllowed,
+                node.id_span,
+                format!("{} is a BehaviorTree.CPP builtin, not a robot primitive", node.id),
+            )
+            .with_help("use only the primitives of the library"),
         );
         return;
     };
@@ -61,8 +67,12 @@ fn check_node(node: &Node, registry: &Registry, options: &Options, out: &mut Vec
     for port in manifest.ports.iter().filter(|p| p.required == Requirement::AtTick) {
         if node.attribute(&port.name).is_none() {
             out.push(
-                Diagnostic::new(Code::MissingParam, node.span, format!("{} lacks its required parameter '{}'", node.id, port.name))
-                    .with_help(format!("add {}=\"…\"", port.name)),
+                Diagnostic::new(
+                    Code::MissingParam,
+                    node.span,
+                    format!("{} lacks its required parameter '{}'", node.id, port.name),
+                )
+                .with_help(format!("add {}=\"…\"", port.name)),
             );
         }
     }
@@ -70,12 +80,20 @@ fn check_node(node: &Node, registry: &Registry, options: &Options, out: &mut Vec
         match manifest.port(&attribute.name) {
             None => {
                 out.push(
-                    Diagnostic::new(Code::UnknownParam, attribute.name_span, format!("{} has no parameter '{}'", node.id, attribute.name))
-                        .with_help(suggest::undeclared_port(&attribute.name, manifest)),
+                    Diagnostic::new(
+                        Code::UnknownParam,
+                        attribute.name_span,
+                        format!("{} has no parameter '{}'", node.id, attribute.name),
+                    )
+                    .with_help(suggest::undeclared_port(&attribute.name, manifest)),
                 );
             }
             Some(port) if port.ty == PortType::String && attribute.value.trim().is_empty() => {
-                out.push(Diagnostic::new(Code::EmptyParam, attribute.value_span, format!("{}'s parameter '{}' is empty", node.id, attribute.name)));
+                out.push(Diagnostic::new(
+                    Code::EmptyParam,
+                    attribute.value_span,
+                    format!("{}'s parameter '{}' is empty", node.id, attribute.name),
+                ));
             }
             Some(_) => {}
         }

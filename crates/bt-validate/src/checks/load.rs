@@ -70,11 +70,15 @@ pub fn check(doc: &Document, registry: &Registry, registered: &Registered<'_>, o
             } else {
                 "with several trees, say which one runs: <root main_tree_to_execute=\"…\">"
             };
-            out.push(Diagnostic::new(Code::MainTree, doc.root_span, "[main_tree_to_execute] was not specified correctly").with_help(help));
+            out.push(
+                Diagnostic::new(Code::MainTree, doc.root_span, "[main_tree_to_execute] was not specified correctly")
+                    .with_help(help),
+            );
             return;
         }
     };
-    let mut loader = Loader { doc, registry, registered, out, scopes: vec![Scope::new(main.0.clone(), None)], budget: None };
+    let mut loader =
+        Loader { doc, registry, registered, out, scopes: vec![Scope::new(main.0.clone(), None)], budget: None };
     if loader.instantiate(main.1).is_err() || registered.trees.len() == 1 {
         return;
     }
@@ -170,7 +174,8 @@ impl<'d> Loader<'_, 'd> {
         let mut autoremap = false;
         let mut remapping: Vec<(String, String)> = Vec::new();
         for attribute in &node.attributes {
-            let value = if attribute.value == "{=}" { format!("{{{}}}", attribute.name) } else { attribute.value.clone() };
+            let value =
+                if attribute.value == "{=}" { format!("{{{}}}", attribute.name) } else { attribute.value.clone() };
             if attribute.name == "_autoremap" {
                 match convert::boolean(&value) {
                     Some(b) => autoremap = b,
@@ -212,7 +217,11 @@ impl<'d> Loader<'_, 'd> {
             }
         }
         let Some(target) = self.registered.trees.get(&node.id).copied() else {
-            self.out.push(Diagnostic::new(Code::UnknownTree, node.id_span, format!("Can't find a tree with name: {}", node.id)));
+            self.out.push(Diagnostic::new(
+                Code::UnknownTree,
+                node.id_span,
+                format!("Can't find a tree with name: {}", node.id),
+            ));
             return Err(Stop);
         };
         let mut ancestor = Some(parent);
@@ -321,8 +330,12 @@ pub fn node_checks(node: &Node, registry: &Registry, out: &mut Vec<Diagnostic>) 
         }
         if let Some(id) = node.attributes.iter().find(|a| a.name == "ID") {
             out.push(
-                Diagnostic::new(Code::MissingId, id.name_span, format!("Attribute [ID] is not allowed in <{}>", node.id))
-                    .with_help(format!("write <Action ID=\"{}\" …> or drop the ID", id.value)),
+                Diagnostic::new(
+                    Code::MissingId,
+                    id.name_span,
+                    format!("Attribute [ID] is not allowed in <{}>", node.id),
+                )
+                .with_help(format!("write <Action ID=\"{}\" …> or drop the ID", id.value)),
             );
             return false;
         }
@@ -334,8 +347,12 @@ pub fn node_checks(node: &Node, registry: &Registry, out: &mut Vec<Diagnostic>) 
     for attribute in &node.attributes {
         if attribute.name == "__shared_blackboard" {
             out.push(
-                Diagnostic::new(Code::IgnoredAttribute, attribute.name_span, "__shared_blackboard is a v3 attribute that BT.CPP 4 ignores")
-                    .with_help("use _autoremap=\"true\" to share the blackboard in v4"),
+                Diagnostic::new(
+                    Code::IgnoredAttribute,
+                    attribute.name_span,
+                    "__shared_blackboard is a v3 attribute that BT.CPP 4 ignores",
+                )
+                .with_help("use _autoremap=\"true\" to share the blackboard in v4"),
             );
         }
         let Some(manifest) = manifest else { continue };
@@ -357,7 +374,10 @@ pub fn node_checks(node: &Node, registry: &Registry, out: &mut Vec<Diagnostic>) 
             );
             return false;
         };
-        if port.ty.is_strong() && !is_reference_literal(&attribute.value) && !convert::converts(&attribute.value, port.ty) {
+        if port.ty.is_strong()
+            && !is_reference_literal(&attribute.value)
+            && !convert::converts(&attribute.value, port.ty)
+        {
             out.push(Diagnostic::new(
                 Code::BadPortValue,
                 attribute.value_span,
@@ -382,7 +402,11 @@ pub fn node_checks(node: &Node, registry: &Registry, out: &mut Vec<Diagnostic>) 
                 // An empty Script/Precondition code loads (BT.CPP skips it); blanks do not.
                 Some(a) if port.script && !a.value.is_empty() && !is_reference_literal(&a.value) => {
                     if let Err(reason) = script::check(&a.value) {
-                        out.push(Diagnostic::new(Code::Script, a.value_span, format!("Error in the script \"{}\": {reason}", a.value)));
+                        out.push(Diagnostic::new(
+                            Code::Script,
+                            a.value_span,
+                            format!("Error in the script \"{}\": {reason}", a.value),
+                        ));
                         return false;
                     }
                 }
@@ -392,10 +416,15 @@ pub fn node_checks(node: &Node, registry: &Registry, out: &mut Vec<Diagnostic>) 
     }
     for hook in SCRIPT_HOOKS {
         if let Some(a) = node.attributes.iter().find(|a| a.name.starts_with('_') && a.name == hook)
-            && let Err(reason) = script::check(&a.value) {
-                out.push(Diagnostic::new(Code::Script, a.value_span, format!("Error in the script \"{}\" of {hook}: {reason}", a.value)));
-                return false;
-            }
+            && let Err(reason) = script::check(&a.value)
+        {
+            out.push(Diagnostic::new(
+                Code::Script,
+                a.value_span,
+                format!("Error in the script \"{}\" of {hook}: {reason}", a.value),
+            ));
+            return false;
+        }
     }
     true
 }

@@ -270,7 +270,13 @@ mod tests {
     fn strict_xml_rejects_what_tinyxml2_tolerates() {
         assert!(check("<root><a/></root>").is_none());
         assert!(check("<?xml version=\"1.0\"?>\n<!DOCTYPE root>\n<root/>").is_none());
-        for lenient in ["<root/><second/>", "text <root/>", "<root a=\"x < y\"/>", "<root>&foo;</root>", "<root><!-- a -- b --></root>"] {
+        for lenient in [
+            "<root/><second/>",
+            "text <root/>",
+            "<root a=\"x < y\"/>",
+            "<root>&foo;</root>",
+            "<root><!-- a -- b --></root>",
+        ] {
             assert!(check(lenient).is_some(), "{lenient}");
         }
     }

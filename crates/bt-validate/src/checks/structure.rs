@@ -34,8 +34,12 @@ pub struct Registered<'a> {
 pub fn check<'a>(doc: &'a Document, registry: &Registry, out: &mut Vec<Diagnostic>) -> Option<Registered<'a>> {
     if doc.root_attribute("BTCPP_format").is_none() {
         out.push(
-            Diagnostic::new(Code::MissingFormat, doc.root_span, "the first tag of the XML (<root>) should contain the attribute [BTCPP_format=\"4\"]")
-                .with_help("add BTCPP_format=\"4\" to <root>; BT.CPP 4 loads the file anyway"),
+            Diagnostic::new(
+                Code::MissingFormat,
+                doc.root_span,
+                "the first tag of the XML (<root>) should contain the attribute [BTCPP_format=\"4\"]",
+            )
+            .with_help("add BTCPP_format=\"4\" to <root>; BT.CPP 4 loads the file anyway"),
         );
     }
     let errors_before = out.len();
@@ -48,7 +52,9 @@ pub fn check<'a>(doc: &'a Document, registry: &Registry, out: &mut Vec<Diagnosti
     for include in other("include") {
         let message = match include.attribute("path") {
             None => "<include> must have the attribute [path]".to_owned(),
-            Some(path) => format!("<include path=\"{path}\"> loads another file, which a generated tree cannot rely on"),
+            Some(path) => {
+                format!("<include path=\"{path}\"> loads another file, which a generated tree cannot rely on")
+            }
         };
         out.push(Diagnostic::new(Code::Include, include.span, message).with_help("inline the included trees"));
     }
@@ -58,25 +64,40 @@ pub fn check<'a>(doc: &'a Document, registry: &Registry, out: &mut Vec<Diagnosti
 
     if doc.root_tag != "root" {
         out.push(
-            Diagnostic::new(Code::RootName, doc.root_span, format!("The XML must have a root node called <root> (found <{}>)", doc.root_tag))
-                .with_help("wrap the trees in <root BTCPP_format=\"4\"> … </root>"),
+            Diagnostic::new(
+                Code::RootName,
+                doc.root_span,
+                format!("The XML must have a root node called <root> (found <{}>)", doc.root_tag),
+            )
+            .with_help("wrap the trees in <root BTCPP_format=\"4\"> … </root>"),
         );
         return None;
     }
     let models: Vec<&XmlElement> = other("TreeNodesModel").collect();
     if let [_, second, ..] = models.as_slice() {
-        out.push(Diagnostic::new(Code::MultipleModels, second.span, "Only a single node <TreeNodesModel> is supported"));
+        out.push(Diagnostic::new(
+            Code::MultipleModels,
+            second.span,
+            "Only a single node <TreeNodesModel> is supported",
+        ));
         return None;
     }
     if !models.is_empty() {
         for item in &doc.items {
             if let RootItem::Other(e) = item
-                && NodeKind::from_explicit_tag(&e.name).is_some() && e.attribute("ID").is_none_or(str::is_empty) {
-                    out.push(Diagnostic::new(Code::MissingId, e.span, format!("The tag <{}> must have the attribute [ID]", e.name)));
-                }
+                && NodeKind::from_explicit_tag(&e.name).is_some()
+                && e.attribute("ID").is_none_or(str::is_empty)
+            {
+                out.push(Diagnostic::new(
+                    Code::MissingId,
+                    e.span,
+                    format!("The tag <{}> must have the attribute [ID]", e.name),
+                ));
+            }
         }
     }
-    let walk = Walker { registry, root_children: doc.items.iter().filter(|i| !matches!(i, RootItem::Comment(_))).count() };
+    let walk =
+        Walker { registry, root_children: doc.items.iter().filter(|i| !matches!(i, RootItem::Comment(_))).count() };
     for tree in doc.trees() {
         walk.tree(tree, out);
     }
@@ -95,8 +116,12 @@ pub fn check<'a>(doc: &'a Document, registry: &Registry, out: &mut Vec<Diagnosti
         let name = tree.id.clone().unwrap_or_else(|| format!("BehaviorTree_{index}"));
         if let Some(earlier) = registered.trees.insert(name.clone(), tree) {
             out.push(
-                Diagnostic::new(Code::DuplicateTree, tree.span, format!("a second <BehaviorTree ID=\"{name}\"> replaces the one at byte {}", earlier.span.start))
-                    .with_help("give each tree its own ID"),
+                Diagnostic::new(
+                    Code::DuplicateTree,
+                    tree.span,
+                    format!("a second <BehaviorTree ID=\"{name}\"> replaces the one at byte {}", earlier.span.start),
+                )
+                .with_help("give each tree its own ID"),
             );
         }
     }
@@ -135,8 +160,12 @@ impl Walker<'_> {
             ));
         } else if children != 1 {
             out.push(
-                Diagnostic::new(Code::ChildCount, span, format!("The tag <BehaviorTree> with ID '{id}' must have exactly 1 child (it has {children})"))
-                    .with_help("wrap the nodes in a <Sequence>"),
+                Diagnostic::new(
+                    Code::ChildCount,
+                    span,
+                    format!("The tag <BehaviorTree> with ID '{id}' must have exactly 1 child (it has {children})"),
+                )
+                .with_help("wrap the nodes in a <Sequence>"),
             );
         }
     }
@@ -146,16 +175,27 @@ impl Walker<'_> {
         let children = node.nodes().count();
         match node.form {
             NodeForm::Explicit(kind) if node.id.is_empty() => {
-                out.push(Diagnostic::new(Code::MissingId, node.span, format!("The tag <{}> must have the attribute [ID]", kind.explicit_tag())));
+                out.push(Diagnostic::new(
+                    Code::MissingId,
+                    node.span,
+                    format!("The tag <{}> must have the attribute [ID]", kind.explicit_tag()),
+                ));
             }
             NodeForm::Explicit(NodeKind::SubTree) => {
                 if children != 0 {
-                    out.push(Diagnostic::new(Code::ChildCount, node.span, format!("<SubTree> with ID '{}' should not have any child", node.id)));
+                    out.push(Diagnostic::new(
+                        Code::ChildCount,
+                        node.span,
+                        format!("<SubTree> with ID '{}' should not have any child", node.id),
+                    ));
                 } else if self.registry.contains(&node.id) {
                     out.push(Diagnostic::new(
                         Code::ReservedId,
                         node.id_span,
-                        format!("The attribute [ID] of tag <SubTree> must not use the name of a registered Node ({})", node.id),
+                        format!(
+                            "The attribute [ID] of tag <SubTree> must not use the name of a registered Node ({})",
+                            node.id
+                        ),
                     ));
                 }
             }
@@ -179,9 +219,13 @@ impl Walker<'_> {
             return;
         };
         let problem = match manifest.kind {
-            NodeKind::Decorator if children != 1 => Some(format!("The node '{}' must have exactly 1 child (it has {children})", node.id)),
+            NodeKind::Decorator if children != 1 => {
+                Some(format!("The node '{}' must have exactly 1 child (it has {children})", node.id))
+            }
             NodeKind::Control if children == 0 => Some(format!("The node '{}' must have 1 or more children", node.id)),
-            NodeKind::Action | NodeKind::Condition if children != 0 => Some(format!("The node '{}' must not have any child", node.id)),
+            NodeKind::Action | NodeKind::Condition if children != 0 => {
+                Some(format!("The node '{}' must not have any child", node.id))
+            }
             _ => None,
         };
         if let Some(message) = problem {
@@ -204,14 +248,25 @@ fn subtree_models(model: &XmlElement, out: &mut Vec<Diagnostic>) -> HashMap<Stri
     let mut models = HashMap::new();
     for entry in model.child_elements().filter(|e| e.name == "SubTree") {
         let Some(id) = entry.attribute("ID") else {
-            out.push(Diagnostic::new(Code::ModelWithoutId, entry.span, "a <SubTree> entry of <TreeNodesModel> must have the attribute [ID]"));
+            out.push(Diagnostic::new(
+                Code::ModelWithoutId,
+                entry.span,
+                "a <SubTree> entry of <TreeNodesModel> must have the attribute [ID]",
+            ));
             continue;
         };
         let mut ports = Vec::new();
-        for port in entry.child_elements().filter(|p| matches!(p.name.as_str(), "input_port" | "output_port" | "inout_port")) {
+        for port in
+            entry.child_elements().filter(|p| matches!(p.name.as_str(), "input_port" | "output_port" | "inout_port"))
+        {
             match port.attribute("name") {
-                Some(name) => ports.push(ModelPort { name: name.to_owned(), default: port.attribute("default").map(str::to_owned) }),
-                None => out.push(Diagnostic::new(Code::SubtreeModel, port.span, format!("<{}> in the model of SubTree '{id}' must have the attribute [name]", port.name))),
+                Some(name) => ports
+                    .push(ModelPort { name: name.to_owned(), default: port.attribute("default").map(str::to_owned) }),
+                None => out.push(Diagnostic::new(
+                    Code::SubtreeModel,
+                    port.span,
+                    format!("<{}> in the model of SubTree '{id}' must have the attribute [name]", port.name),
+                )),
             }
         }
         models.insert(id.to_owned(), ports);

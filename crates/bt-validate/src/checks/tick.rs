@@ -4,9 +4,9 @@
 use crate::codes::Code;
 use crate::convert;
 use crate::diagnostic::Diagnostic;
+use bt_core::PortType;
 use bt_core::manifest::{NodeManifest, Requirement};
 use bt_core::tree::Node;
-use bt_core::PortType;
 
 /// Tick-time warnings for one instantiated node.
 pub fn node_warnings(node: &Node, manifest: &NodeManifest, out: &mut Vec<Diagnostic>) {
@@ -15,23 +15,34 @@ pub fn node_warnings(node: &Node, manifest: &NodeManifest, out: &mut Vec<Diagnos
         for port in manifest.ports.iter().filter(|p| p.required == Requirement::AtTick) {
             if node.attribute(&port.name).is_none() {
                 out.push(
-                    Diagnostic::new(Code::TickMissingPort, node.span, format!("Missing parameter [{}] in {}", port.name, node.id))
-                        .with_help(format!("{} fails on its first tick without {}", node.id, port.name)),
+                    Diagnostic::new(
+                        Code::TickMissingPort,
+                        node.span,
+                        format!("Missing parameter [{}] in {}", port.name, node.id),
+                    )
+                    .with_help(format!("{} fails on its first tick without {}", node.id, port.name)),
                 );
             }
         }
     }
     let children = node.nodes().count();
     if let Some(range) = &manifest.tick_children
-        && !range.contains(&children) {
-            let wanted = if range.start() == range.end() { range.start().to_string() } else { format!("{} to {}", range.start(), range.end()) };
-            out.push(Diagnostic::new(
-                Code::TickChildCount,
-                node.span,
-                format!("{} must have {wanted} children (it has {children}); it fails at its first tick", node.id),
-            ));
-        }
-    for (port, limit_name) in [("success_count", "Parallel"), ("failure_count", "Parallel"), ("max_failures", "ParallelAll")] {
+        && !range.contains(&children)
+    {
+        let wanted = if range.start() == range.end() {
+            range.start().to_string()
+        } else {
+            format!("{} to {}", range.start(), range.end())
+        };
+        out.push(Diagnostic::new(
+            Code::TickChildCount,
+            node.span,
+            format!("{} must have {wanted} children (it has {children}); it fails at its first tick", node.id),
+        ));
+    }
+    for (port, limit_name) in
+        [("success_count", "Parallel"), ("failure_count", "Parallel"), ("max_failures", "ParallelAll")]
+    {
         if node.id != limit_name {
             continue;
         }
@@ -46,11 +57,17 @@ pub fn node_warnings(node: &Node, manifest: &NodeManifest, out: &mut Vec<Diagnos
     }
     for port in manifest.ports.iter().filter(|p| p.ty == PortType::NodeStatus) {
         if let Some(value) = node.attribute(&port.name)
-            && !value.starts_with('{') && !convert::node_status(value) {
-                out.push(
-                    Diagnostic::new(Code::TickBadValue, node.span, format!("{}=\"{value}\" is not a NodeStatus; {} fails at its first tick", port.name, node.id))
-                        .with_help("use SUCCESS, FAILURE, RUNNING, IDLE or SKIPPED"),
-                );
-            }
+            && !value.starts_with('{')
+            && !convert::node_status(value)
+        {
+            out.push(
+                Diagnostic::new(
+                    Code::TickBadValue,
+                    node.span,
+                    format!("{}=\"{value}\" is not a NodeStatus; {} fails at its first tick", port.name, node.id),
+                )
+                .with_help("use SUCCESS, FAILURE, RUNNING, IDLE or SKIPPED"),
+            );
+        }
     }
 }

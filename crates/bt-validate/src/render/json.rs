@@ -1,8 +1,8 @@
 //! The JSON shape of a report, a public contract: `{"id","xml_valid","btcpp_valid","conformant",
 //! "diagnostics":[{"code","severity","message","line","column","help"?}]}`.
 
-use crate::codes::Severity;
 use crate::Report;
+use crate::codes::Severity;
 use serde::Serialize;
 
 /// One report as JSON.

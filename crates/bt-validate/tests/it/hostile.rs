@@ -6,7 +6,11 @@ use crate::util::validator;
 
 #[test]
 fn deep_nesting_is_rejected_without_overflowing_the_stack() {
-    let deep = format!("<root><BehaviorTree ID=\"A\">{}{}</BehaviorTree></root>", "<Sequence>".repeat(100_000), "</Sequence>".repeat(100_000));
+    let deep = format!(
+        "<root><BehaviorTree ID=\"A\">{}{}</BehaviorTree></root>",
+        "<Sequence>".repeat(100_000),
+        "</Sequence>".repeat(100_000)
+    );
     // Run on a small stack to prove no pass recurses with the input's depth.
     let report = std::thread::Builder::new()
         .stack_size(256 * 1024)
@@ -26,7 +30,12 @@ fn deep_but_legal_nesting_loads_on_a_small_stack() {
         "<Inverter>".repeat(depth),
         "</Inverter>".repeat(depth)
     );
-    let report = std::thread::Builder::new().stack_size(2 * 1024 * 1024).spawn(move || validator().validate(&xml)).unwrap().join().unwrap();
+    let report = std::thread::Builder::new()
+        .stack_size(2 * 1024 * 1024)
+        .spawn(move || validator().validate(&xml))
+        .unwrap()
+        .join()
+        .unwrap();
     assert!(report.btcpp_valid, "{:?}", report.diagnostics);
 }
 

@@ -40,7 +40,9 @@ fn oracle(python: &str, cases: &[(String, String)]) -> Vec<(String, bool, Option
 #[test]
 fn bt_validate_agrees_with_live_btcpp() {
     let Ok(python) = std::env::var("BT_ORACLE_PYTHON") else {
-        eprintln!("SKIPPED: set BT_ORACLE_PYTHON to a Python with behaviortreepy==0.1.4 to cross-check against BT.CPP 4.8.2");
+        eprintln!(
+            "SKIPPED: set BT_ORACLE_PYTHON to a Python with behaviortreepy==0.1.4 to cross-check against BT.CPP 4.8.2"
+        );
         return;
     };
     let fixtures = fixtures();
@@ -65,12 +67,19 @@ fn bt_validate_agrees_with_live_btcpp() {
     for ((id, xml), (oracle_id, oracle_loads, oracle_family)) in cases.iter().zip(&verdicts) {
         assert_eq!(id, oracle_id);
         if let Some(golden) = committed.get(id)
-            && *golden != (*oracle_loads, oracle_family.clone()) {
-                wrong.push(format!("{id}: the committed golden {golden:?} is stale; the oracle says {oracle_loads} {oracle_family:?}"));
-            }
+            && *golden != (*oracle_loads, oracle_family.clone())
+        {
+            wrong.push(format!(
+                "{id}: the committed golden {golden:?} is stale; the oracle says {oracle_loads} {oracle_family:?}"
+            ));
+        }
         let report = validator.validate(xml);
         if report.btcpp_valid != *oracle_loads || (!oracle_loads && family(&report) != oracle_family.as_deref()) {
-            wrong.push(format!("{id}: bt-validate {} {:?}, BT.CPP {oracle_loads} {oracle_family:?}", report.btcpp_valid, family(&report)));
+            wrong.push(format!(
+                "{id}: bt-validate {} {:?}, BT.CPP {oracle_loads} {oracle_family:?}",
+                report.btcpp_valid,
+                family(&report)
+            ));
         }
         if *oracle_loads { loads += 1 } else { fails += 1 }
     }

@@ -2,9 +2,9 @@
 //! oracle goldens and, when `BT_ORACLE_PYTHON` is set, the live oracle), the reference data, and
 //! hostile input.
 
-mod oracle;
-mod rules;
-mod reference_data;
 mod hostile;
 mod live_oracle;
+mod oracle;
+mod reference_data;
+mod rules;
 mod util;

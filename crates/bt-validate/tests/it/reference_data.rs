@@ -45,10 +45,7 @@ fn calibration_extraction_matches_the_oracle_inputs() {
     let Some(path) = shared_data("b1k_calibration.jsonl") else { return };
     let records = jsonl(&path);
     let golden: HashMap<String, String> =
-        goldens(&fixtures().join("calibration_oracle.jsonl"))
-            .into_iter()
-            .map(|g| (g.id, g.xml))
-            .collect();
+        goldens(&fixtures().join("calibration_oracle.jsonl")).into_iter().map(|g| (g.id, g.xml)).collect();
     let mut compared = 0;
     for (i, record) in records.iter().enumerate() {
         let output = record["vlm_output"].as_str().unwrap_or("");

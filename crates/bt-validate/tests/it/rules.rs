@@ -70,7 +70,8 @@ fn every_code_has_an_example_that_triggers_it() {
     }
     for (code, text) in examples {
         let report = match code {
-            Code::InvalidUtf8 => plain.validate_bytes(b"<root BTCPP_format=\"4\"><BehaviorTree><GRASP obj=\"\xff\"/></BehaviorTree></root>"),
+            Code::InvalidUtf8 => plain
+                .validate_bytes(b"<root BTCPP_format=\"4\"><BehaviorTree><GRASP obj=\"\xff\"/></BehaviorTree></root>"),
             Code::NotAllowed => strict.validate(&text),
             _ => plain.validate_model_output(&text),
         };

@@ -71,9 +71,22 @@ pub fn disagreements(goldens: &[Golden]) -> Vec<String> {
     for g in goldens {
         let report = validator.validate(&g.xml);
         if report.btcpp_valid != g.loads {
-            out.push(format!("{}: btcpp_valid={} but BT.CPP loads={} ({:?}) first={:?}", g.id, report.btcpp_valid, g.loads, g.family, report.load_error().map(|d| &d.message)));
+            out.push(format!(
+                "{}: btcpp_valid={} but BT.CPP loads={} ({:?}) first={:?}",
+                g.id,
+                report.btcpp_valid,
+                g.loads,
+                g.family,
+                report.load_error().map(|d| &d.message)
+            ));
         } else if !g.loads && family(&report) != g.family.as_deref() {
-            out.push(format!("{}: family {:?} but BT.CPP {:?}: {:?}", g.id, family(&report), g.family, report.load_error().map(|d| &d.message)));
+            out.push(format!(
+                "{}: family {:?} but BT.CPP {:?}: {:?}",
+                g.id,
+                family(&report),
+                g.family,
+                report.load_error().map(|d| &d.message)
+            ));
         }
         if report.xml_valid != g.xml_valid {
             out.push(format!("{}: xml_valid={} but expat says {}", g.id, report.xml_valid, g.xml_valid));
