@@ -49,8 +49,8 @@ fn validate_corpus(c: &mut Criterion) {
     group.bench_function(format!("{name}/parse_only"), |b| {
         b.iter(|| trees.iter().filter(|t| bt_core::parse(t, &registry).is_ok()).count());
     });
-    group.bench_function(format!("{name}/strict_xml"), |b| {
-        b.iter(|| trees.iter().filter(|t| bt_validate::checks::strict::check(t).is_none()).count());
+    group.bench_function(format!("{name}/roxmltree_strict_xml"), |b| {
+        b.iter(|| trees.iter().filter(|t| bt_validate::checks::strict::full_check(t).is_none()).count());
     });
     group.finish();
 }

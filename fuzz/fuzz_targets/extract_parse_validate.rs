@@ -39,7 +39,7 @@ fuzz_target!(|data: &[u8]| {
     let _ = validator.validate_bytes(data);
     let Ok(text) = std::str::from_utf8(data) else { return };
     let _ = validator.validate_model_output(text);
-    if bt_validate::checks::strict::simple_subset_is_well_formed(text) {
+    if bt_core::xml::parse(text).is_ok_and(|doc| doc.simple_subset) {
         assert!(bt_validate::checks::strict::full_check(text).is_none(), "the fast path accepted malformed XML: {text:?}");
     }
     round_trip(text);

@@ -145,9 +145,10 @@ impl Validator {
     /// Validates one XML text.
     pub fn validate(&self, text: &str) -> Report {
         let mut diagnostics = Vec::new();
-        let strict = checks::strict::check(text);
+        let parsed = bt_core::xml::parse(text);
+        let strict = checks::strict::check(text, parsed.as_ref().ok());
         let xml_valid = strict.is_none();
-        let doc = match bt_core::xml::parse(text) {
+        let doc = match parsed {
             Ok(xml) => {
                 diagnostics.extend(strict);
                 match Document::from_xml(xml, &self.registry) {

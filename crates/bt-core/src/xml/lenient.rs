@@ -4,6 +4,7 @@
 //! and it stops at [`MAX_ELEMENT_DEPTH`] as tinyxml2 does.
 
 use super::entities::decode;
+use super::simple;
 use super::{XmlAttribute, XmlDocument, XmlElement, XmlError, XmlErrorKind, XmlNode};
 use crate::span::Span;
 
@@ -14,14 +15,18 @@ pub const MAX_ELEMENT_DEPTH: usize = 500;
 /// Parses `text` as tinyxml2 does. Parsing stops at the first NUL byte, as tinyxml2 reads a C string.
 pub fn parse(text: &str) -> Result<XmlDocument, XmlError> {
     let parsed_len = memchr::memchr(0, text.as_bytes()).unwrap_or(text.len());
-    let mut parser = Parser { src: &text[..parsed_len], pos: 0 };
+    let mut parser = Parser { src: &text[..parsed_len], pos: 0, simple: parsed_len == text.len() };
     let nodes = parser.document()?;
-    Ok(XmlDocument { nodes, parsed_len })
+    let roots = nodes.iter().filter(|n| matches!(n, XmlNode::Element(_))).count();
+    let simple_subset = parser.simple && roots == 1;
+    Ok(XmlDocument { nodes, parsed_len, simple_subset })
 }
 
 struct Parser<'a> {
     src: &'a str,
     pos: usize,
+    /// Everything read so far is in the simple subset of XML 1.0 (see [`simple`]).
+    simple: bool,
 }
 
 /// How a tag ended.
@@ -75,7 +80,9 @@ impl<'a> Parser<'a> {
     }
 
     fn skip_space(&mut self) {
-        while self.peek().is_some_and(is_space) {
+        while let Some(b) = self.peek().filter(|&b| is_space(b)) {
+            // Vertical tab and form feed are spaces to tinyxml2 but not characters of XML.
+            self.simple &= b != 0x0b && b != 0x0c;
             self.pos += 1;
         }
     }
@@ -105,6 +112,7 @@ impl<'a> Parser<'a> {
         self.skip_space();
         if self.rest().starts_with('\u{feff}') {
             self.pos += '\u{feff}'.len_utf8();
+            self.simple = false;
         }
         if self.pos == self.src.len() {
             return Err(error(XmlErrorKind::EmptyDocument, "the document is empty", Span::point(0)));
@@ -127,6 +135,7 @@ impl<'a> Parser<'a> {
             }
             let rest = self.rest();
             let node = if rest.starts_with("<?") {
+                self.simple = false;
                 self.pos += 2;
                 self.until("?>").ok_or_else(|| {
                     error(XmlErrorKind::ParsingDeclaration, "unterminated XML declaration", Span::point(start))
@@ -149,14 +158,17 @@ impl<'a> Parser<'a> {
                 let text = self
                     .until("-->")
                     .ok_or_else(|| error(XmlErrorKind::ParsingComment, "unterminated comment", Span::point(start)))?;
+                self.simple &= simple::comment(text.as_bytes());
                 XmlNode::Comment { text: text.to_owned(), span: Span::new(start, self.pos) }
             } else if rest.starts_with("<![CDATA[") {
+                self.simple = false;
                 self.pos += 9;
                 let text = self.until("]]>").ok_or_else(|| {
                     error(XmlErrorKind::ParsingCData, "unterminated CDATA section", Span::point(start))
                 })?;
                 XmlNode::Text { text: text.replace("\r\n", "\n"), span: Span::new(start, self.pos) }
             } else if rest.starts_with("<!") {
+                self.simple = false;
                 self.pos += 2;
                 self.until(">").ok_or_else(|| {
                     error(XmlErrorKind::ParsingUnknown, "unterminated <!…> construct", Span::point(start))
@@ -167,7 +179,10 @@ impl<'a> Parser<'a> {
                 match closing {
                     Closing::EndTag => {
                         // A stray end tag at document level ends the parse without an error.
-                        let Some(finished) = open.pop() else { return Ok(top) };
+                        let Some(finished) = open.pop() else {
+                            self.simple = false;
+                            return Ok(top);
+                        };
                         if finished.name != element.name {
                             return Err(error(
                                 XmlErrorKind::MismatchedElement,
@@ -208,6 +223,8 @@ impl<'a> Parser<'a> {
                 };
                 self.pos += lt;
                 let raw = &self.src[before_space..self.pos];
+                // Outside the root only whitespace is allowed, and whitespace makes no text node.
+                self.simple &= !open.is_empty() && simple::text(raw.as_bytes());
                 XmlNode::Text { text: decode(raw), span: Span::new(before_space, self.pos) }
             };
             match open.last_mut() {
@@ -221,6 +238,7 @@ impl<'a> Parser<'a> {
     fn tag(&mut self, start: usize) -> Result<(XmlElement, Closing), XmlError> {
         self.pos += 1;
         self.skip_space();
+        self.simple &= self.pos == start + 1;
         let mut closing = Closing::Open;
         if self.peek() == Some(b'/') {
             closing = Closing::EndTag;
@@ -231,6 +249,7 @@ impl<'a> Parser<'a> {
         if name.is_empty() {
             return Err(error(XmlErrorKind::Parsing, "expected an element name after '<'", Span::point(start)));
         }
+        self.simple &= simple::name(name);
         let mut element = XmlElement {
             name: name.to_owned(),
             attributes: Vec::new(),
@@ -239,6 +258,7 @@ impl<'a> Parser<'a> {
             name_span: Span::new(name_start, self.pos),
         };
         loop {
+            let before_space = self.pos;
             self.skip_space();
             match self.peek() {
                 None => {
@@ -249,6 +269,8 @@ impl<'a> Parser<'a> {
                     ));
                 }
                 Some(b) if is_name_start(b) => {
+                    // XML wants whitespace before every attribute; end tags take none.
+                    self.simple &= self.pos > before_space && closing == Closing::Open;
                     let attribute = self.attribute().ok_or_else(|| {
                         error(
                             XmlErrorKind::ParsingAttribute,
@@ -271,6 +293,7 @@ impl<'a> Parser<'a> {
                 }
                 Some(b'/') if self.rest().starts_with("/>") => {
                     self.pos += 2;
+                    self.simple &= closing == Closing::Open;
                     closing = Closing::Closed;
                     break;
                 }
@@ -302,6 +325,7 @@ impl<'a> Parser<'a> {
         self.pos += 1;
         let value_start = self.pos;
         let raw = self.until(if quote == b'"' { "\"" } else { "'" })?;
+        self.simple &= simple::name(name) && !raw.contains('<') && simple::text(raw.as_bytes());
         Some(XmlAttribute {
             name: name.to_owned(),
             value: decode(raw),

@@ -8,6 +8,7 @@
 
 mod entities;
 mod lenient;
+mod simple;
 pub mod write;
 
 pub use lenient::{MAX_ELEMENT_DEPTH, parse};
@@ -108,6 +109,10 @@ pub struct XmlDocument {
     pub nodes: Vec<XmlNode>,
     /// Length in bytes of the text that tinyxml2 saw (it stops at the first NUL byte).
     pub parsed_len: usize,
+    /// The whole text is in the simple subset of XML 1.0 (ASCII names, no DTD, CDATA or
+    /// declaration, valid references and characters, one root): it is certainly well-formed XML.
+    /// `false` says nothing either way.
+    pub simple_subset: bool,
 }
 
 impl XmlDocument {

@@ -88,7 +88,7 @@ pub fn check(doc: &Document, registry: &Registry, registered: &Registered<'_>, o
         if !reached.contains(name.as_str()) {
             for node in tree.walk() {
                 let mut problems = Vec::new();
-                node_checks(node, registry, &mut problems);
+                node_checks(node, manifest_of(node, registry), &mut problems);
                 loader.out.extend(problems.into_iter().filter(Diagnostic::is_error).map(|d| {
                     let message = format!("in unused tree '{name}' (not checked by BT.CPP): {}", d.message);
                     Diagnostic { code: Code::UnusedTree, severity: Code::UnusedTree.severity(), message, ..d }
@@ -144,10 +144,13 @@ impl<'d> Loader<'_, 'd> {
                 }
                 *budget -= 1;
             }
-            if !node_checks(node, self.registry, self.out) {
+            let manifest = manifest_of(node, self.registry);
+            if !node_checks(node, manifest, self.out) {
                 return Err(Stop);
             }
-            if node.form == NodeForm::Explicit(NodeKind::SubTree) {
+            let Some(manifest) = manifest else {
+                // Only a SubTree has no manifest here: stage 5 guarantees every other node type.
+                debug_assert_eq!(node.form, NodeForm::Explicit(NodeKind::SubTree));
                 if self.budget.is_none() {
                     let document_nodes: usize = self.doc.trees().map(|t| t.walk().count()).sum();
                     self.budget = Some(document_nodes + EXTRA_NODE_BUDGET);
@@ -157,8 +160,7 @@ impl<'d> Loader<'_, 'd> {
                     stack.push((top, child_scope));
                 }
                 continue;
-            }
-            let manifest = self.registry.get(&node.id).expect("stage 5 guarantees registration");
+            };
             self.type_blackboard(node, manifest, scope)?;
             tick::node_warnings(node, manifest, self.out);
             let before = stack.len();
@@ -315,11 +317,19 @@ impl<'d> Loader<'_, 'd> {
     }
 }
 
+/// The manifest BT.CPP instantiates `node` from: none for a SubTree (its ID names a tree).
+fn manifest_of<'r>(node: &Node, registry: &'r Registry) -> Option<&'r NodeManifest> {
+    match node.form {
+        NodeForm::Explicit(NodeKind::SubTree) => None,
+        _ => registry.get(&node.id),
+    }
+}
+
 /// The per-node checks of BT.CPP's `createNodeFromXML` and the node constructors, in BT.CPP's
 /// order: an `ID` on a compact node, each attribute in source order (undeclared port, value
 /// conversion), constructor-required ports, then script syntax. Returns `false` after the first
 /// error, as BT.CPP throws there.
-pub fn node_checks(node: &Node, registry: &Registry, out: &mut Vec<Diagnostic>) -> bool {
+pub fn node_checks(node: &Node, manifest: Option<&NodeManifest>, out: &mut Vec<Diagnostic>) -> bool {
     if node.form == NodeForm::Compact {
         if node.id == "BehaviorTree" {
             out.push(
@@ -340,10 +350,6 @@ pub fn node_checks(node: &Node, registry: &Registry, out: &mut Vec<Diagnostic>) 
             return false;
         }
     }
-    let manifest = match node.form {
-        NodeForm::Explicit(NodeKind::SubTree) => None,
-        _ => registry.get(&node.id),
-    };
     for attribute in &node.attributes {
         if attribute.name == "__shared_blackboard" {
             out.push(
