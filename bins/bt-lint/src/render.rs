@@ -41,13 +41,13 @@ pub fn human(id: &str, source: &str, report: &Report, style: &Style) -> String {
         let end = d.span.end.max(d.span.start).min(source.len());
         let start = d.span.start.min(end);
         let label = format!("{} ({})", d.code.name(), d.code.as_str());
-        let mut group: Group<'_> = level.clone().primary_title(&d.message).id(d.code.as_str()).element(
+        let mut group: Group<'_> = level.clone().primary_title(d.message.as_ref()).id(d.code.as_str()).element(
             Snippet::source(source)
                 .path(id)
                 .annotation(AnnotationKind::Primary.span(start..end.max(start)).label(label)),
         );
         if let Some(help) = &d.help {
-            group = group.element(Level::HELP.message(help));
+            group = group.element(Level::HELP.message(help.as_ref()));
         }
         let _ = writeln!(out, "{}\n", renderer.render(&[group]));
     }

@@ -13,7 +13,10 @@ fn bt_lint(args: &[&str], stdin: &str) -> Output {
         .stderr(Stdio::piped())
         .spawn()
         .expect("bt-lint runs");
-    child.stdin.take().unwrap().write_all(stdin.as_bytes()).unwrap();
+    // bt-lint may exit (on a usage error) before reading its input: a broken pipe is fine then.
+    if let Err(e) = child.stdin.take().unwrap().write_all(stdin.as_bytes()) {
+        assert_eq!(e.kind(), std::io::ErrorKind::BrokenPipe, "{e}");
+    }
     child.wait_with_output().unwrap()
 }
 

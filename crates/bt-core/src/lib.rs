@@ -26,6 +26,10 @@
 //! **Invariant:** no I/O except [`library::PrimitiveLibrary::from_path`]; nothing here knows about
 //! BDDL, models or validation verdicts.
 
+/// The string type of names, values and comments in the tree model: stored inline up to 24 bytes,
+/// so that typical node names and parameters cost no allocation. Derefs to `&str`.
+pub type Text = compact_str::CompactString;
+
 pub mod builtins;
 pub mod extract;
 pub mod kind;
@@ -39,5 +43,5 @@ pub mod xml;
 pub use kind::{NodeKind, PortDirection, PortType};
 pub use library::PrimitiveLibrary;
 pub use registry::Registry;
-pub use span::{LineColumn, LineIndex, Span, line_columns};
+pub use span::{LineColumn, LineIndex, Span, line_column, line_columns};
 pub use tree::{Attribute, BehaviorTree, Child, Comment, Document, Node, NodeForm, ParseError, RootItem, parse};

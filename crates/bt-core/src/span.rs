@@ -64,15 +64,16 @@ impl LineIndex {
     }
 }
 
-/// Lines and columns of many offsets in one pass over `text`, linear however long its lines are.
-/// The result is in the order of `offsets`.
-pub fn line_columns(text: &str, offsets: &[usize]) -> Vec<LineColumn> {
-    let mut order: Vec<usize> = (0..offsets.len()).collect();
-    order.sort_by_key(|&i| offsets[i]);
-    let mut result = vec![LineColumn { line: 1, column: 1 }; offsets.len()];
+/// The line and column of one offset, by a scan of `text` up to it (no index, no allocation).
+pub fn line_column(text: &str, offset: usize) -> LineColumn {
+    line_columns_sorted(text, std::iter::once(offset)).next().expect("one offset")
+}
+
+/// Lines and columns of ascending offsets, lazily, in one pass.
+fn line_columns_sorted(text: &str, offsets: impl Iterator<Item = usize>) -> impl Iterator<Item = LineColumn> {
     let (mut at, mut line, mut column) = (0, 1, 1);
-    for i in order {
-        let mut target = offsets[i].min(text.len());
+    offsets.map(move |offset| {
+        let mut target = offset.clamp(at, text.len());
         while !text.is_char_boundary(target) {
             target -= 1;
         }
@@ -85,7 +86,18 @@ pub fn line_columns(text: &str, offsets: &[usize]) -> Vec<LineColumn> {
             }
         }
         at = target;
-        result[i] = LineColumn { line, column };
+        LineColumn { line, column }
+    })
+}
+
+/// Lines and columns of many offsets in one pass over `text`, linear however long its lines are.
+/// The result is in the order of `offsets`.
+pub fn line_columns(text: &str, offsets: &[usize]) -> Vec<LineColumn> {
+    let mut order: Vec<usize> = (0..offsets.len()).collect();
+    order.sort_by_key(|&i| offsets[i]);
+    let mut result = vec![LineColumn { line: 1, column: 1 }; offsets.len()];
+    for (&i, at) in order.iter().zip(line_columns_sorted(text, order.iter().map(|&i| offsets[i]))) {
+        result[i] = at;
     }
     result
 }
@@ -109,6 +121,7 @@ mod tests {
         let many = line_columns(text, &offsets);
         for (offset, at) in offsets.iter().zip(many) {
             assert_eq!(index.line_column(text, *offset), at);
+            assert_eq!(line_column(text, *offset), at);
         }
     }
 }

@@ -5,6 +5,7 @@
 //! (`<GRASP>`) form of each node, and the root's other children (`<TreeNodesModel>`, `<include>`)
 //! as raw XML. Text content is dropped, as BT.CPP drops it.
 
+use crate::Text;
 use crate::kind::NodeKind;
 use crate::registry::Registry;
 use crate::span::Span;
@@ -14,9 +15,9 @@ use crate::xml::{self, XmlAttribute, XmlDocument, XmlElement, XmlError, XmlNode}
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Attribute {
     /// Name as written.
-    pub name: String,
+    pub name: Text,
     /// Value after entity processing.
-    pub value: String,
+    pub value: Text,
     /// Span of the name (empty for built trees).
     pub name_span: Span,
     /// Span of the value inside its quotes.
@@ -25,7 +26,7 @@ pub struct Attribute {
 
 impl Attribute {
     /// An attribute with no source position.
-    pub fn new(name: impl Into<String>, value: impl Into<String>) -> Self {
+    pub fn new(name: impl Into<Text>, value: impl Into<Text>) -> Self {
         Self { name: name.into(), value: value.into(), name_span: Span::default(), value_span: Span::default() }
     }
 }
@@ -46,7 +47,7 @@ impl From<XmlAttribute> for Attribute {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Comment {
     /// Comment text (`" Grasp cup "` for `<!-- Grasp cup -->`).
-    pub text: String,
+    pub text: Text,
     /// Span of the whole comment.
     pub span: Span,
 }
@@ -64,7 +65,7 @@ pub enum NodeForm {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Node {
     /// The node type named: the `ID` of an explicit tag (empty when missing), otherwise the tag.
-    pub id: String,
+    pub id: Text,
     /// The form it was written in.
     pub form: NodeForm,
     /// The registered category of `id`; `None` when the registry does not know it.
@@ -92,7 +93,7 @@ pub enum Child {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BehaviorTree {
     /// Its `ID`, if written.
-    pub id: Option<String>,
+    pub id: Option<Text>,
     /// All its attributes, `ID` included, in source order.
     pub attributes: Vec<Attribute>,
     /// Children (BT.CPP requires exactly one node).
@@ -116,7 +117,7 @@ pub enum RootItem {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Document {
     /// The first top-level element's tag (BT.CPP requires `root`).
-    pub root_tag: String,
+    pub root_tag: Text,
     /// Attributes of the root element in source order.
     pub root_attributes: Vec<Attribute>,
     /// Span of the root's start tag.
@@ -165,7 +166,7 @@ impl Document {
             .into_iter()
             .filter_map(|child| match child {
                 XmlNode::Element(e) if e.name == "BehaviorTree" => Some(RootItem::Tree(BehaviorTree {
-                    id: e.attribute("ID").map(str::to_owned),
+                    id: e.attribute("ID").map(Text::from),
                     span: e.span,
                     children: children(e.children, registry),
                     attributes: e.attributes.into_iter().map(Attribute::from).collect(),
@@ -288,7 +289,7 @@ impl Node {
     /// A compact-form node with no position, classified by `registry`.
     pub fn compact(id: &str, registry: &Registry) -> Self {
         Self {
-            id: id.to_owned(),
+            id: id.into(),
             form: NodeForm::Compact,
             kind: registry.get(id).map(|m| m.kind),
             attributes: Vec::new(),
@@ -356,7 +357,7 @@ fn node(mut element: XmlElement, registry: &Registry) -> Node {
         Some(kind) => {
             // The explicit form's ID becomes the node's id; it is not kept among the attributes.
             let id = element.attributes.iter().position(|a| a.name == "ID").map(|i| element.attributes.remove(i));
-            let (id, span) = id.map_or((String::new(), element.name_span), |a| (a.value, a.value_span));
+            let (id, span) = id.map_or((Text::default(), element.name_span), |a| (a.value, a.value_span));
             (id, span, NodeForm::Explicit(kind))
         }
         None => (element.name, element.name_span, NodeForm::Compact),

@@ -124,7 +124,7 @@ fn comment() -> impl Strategy<Value = Comment> {
         while text.contains("-->") {
             text = text.replace("-->", "->");
         }
-        Comment { text, span: Span::default() }
+        Comment { text: text.into(), span: Span::default() }
     })
 }
 
@@ -203,7 +203,7 @@ fn tree() -> impl Strategy<Value = BehaviorTree> {
     (prop::option::weighted(0.9, tree_id()), attributes(2, false), tree_children()).prop_map(|(id, extra, children)| {
         let mut attributes: Vec<Attribute> = id.iter().map(|id| Attribute::new("ID", id.clone())).collect();
         attributes.extend(extra);
-        BehaviorTree { id, attributes, children, span: Span::default() }
+        BehaviorTree { id: id.map(Into::into), attributes, children, span: Span::default() }
     })
 }
 
@@ -309,7 +309,7 @@ fn hand_picked_values_round_trip() {
                     "Sequence".into(),
                     vec![Attribute::new("name", "&#0; &amp; &#x41; &foo; ' \"\n\t\r\r\n\u{feff}\u{7f}\u{1}")],
                     vec![
-                        Child::Comment(Comment { text: String::new(), span: Span::default() }),
+                        Child::Comment(Comment { text: Default::default(), span: Span::default() }),
                         Child::Node(node("GRASP".into(), vec![Attribute::new("obj", "")], Vec::new())),
                         Child::Node(subtree("Sub".into(), vec![Attribute::new("_autoremap", "true")])),
                         Child::Node(Node {

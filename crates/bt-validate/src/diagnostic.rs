@@ -3,6 +3,7 @@
 use crate::codes::{Code, Severity};
 use bt_core::Span;
 use serde::Serialize;
+use std::borrow::Cow;
 
 /// One finding about one input.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -13,7 +14,7 @@ pub struct Diagnostic {
     /// Severity (usually the code's).
     pub severity: Severity,
     /// What is wrong, in BT.CPP's terms where BT.CPP has a message.
-    pub message: String,
+    pub message: Cow<'static, str>,
     /// Byte range in the input.
     pub span: Span,
     /// 1-based line of `span.start` in the input.
@@ -22,7 +23,7 @@ pub struct Diagnostic {
     pub column: usize,
     /// How to fix it, where we know.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub help: Option<String>,
+    pub help: Option<Cow<'static, str>>,
 }
 
 fn code_str<S: serde::Serializer>(code: &Code, s: S) -> Result<S::Ok, S::Error> {
@@ -31,19 +32,19 @@ fn code_str<S: serde::Serializer>(code: &Code, s: S) -> Result<S::Ok, S::Error> 
 
 impl Diagnostic {
     /// A finding with the code's severity; line and column are filled in by the validator.
-    pub fn new(code: Code, span: Span, message: impl Into<String>) -> Self {
+    pub fn new(code: Code, span: Span, message: impl Into<Cow<'static, str>>) -> Self {
         Self { code, severity: code.severity(), message: message.into(), span, line: 0, column: 0, help: None }
     }
 
     /// This finding with a fix hint.
-    pub fn with_help(mut self, help: impl Into<String>) -> Self {
+    pub fn with_help(mut self, help: impl Into<Cow<'static, str>>) -> Self {
         self.help = Some(help.into());
         self
     }
 
     /// This finding with `help` when there is one.
     pub fn with_help_opt(mut self, help: Option<String>) -> Self {
-        self.help = help;
+        self.help = help.map(Cow::Owned);
         self
     }
 

@@ -43,7 +43,7 @@ pub use codes::{Code, Severity, Verdict};
 pub use diagnostic::Diagnostic;
 
 use bt_core::tree::Document;
-use bt_core::{Registry, line_columns};
+use bt_core::{Registry, line_column, line_columns};
 use std::collections::BTreeSet;
 
 /// What a tree is allowed to use.
@@ -202,6 +202,11 @@ fn parse_help(text: &str, error: &bt_core::xml::XmlError) -> Option<String> {
 
 /// Fills in line and column of each diagnostic.
 fn locate(text: &str, diagnostics: &mut [Diagnostic]) {
+    if let [d] = diagnostics {
+        let at = line_column(text, d.span.start);
+        (d.line, d.column) = (at.line, at.column);
+        return;
+    }
     let offsets: Vec<usize> = diagnostics.iter().map(|d| d.span.start).collect();
     for (d, at) in diagnostics.iter_mut().zip(line_columns(text, &offsets)) {
         d.line = at.line;

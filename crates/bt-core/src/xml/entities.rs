@@ -7,11 +7,11 @@
 const PREDEFINED: [(&str, char); 5] = [("quot", '"'), ("amp", '&'), ("apos", '\''), ("lt", '<'), ("gt", '>')];
 
 /// Decodes `raw` as tinyxml2 decodes an attribute value or a text node.
-pub(crate) fn decode(raw: &str) -> String {
+pub(crate) fn decode(raw: &str) -> crate::Text {
     if memchr::memchr2(b'&', b'\r', raw.as_bytes()).is_none() {
-        return raw.to_owned();
+        return raw.into();
     }
-    let mut out = String::with_capacity(raw.len());
+    let mut out = crate::Text::with_capacity(raw.len());
     let mut rest = raw;
     while let Some(c) = rest.chars().next() {
         match c {

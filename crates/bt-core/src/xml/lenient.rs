@@ -159,14 +159,14 @@ impl<'a> Parser<'a> {
                     .until("-->")
                     .ok_or_else(|| error(XmlErrorKind::ParsingComment, "unterminated comment", Span::point(start)))?;
                 self.simple &= simple::comment(text.as_bytes());
-                XmlNode::Comment { text: text.to_owned(), span: Span::new(start, self.pos) }
+                XmlNode::Comment { text: text.into(), span: Span::new(start, self.pos) }
             } else if rest.starts_with("<![CDATA[") {
                 self.simple = false;
                 self.pos += 9;
                 let text = self.until("]]>").ok_or_else(|| {
                     error(XmlErrorKind::ParsingCData, "unterminated CDATA section", Span::point(start))
                 })?;
-                XmlNode::Text { text: text.replace("\r\n", "\n"), span: Span::new(start, self.pos) }
+                XmlNode::Text { text: text.replace("\r\n", "\n").into(), span: Span::new(start, self.pos) }
             } else if rest.starts_with("<!") {
                 self.simple = false;
                 self.pos += 2;
@@ -251,7 +251,7 @@ impl<'a> Parser<'a> {
         }
         self.simple &= simple::name(name);
         let mut element = XmlElement {
-            name: name.to_owned(),
+            name: name.into(),
             attributes: Vec::new(),
             children: Vec::new(),
             span: Span::new(start, self.pos),
@@ -327,7 +327,7 @@ impl<'a> Parser<'a> {
         let raw = self.until(if quote == b'"' { "\"" } else { "'" })?;
         self.simple &= simple::name(name) && !raw.contains('<') && simple::text(raw.as_bytes());
         Some(XmlAttribute {
-            name: name.to_owned(),
+            name: name.into(),
             value: decode(raw),
             name_span,
             value_span: Span::new(value_start, value_start + raw.len()),

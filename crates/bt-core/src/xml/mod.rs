@@ -13,6 +13,7 @@ pub mod write;
 
 pub use lenient::{MAX_ELEMENT_DEPTH, parse};
 
+use crate::Text;
 use crate::span::Span;
 use std::fmt;
 
@@ -20,9 +21,9 @@ use std::fmt;
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct XmlAttribute {
     /// Attribute name as written.
-    pub name: String,
+    pub name: Text,
     /// Value with character references and the five predefined entities replaced.
-    pub value: String,
+    pub value: Text,
     /// Span of the name.
     pub name_span: Span,
     /// Span of the value, between the quotes.
@@ -33,7 +34,7 @@ pub struct XmlAttribute {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct XmlElement {
     /// Tag name.
-    pub name: String,
+    pub name: Text,
     /// Attributes in source order.
     pub attributes: Vec<XmlAttribute>,
     /// Child nodes in source order.
@@ -69,14 +70,14 @@ pub enum XmlNode {
     /// A comment, without its `<!--` and `-->`.
     Comment {
         /// Comment text.
-        text: String,
+        text: Text,
         /// Span of the whole comment.
         span: Span,
     },
     /// Character data (text or CDATA).
     Text {
         /// The text.
-        text: String,
+        text: Text,
         /// Span of the text.
         span: Span,
     },

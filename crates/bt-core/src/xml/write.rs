@@ -138,7 +138,7 @@ fn open_node(out: &mut String, level: usize, node: &Node, layout: Layout) -> Str
     indent(out, level);
     let form = node_form(node, layout);
     let (tag, mut attributes) = match form {
-        NodeForm::Compact => (node.id.clone(), Vec::new()),
+        NodeForm::Compact => (node.id.to_string(), Vec::new()),
         NodeForm::Explicit(kind) => (kind.explicit_tag().to_owned(), vec![Attribute::new("ID", node.id.clone())]),
     };
     attributes.extend(node.attributes.iter().cloned());

@@ -55,7 +55,7 @@ fn check_node(node: &Node, registry: &Registry, options: &Options, out: &mut Vec
         NodeKind::Condition => options.allowed_conditions.as_ref(),
         _ => options.allowed_actions.as_ref(),
     };
-    if let Some(allowed) = allowed.filter(|a| !a.contains(&node.id)) {
+    if let Some(allowed) = allowed.filter(|a| !a.contains(node.id.as_str())) {
         let list: Vec<_> = allowed.iter().map(String::as_str).collect();
         let noun = if kind == NodeKind::Condition { "conditions" } else { "actions" };
         out.push(Diagnostic::new(

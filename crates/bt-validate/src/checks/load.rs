@@ -47,11 +47,11 @@ fn remapped_key<'v>(port: &'v str, value: &'v str) -> Option<&'v str> {
 pub fn check(doc: &Document, registry: &Registry, registered: &Registered<'_>, out: &mut Vec<Diagnostic>) {
     let main = match doc.main_tree_to_execute() {
         Some(name) => match registered.trees.get(name) {
-            Some(tree) => (name.to_owned(), *tree),
+            Some(tree) => (name, *tree),
             None => {
                 let attribute = doc.root_attributes.iter().find(|a| a.name == "main_tree_to_execute");
                 let span = attribute.map_or(doc.root_span, |a| a.value_span);
-                let mut names: Vec<_> = registered.trees.keys().map(String::as_str).collect();
+                let mut names: Vec<_> = registered.trees.keys().map(AsRef::as_ref).collect();
                 names.sort_unstable();
                 out.push(
                     Diagnostic::new(Code::MainTree, span, format!("Can't find a tree with name: {name}"))
@@ -62,7 +62,7 @@ pub fn check(doc: &Document, registry: &Registry, registered: &Registered<'_>, o
         },
         None if registered.trees.len() == 1 => {
             let (name, tree) = registered.trees.iter().next().expect("one tree");
-            (name.clone(), *tree)
+            (name.as_ref(), *tree)
         }
         None => {
             let help = if registered.trees.is_empty() {
@@ -77,21 +77,25 @@ pub fn check(doc: &Document, registry: &Registry, registered: &Registered<'_>, o
             return;
         }
     };
-    let mut loader =
-        Loader { doc, registry, registered, out, scopes: vec![Scope::new(main.0.clone(), None)], budget: None };
+    let mut loader = Loader { doc, registry, registered, out, scopes: vec![Scope::new(main.0, None)], budget: None };
     if loader.instantiate(main.1).is_err() || registered.trees.len() == 1 {
         return;
     }
     // Unused trees: BT.CPP never instantiates them, so their problems are only warnings.
-    let reached: HashSet<&str> = loader.scopes.iter().map(|s| s.tree.as_str()).collect();
+    let reached: HashSet<&str> = loader.scopes.iter().map(|s| s.tree).collect();
     for (name, tree) in &registered.trees {
-        if !reached.contains(name.as_str()) {
+        if !reached.contains(name.as_ref()) {
             for node in tree.walk() {
                 let mut problems = Vec::new();
                 node_checks(node, manifest_of(node, registry), &mut problems);
                 loader.out.extend(problems.into_iter().filter(Diagnostic::is_error).map(|d| {
                     let message = format!("in unused tree '{name}' (not checked by BT.CPP): {}", d.message);
-                    Diagnostic { code: Code::UnusedTree, severity: Code::UnusedTree.severity(), message, ..d }
+                    Diagnostic {
+                        code: Code::UnusedTree,
+                        severity: Code::UnusedTree.severity(),
+                        message: message.into(),
+                        ..d
+                    }
                 }));
             }
         }
@@ -99,16 +103,16 @@ pub fn check(doc: &Document, registry: &Registry, registered: &Registered<'_>, o
 }
 
 /// One blackboard: a tree instance's, with its SubTree remapping into the parent.
-struct Scope {
-    tree: String,
+struct Scope<'a> {
+    tree: &'a str,
     parent: Option<usize>,
     entries: HashMap<String, PortType>,
     remap: HashMap<String, String>,
     autoremap: bool,
 }
 
-impl Scope {
-    fn new(tree: String, parent: Option<usize>) -> Self {
+impl<'a> Scope<'a> {
+    fn new(tree: &'a str, parent: Option<usize>) -> Self {
         Self { tree, parent, entries: HashMap::new(), remap: HashMap::new(), autoremap: false }
     }
 }
@@ -121,7 +125,7 @@ struct Loader<'a, 'd> {
     registry: &'a Registry,
     registered: &'a Registered<'d>,
     out: &'a mut Vec<Diagnostic>,
-    scopes: Vec<Scope>,
+    scopes: Vec<Scope<'a>>,
     /// Nodes left to instantiate; set when the first SubTree is expanded (before that, every node
     /// instantiated is one of the document's own).
     budget: Option<usize>,
@@ -177,7 +181,7 @@ impl<'d> Loader<'_, 'd> {
         let mut remapping: Vec<(String, String)> = Vec::new();
         for attribute in &node.attributes {
             let value =
-                if attribute.value == "{=}" { format!("{{{}}}", attribute.name) } else { attribute.value.clone() };
+                if attribute.value == "{=}" { format!("{{{}}}", attribute.name) } else { attribute.value.to_string() };
             if attribute.name == "_autoremap" {
                 match convert::boolean(&value) {
                     Some(b) => autoremap = b,
@@ -191,10 +195,10 @@ impl<'d> Loader<'_, 'd> {
                     }
                 }
             } else if is_port_candidate(&attribute.name) {
-                remapping.push((attribute.name.clone(), value));
+                remapping.push((attribute.name.to_string(), value));
             }
         }
-        if let Some(model) = self.registered.models.get(&node.id) {
+        if let Some(model) = self.registered.models.get(node.id.as_str()) {
             for port in model {
                 if autoremap || remapping.iter().any(|(name, _)| *name == port.name) {
                     continue;
@@ -218,7 +222,7 @@ impl<'d> Loader<'_, 'd> {
                 }
             }
         }
-        let Some(target) = self.registered.trees.get(&node.id).copied() else {
+        let Some(target) = self.registered.trees.get(node.id.as_str()).copied() else {
             self.out.push(Diagnostic::new(
                 Code::UnknownTree,
                 node.id_span,
@@ -241,7 +245,7 @@ impl<'d> Loader<'_, 'd> {
             }
             ancestor = self.scopes[index].parent;
         }
-        let mut scope = Scope::new(node.id.clone(), Some(parent));
+        let mut scope = Scope::new(&node.id, Some(parent));
         scope.autoremap = autoremap;
         for (name, value) in remapping {
             match remapped_key(&name, &value) {

@@ -10,6 +10,7 @@ use crate::suggest;
 use bt_core::tree::{BehaviorTree, Document, Node, NodeForm, RootItem};
 use bt_core::xml::XmlElement;
 use bt_core::{NodeKind, Registry, Span};
+use std::borrow::Cow;
 use std::collections::HashMap;
 
 /// A port of a `<TreeNodesModel>` SubTree entry.
@@ -25,12 +26,13 @@ pub struct ModelPort {
 #[derive(Debug, Default)]
 pub struct Registered<'a> {
     /// Trees by registered name; for a repeated ID the later tree.
-    pub trees: HashMap<String, &'a BehaviorTree>,
+    pub trees: HashMap<Cow<'a, str>, &'a BehaviorTree>,
     /// SubTree models by ID.
     pub models: HashMap<String, Vec<ModelPort>>,
 }
 
-/// Runs stages 2–7. Errors go to `out`; `None` means the load stopped here.
+/// Runs stages 2–7 on `doc`, which must have been built with `registry`. Errors go to `out`;
+/// `None` means the load stopped here.
 pub fn check<'a>(doc: &'a Document, registry: &Registry, out: &mut Vec<Diagnostic>) -> Option<Registered<'a>> {
     if doc.root_attribute("BTCPP_format").is_none() {
         out.push(
@@ -113,7 +115,8 @@ pub fn check<'a>(doc: &'a Document, registry: &Registry, out: &mut Vec<Diagnosti
         }
     }
     for (index, tree) in doc.trees().enumerate() {
-        let name = tree.id.clone().unwrap_or_else(|| format!("BehaviorTree_{index}"));
+        let name: Cow<'a, str> =
+            tree.id.as_deref().map_or_else(|| format!("BehaviorTree_{index}").into(), Cow::Borrowed);
         if let Some(earlier) = registered.trees.insert(name.clone(), tree) {
             out.push(
                 Diagnostic::new(
@@ -211,14 +214,15 @@ impl Walker<'_> {
     }
 
     fn registered_node(&self, node: &Node, children: usize, out: &mut Vec<Diagnostic>) {
-        let Some(manifest) = self.registry.get(&node.id) else {
+        // The model resolved the node type against this registry when it was built.
+        let Some(kind) = node.kind else {
             out.push(
                 Diagnostic::new(Code::UnknownNode, node.id_span, format!("Node not recognized: {}", node.id))
                     .with_help_opt(suggest::unknown_node(&node.id, self.registry)),
             );
             return;
         };
-        let problem = match manifest.kind {
+        let problem = match kind {
             NodeKind::Decorator if children != 1 => {
                 Some(format!("The node '{}' must have exactly 1 child (it has {children})", node.id))
             }
