@@ -4,7 +4,7 @@
 
 Loads every tree with `createTreeFromText` in one process (no fork, unlike the oracle), with the
 library's primitives registered and the `obj` shim applied beforehand (outside the timed loop).
-Prints trees/s for the best of --repeat passes.
+Prints trees/s for the median and the best of --repeat passes over the corpus.
 
     BT_ORACLE_PYTHON=/path/to/venv/bin/python; $BT_ORACLE_PYTHON python/btcpp_throughput.py
 """
@@ -24,7 +24,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--corpus", default=os.path.join(here, "../../shared/data/teacher_corpus.jsonl"))
     parser.add_argument("--library", default=os.path.join(here, "../data/primitives/pal_v1.json"))
-    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--repeat", type=int, default=20)
     args = parser.parse_args()
     actions, conditions, obj_nodes = btcpp_oracle.load_library(args.library)
     trees = [json.loads(line)["conformance_xml"] for line in open(args.corpus, encoding="utf-8")]
@@ -37,17 +37,24 @@ def main():
         factory.register_simple_condition(name, ok)
     devnull = os.open(os.devnull, os.O_WRONLY)
     saved = os.dup(1)
-    best = float("inf")
+    passes = []
     try:
         os.dup2(devnull, 1)  # BT.CPP prints a BTCPP_format warning per tree
         for _ in range(args.repeat):
             start = time.perf_counter()
             for xml in shimmed:
                 factory.create_tree_from_text(xml)
-            best = min(best, time.perf_counter() - start)
+            passes.append(time.perf_counter() - start)
     finally:
         os.dup2(saved, 1)
-    print(json.dumps({"trees": len(trees), "best_seconds": round(best, 4), "trees_per_second": round(len(trees) / best, 1)}))
+    passes.sort()
+    median = passes[len(passes) // 2]
+    print(json.dumps({
+        "trees": len(trees),
+        "passes": len(passes),
+        "median_trees_per_second": round(len(trees) / median, 1),
+        "best_trees_per_second": round(len(trees) / passes[0], 1),
+    }))
 
 
 if __name__ == "__main__":
