@@ -1,7 +1,7 @@
 //! Reading the inputs: files, standard input, or JSON Lines records.
 
 use anyhow::{Context, Result};
-use std::io::Read;
+use std::io::{IsTerminal, Read};
 use std::path::Path;
 
 /// One text to lint.
@@ -20,6 +20,9 @@ pub fn read(files: &[std::path::PathBuf], jsonl: bool) -> Result<Vec<Result<Inpu
     let mut inputs = Vec::new();
     let stdin_only = files.is_empty() || files.iter().all(|f| f.as_os_str() == "-");
     let sources: Vec<(String, Result<Vec<u8>, String>)> = if stdin_only {
+        if std::io::stdin().is_terminal() {
+            eprintln!("bt-lint: reading a tree from standard input (end with Ctrl-D; see --help)");
+        }
         let mut bytes = Vec::new();
         std::io::stdin().read_to_end(&mut bytes).context("cannot read standard input")?;
         vec![("<stdin>".to_owned(), Ok(bytes))]
