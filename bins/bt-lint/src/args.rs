@@ -7,8 +7,8 @@ use std::path::PathBuf;
 ///
 /// Each input gets three verdicts: xml_valid (well-formed XML 1.0), btcpp_valid (BehaviorTree.CPP
 /// 4.8.2 would load it with the primitive library registered) and conformant (only allowed
-/// primitives, with their required parameters). Raw model outputs (text that does not start with
-/// '<') have their tree extracted first.
+/// primitives, with their required parameters). Raw model outputs have their tree extracted first:
+/// by default every input except `.xml` files and `--jsonl` records that does not start with '<'.
 ///
 /// Exit status: 0 when every input is btcpp_valid and conformant, 1 otherwise, 2 on usage or I/O
 /// errors.
@@ -38,6 +38,10 @@ pub struct Args {
     #[arg(long)]
     pub jsonl: bool,
 
+    /// When to extract the tree from model text before judging it.
+    #[arg(long, value_enum, default_value_t = Extract::Auto)]
+    pub extract: Extract,
+
     /// Show errors only (no warnings, no notes).
     #[arg(short, long)]
     pub quiet: bool,
@@ -53,6 +57,18 @@ pub struct Args {
     /// List the diagnostic codes and exit.
     #[arg(long)]
     pub rules: bool,
+}
+
+/// Whether inputs are XML or model text.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Extract {
+    /// `.xml` files and `--jsonl` records are XML as given; other text is extracted unless it
+    /// starts with '<'.
+    Auto,
+    /// Every input is model text: always extract.
+    Always,
+    /// Every input is XML as given (exactly what BehaviorTree.CPP would be handed).
+    Never,
 }
 
 /// Colour choice.

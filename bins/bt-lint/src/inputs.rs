@@ -10,6 +10,8 @@ pub struct Input {
     pub id: String,
     /// The raw bytes.
     pub bytes: Vec<u8>,
+    /// The input is XML by its nature (a `.xml` file, a JSONL `xml` field), not model text.
+    pub is_xml: bool,
 }
 
 /// A problem with one input that does not stop the others.
@@ -19,20 +21,25 @@ pub struct InputError(pub String);
 pub fn read(files: &[std::path::PathBuf], jsonl: bool) -> Result<Vec<Result<Input, InputError>>> {
     let mut inputs = Vec::new();
     let stdin_only = files.is_empty() || files.iter().all(|f| f.as_os_str() == "-");
-    let sources: Vec<(String, Result<Vec<u8>, String>)> = if stdin_only {
+    let sources: Vec<(String, bool, Result<Vec<u8>, String>)> = if stdin_only {
         if std::io::stdin().is_terminal() {
             eprintln!("bt-lint: reading a tree from standard input (end with Ctrl-D; see --help)");
         }
         let mut bytes = Vec::new();
         std::io::stdin().read_to_end(&mut bytes).context("cannot read standard input")?;
-        vec![("<stdin>".to_owned(), Ok(bytes))]
+        vec![("<stdin>".to_owned(), false, Ok(bytes))]
     } else {
-        files.iter().map(|f| (f.display().to_string(), read_file(f))).collect()
+        files
+            .iter()
+            .map(|f| {
+                (f.display().to_string(), f.extension().is_some_and(|e| e.eq_ignore_ascii_case("xml")), read_file(f))
+            })
+            .collect()
     };
-    for (name, bytes) in sources {
+    for (name, is_xml, bytes) in sources {
         match (bytes, jsonl) {
             (Err(e), _) => inputs.push(Err(InputError(e))),
-            (Ok(bytes), false) => inputs.push(Ok(Input { id: name, bytes })),
+            (Ok(bytes), false) => inputs.push(Ok(Input { id: name, bytes, is_xml })),
             (Ok(bytes), true) => inputs.extend(records(&name, &bytes)),
         }
     }
@@ -62,7 +69,7 @@ fn records(source: &str, bytes: &[u8]) -> Vec<Result<Input, InputError>> {
                 Some(serde_json::Value::Number(n)) => n.to_string(),
                 _ => at,
             };
-            Ok(Input { id, bytes: xml.as_bytes().to_vec() })
+            Ok(Input { id, bytes: xml.as_bytes().to_vec(), is_xml: true })
         })
         .collect()
 }

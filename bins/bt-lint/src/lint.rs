@@ -1,6 +1,6 @@
 //! Resolving the arguments and running the validator over the inputs.
 
-use crate::args::{Args, Color};
+use crate::args::{Args, Color, Extract};
 use crate::inputs::{self, InputError};
 use crate::render::{self, Style};
 use anyhow::{Context, Result};
@@ -71,9 +71,15 @@ pub fn run(args: &Args) -> Result<Status> {
                 continue;
             }
         };
+        let extract = match args.extract {
+            Extract::Auto => !input.is_xml,
+            Extract::Always => true,
+            Extract::Never => false,
+        };
         let report = match std::str::from_utf8(&input.bytes) {
-            Ok(text) => validator.validate_model_output(text),
-            Err(_) => validator.validate_bytes(&input.bytes),
+            Ok(text) if extract && args.extract == Extract::Always => validator.validate_extracted(text),
+            Ok(text) if extract => validator.validate_model_output(text),
+            _ => validator.validate_bytes(&input.bytes),
         };
         total += 1;
         clean += usize::from(report.btcpp_valid && report.conformant);

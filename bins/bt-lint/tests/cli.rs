@@ -126,3 +126,48 @@ fn rules_and_help_are_available() {
     let out = bt_lint(&["--help"], "");
     assert!(stdout(&out).contains("Exit status: 0 when every input is btcpp_valid and conformant"));
 }
+
+/// `bt-lint --json` itself (not only the library) agrees with BehaviorTree.CPP 4.8.2 on every case
+/// of the oracle corpus: JSONL records are judged as the XML BT.CPP would be handed.
+#[test]
+fn json_verdicts_agree_with_the_oracle_goldens() {
+    for fixture in ["cases.jsonl", "calibration_oracle.jsonl"] {
+        let path = root().join("crates/bt-validate/tests/fixtures").join(fixture);
+        let out = bt_lint(&["--json", "--jsonl", path.to_str().unwrap()], "");
+        let golden: std::collections::HashMap<String, (bool, bool)> = std::fs::read_to_string(&path)
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let v: serde_json::Value = serde_json::from_str(l).unwrap();
+                (
+                    v["id"].as_str().unwrap().to_owned(),
+                    (v["loads"].as_bool().unwrap(), v["xml_valid"].as_bool().unwrap()),
+                )
+            })
+            .collect();
+        let reports: Vec<serde_json::Value> = stdout(&out).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+        assert_eq!(reports.len(), golden.len(), "{fixture}");
+        for r in reports {
+            let id = r["id"].as_str().unwrap();
+            let verdicts = (r["btcpp_valid"].as_bool().unwrap(), r["xml_valid"].as_bool().unwrap());
+            assert_eq!(verdicts, golden[id], "{fixture}: {id}");
+        }
+    }
+}
+
+#[test]
+fn xml_files_are_judged_as_given_and_other_text_is_extracted() {
+    let dir = std::env::temp_dir().join(format!("bt-lint-extract-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let answer = "Here you go:\n<root BTCPP_format=\"4\"><BehaviorTree><GRASP obj=\"cup\"/></BehaviorTree></root>\n```";
+    let xml = dir.join("answer.xml");
+    let txt = dir.join("answer.txt");
+    std::fs::write(&xml, answer).unwrap();
+    std::fs::write(&txt, answer).unwrap();
+    // As XML, the prose before and the fence after are what tinyxml2 sees: the fence fails.
+    assert_eq!(bt_lint(&[xml.to_str().unwrap()], "").status.code(), Some(1));
+    assert_eq!(bt_lint(&[txt.to_str().unwrap()], "").status.code(), Some(0));
+    assert_eq!(bt_lint(&["--extract", "always", xml.to_str().unwrap()], "").status.code(), Some(0));
+    assert_eq!(bt_lint(&["--extract", "never", txt.to_str().unwrap()], "").status.code(), Some(1));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -119,9 +119,12 @@ impl Validator {
     /// Validates a model's raw answer: XML as it is when the text starts with `<`, otherwise the tree
     /// is extracted first ([`bt_core::extract::extract_tree`]). Positions refer to `text`.
     pub fn validate_model_output(&self, text: &str) -> Report {
-        if text.trim_start().starts_with('<') {
-            return self.validate(text);
-        }
+        if text.trim_start().starts_with('<') { self.validate(text) } else { self.validate_extracted(text) }
+    }
+
+    /// Extracts the tree from model text ([`bt_core::extract::extract_tree`]) and validates it;
+    /// positions refer to `text`. No tree at all is an `E022` error.
+    pub fn validate_extracted(&self, text: &str) -> Report {
         let tree = match bt_core::extract::extract_tree(text) {
             Ok(tree) => tree,
             Err(e) => {
