@@ -42,11 +42,6 @@ impl NodeKind {
             _ => return None,
         })
     }
-
-    /// Whether nodes of this category take no children.
-    pub fn is_leaf(self) -> bool {
-        matches!(self, NodeKind::Action | NodeKind::Condition | NodeKind::SubTree)
-    }
 }
 
 impl fmt::Display for NodeKind {

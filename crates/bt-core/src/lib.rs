@@ -43,5 +43,5 @@ pub mod xml;
 pub use kind::{NodeKind, PortDirection, PortType};
 pub use library::PrimitiveLibrary;
 pub use registry::Registry;
-pub use span::{LineColumn, LineIndex, Span, line_column, line_columns};
+pub use span::{LineColumn, Span, line_column, line_columns};
 pub use tree::{Attribute, BehaviorTree, Child, Comment, Document, Node, NodeForm, ParseError, RootItem, parse};

@@ -161,16 +161,6 @@ impl PrimitiveLibrary {
             .chain(&self.conditions)
             .find_map(|(id, spec)| spec.synonyms.iter().any(|s| s.eq_ignore_ascii_case(name)).then_some(id.as_str()))
     }
-
-    /// Whether `id` is one of the library's actions or conditions.
-    pub fn contains(&self, id: &str) -> bool {
-        self.primitives.contains_key(id) || self.conditions.contains_key(id)
-    }
-
-    /// The spec of action or condition `id`.
-    pub fn get(&self, id: &str) -> Option<&PrimitiveSpec> {
-        self.primitives.get(id).or_else(|| self.conditions.get(id))
-    }
 }
 
 fn port_type(name: &str) -> Option<PortType> {

@@ -37,33 +37,6 @@ pub struct LineColumn {
     pub column: usize,
 }
 
-/// Maps byte offsets of one text to lines and columns.
-#[derive(Debug, Clone)]
-pub struct LineIndex {
-    line_starts: Vec<usize>,
-}
-
-impl LineIndex {
-    /// Indexes the line starts of `text` (`\n` ends a line).
-    pub fn new(text: &str) -> Self {
-        let mut line_starts = vec![0];
-        line_starts.extend(text.bytes().enumerate().filter(|&(_, b)| b == b'\n').map(|(i, _)| i + 1));
-        Self { line_starts }
-    }
-
-    /// The line and column of byte `offset` in `text` (the text this index was built from).
-    pub fn line_column(&self, text: &str, offset: usize) -> LineColumn {
-        let offset = offset.min(text.len());
-        let line = self.line_starts.partition_point(|&start| start <= offset) - 1;
-        let start = self.line_starts[line];
-        let mut end = offset;
-        while !text.is_char_boundary(end) {
-            end -= 1;
-        }
-        LineColumn { line: line + 1, column: text[start..end].chars().count() + 1 }
-    }
-}
-
 /// The line and column of one offset, by a scan of `text` up to it (no index, no allocation).
 pub fn line_column(text: &str, offset: usize) -> LineColumn {
     line_columns_sorted(text, std::iter::once(offset)).next().expect("one offset")
@@ -109,19 +82,15 @@ mod tests {
     #[test]
     fn line_and_column_count_characters() {
         let text = "ab\nçd\n\nx";
-        let index = LineIndex::new(text);
-        assert_eq!(index.line_column(text, 0), LineColumn { line: 1, column: 1 });
-        assert_eq!(index.line_column(text, 3), LineColumn { line: 2, column: 1 });
+        let at = |line, column| LineColumn { line, column };
+        assert_eq!(line_column(text, 0), at(1, 1));
+        assert_eq!(line_column(text, 3), at(2, 1));
         // 'd' sits after the two-byte 'ç'.
-        assert_eq!(index.line_column(text, 5), LineColumn { line: 2, column: 2 });
-        assert_eq!(index.line_column(text, 7), LineColumn { line: 3, column: 1 });
-        assert_eq!(index.line_column(text, 8), LineColumn { line: 4, column: 1 });
-        assert_eq!(index.line_column(text, 99), LineColumn { line: 4, column: 2 });
-        let offsets = [8, 0, 5, 3];
-        let many = line_columns(text, &offsets);
-        for (offset, at) in offsets.iter().zip(many) {
-            assert_eq!(index.line_column(text, *offset), at);
-            assert_eq!(line_column(text, *offset), at);
-        }
+        assert_eq!(line_column(text, 5), at(2, 2));
+        assert_eq!(line_column(text, 7), at(3, 1));
+        assert_eq!(line_column(text, 8), at(4, 1));
+        assert_eq!(line_column(text, 99), at(4, 2));
+        // Many offsets, in any order, in one pass.
+        assert_eq!(line_columns(text, &[8, 0, 5, 3]), [at(4, 1), at(1, 1), at(2, 2), at(2, 1)]);
     }
 }
