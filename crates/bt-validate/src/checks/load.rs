@@ -53,9 +53,14 @@ pub fn check(doc: &Document, registry: &Registry, registered: &Registered<'_>, o
                 let span = attribute.map_or(doc.root_span, |a| a.value_span);
                 let mut names: Vec<_> = registered.trees.keys().map(AsRef::as_ref).collect();
                 names.sort_unstable();
+                let help = if names.is_empty() {
+                    format!("there is no <BehaviorTree>: put the nodes inside <BehaviorTree ID=\"{name}\">")
+                } else {
+                    format!("the trees are: {}", names.join(", "))
+                };
                 out.push(
                     Diagnostic::new(Code::MainTree, span, format!("Can't find a tree with name: {name}"))
-                        .with_help(format!("the trees are: {}", names.join(", "))),
+                        .with_help(help),
                 );
                 return;
             }
