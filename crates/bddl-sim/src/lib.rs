@@ -1,0 +1,22 @@
+//! # bddl-sim
+//!
+//! Symbolic BEHAVIOR-1K support for mmbt. Today it holds the [`bddl`] module: a parser for BDDL
+//! *problem* files (`(define (problem …) (:domain …) (:objects …) (:init …) (:goal …))`) that
+//! reads them the way bddl 3.6.0's `parsing.py` does, quirks included, into a typed AST.
+//!
+//! ```
+//! use bddl_sim::bddl::{parse_problem, Formula};
+//!
+//! let problem = parse_problem("(define (problem demo-0) (:domain omnigibson)
+//!     (:objects apple.n.01_1 - apple.n.01  table.n.02_1 - table.n.02)
+//!     (:init (ontop apple.n.01_1 table.n.02_1))
+//!     (:goal (and (not (ontop ?apple.n.01_1 ?table.n.02_1)))))")?;
+//! assert_eq!(problem.name, "demo-0");
+//! assert_eq!(problem.goal_conditions().len(), 1);
+//! assert!(matches!(problem.goal_conditions()[0], Formula::Not(_)));
+//! # Ok::<(), bddl_sim::bddl::BddlError>(())
+//! ```
+//!
+//! **Invariant:** no I/O, no panics on any input; depends only on thiserror and serde.
+
+pub mod bddl;
