@@ -1,8 +1,13 @@
 //! # bddl-sim
 //!
-//! Symbolic BEHAVIOR-1K support for mmbt. Today it holds the [`bddl`] module: a parser for BDDL
-//! *problem* files (`(define (problem …) (:domain …) (:objects …) (:init …) (:goal …))`) that
-//! reads them the way bddl 3.6.0's `parsing.py` does, quirks included, into a typed AST.
+//! Symbolic BEHAVIOR-1K support for mmbt:
+//!
+//! - [`bddl`]: a parser for BDDL *problem* files (`(define (problem …) (:domain …) (:objects …)
+//!   (:init …) (:goal …))`) that reads them the way bddl 3.6.0's `parsing.py` does, quirks
+//!   included, into a typed AST;
+//! - [`world`]: the symbolic state built from a problem's `:init` (instances, kinematic relations,
+//!   rooms, flags), cheap to clone per episode;
+//! - [`goal`]: goal evaluation on a world with bddl's semantics and its per-condition report.
 //!
 //! ```
 //! use bddl_sim::bddl::{parse_problem, Formula};
@@ -20,3 +25,5 @@
 //! **Invariant:** no I/O, no panics on any input; depends only on thiserror and serde.
 
 pub mod bddl;
+pub mod goal;
+pub mod world;
