@@ -22,8 +22,11 @@
 //! # Ok::<(), bddl_sim::bddl::BddlError>(())
 //! ```
 //!
-//! **Invariant:** no I/O, no panics on any input; depends only on thiserror and serde.
+//! **Invariant:** no I/O, no panics on any input; depends only on bt-core, thiserror and serde.
 
 pub mod bddl;
+pub mod exec;
 pub mod goal;
+pub mod grounding;
+pub mod primitives;
 pub mod world;

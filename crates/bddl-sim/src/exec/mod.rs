@@ -1,0 +1,1 @@
+//! Behaviour-tree execution with BehaviorTree.CPP tick semantics (in progress).

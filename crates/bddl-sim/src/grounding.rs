@@ -1,0 +1,1 @@
+//! Grounding tree object names to BDDL instances (in progress).
