@@ -7,7 +7,10 @@
 //!   included, into a typed AST;
 //! - [`world`]: the symbolic state built from a problem's `:init` (instances, kinematic relations,
 //!   rooms, flags), cheap to clone per episode;
-//! - [`goal`]: goal evaluation on a world with bddl's semantics and its per-condition report.
+//! - [`goal`]: goal evaluation on a world with bddl's semantics and its per-condition report;
+//! - [`grounding`]: tree object names (`can_of_soda_1`, `trash_can`) to world instances;
+//! - [`primitives`]: the 22 primitives' preconditions and effects under data-driven [`primitives::Rules`];
+//! - [`exec`]: a behaviour-tree executor with the authors' or BehaviorTree.CPP's tick semantics.
 //!
 //! ```
 //! use bddl_sim::bddl::{parse_problem, Formula};
@@ -22,7 +25,7 @@
 //! # Ok::<(), bddl_sim::bddl::BddlError>(())
 //! ```
 //!
-//! **Invariant:** no I/O, no panics on any input; depends only on bt-core, thiserror and serde.
+//! **Invariant:** no I/O, no panics on any input, deterministic.
 
 pub mod bddl;
 pub mod exec;

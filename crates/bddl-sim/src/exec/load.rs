@@ -1,0 +1,951 @@
+//! Loading: a [`Document`] becomes a flat [`Program`] for one [`ExecMode`], `SubTree`s expanded.
+//!
+//! Which tags load is data: [`REFERENCE_BUILTINS`] and [`REFERENCE_PRIMITIVES`] for the authors'
+//! executor, [`BTCPP_BUILTINS`] plus every registered action/condition for BtCpp mode. The
+//! program is stored in preorder, so every subtree is the contiguous range `i..end`, which lets
+//! the ticker reset or halt a subtree with a loop.
+//!
+//! Ports are read here, once (the blackboard is static, see the module docs of [`super`]):
+//!
+//! | node | Reference mode | BtCpp mode |
+//! |---|---|---|
+//! | `RetryUntilSuccessful` | `num_attempts`, missing or ≤ 0 = unbounded | `num_attempts` required, -1 = forever, other negatives fail at once |
+//! | `Repeat` | — (load failure) | `num_cycles` required, -1 = forever |
+//! | `Parallel` | `success_threshold`, default 0 | `success_count` (-1), `failure_count` (1), negatives count from the number of children as in BT.CPP |
+//! | `Timeout` | pass-through, attributes ignored | `msec` required; 0 never times out |
+//! | `Delay` / `Sleep` | — | `delay_msec` / `msec` required |
+//!
+//! Where BT.CPP only throws at tick time (a missing required port, a `Parallel` threshold above
+//! the number of children) the loader rejects the tree instead, since every value is known here.
+
+use super::{ExecMode, LeafKind};
+use bt_core::tree::{BehaviorTree, Document, Node, NodeForm, ParseError};
+use bt_core::xml::XmlNode;
+use bt_core::{NodeKind, Registry, Text};
+use std::sync::{Arc, OnceLock};
+
+/// The largest program the loader builds (nodes after `SubTree` expansion).
+pub const MAX_PROGRAM_NODES: usize = 100_000;
+
+/// The deepest nesting the loader builds, `SubTree` expansions counted.
+pub const MAX_PROGRAM_DEPTH: usize = 4096;
+
+/// Total blackboard entries created by `SubTree` expansions.
+const MAX_ENV_ENTRIES: usize = 1_000_000;
+
+/// Total bytes of node types, paths, parameters and blackboard values a program may hold (a
+/// large attribute inside a `SubTree` used many times would otherwise be copied without bound).
+pub const MAX_PROGRAM_BYTES: usize = 64 << 20;
+
+/// The 15 primitive IDs the reference executor accepts as tags (spec b.1/b.2).
+pub const REFERENCE_PRIMITIVES: [&str; 15] = [
+    "NAVIGATE_TO",
+    "GRASP",
+    "RELEASE",
+    "PLACE_ON_TOP",
+    "PLACE_INSIDE",
+    "PLACE_NEXT_TO",
+    "OPEN",
+    "CLOSE",
+    "TOGGLE_ON",
+    "TOGGLE_OFF",
+    "SOAK_UNDER",
+    "SOAK_INSIDE",
+    "WIPE",
+    "CUT",
+    "PLACE_NEAR_HEATING_ELEMENT",
+];
+
+/// The builtin tags of the reference executor (besides `Action` and `SubTree`).
+pub const REFERENCE_BUILTINS: [(&str, Builtin); 5] = [
+    ("Sequence", Builtin::Sequence),
+    ("Fallback", Builtin::Fallback),
+    ("Parallel", Builtin::Parallel),
+    ("RetryUntilSuccessful", Builtin::Retry),
+    ("Timeout", Builtin::Timeout),
+];
+
+/// Registered by the reference executor but impossible to construct (spec d).
+const REFERENCE_BROKEN: [&str; 3] = ["Inverter", "ForceSuccess", "ForceFailure"];
+
+/// The BT.CPP 4 builtins BtCpp mode executes.
+pub const BTCPP_BUILTINS: [(&str, Builtin); 17] = [
+    ("Sequence", Builtin::Sequence),
+    ("SequenceWithMemory", Builtin::SequenceWithMemory),
+    ("Fallback", Builtin::Fallback),
+    ("ReactiveSequence", Builtin::ReactiveSequence),
+    ("ReactiveFallback", Builtin::ReactiveFallback),
+    ("Parallel", Builtin::Parallel),
+    ("RetryUntilSuccessful", Builtin::Retry),
+    ("Repeat", Builtin::Repeat),
+    ("Timeout", Builtin::Timeout),
+    ("Delay", Builtin::Delay),
+    ("Inverter", Builtin::Inverter),
+    ("ForceSuccess", Builtin::ForceSuccess),
+    ("ForceFailure", Builtin::ForceFailure),
+    ("KeepRunningUntilFailure", Builtin::KeepRunningUntilFailure),
+    ("AlwaysSuccess", Builtin::AlwaysSuccess),
+    ("AlwaysFailure", Builtin::AlwaysFailure),
+    ("Sleep", Builtin::Sleep),
+];
+
+/// BT.CPP builtin leaves that need a runtime blackboard or scripting, which BtCpp mode lacks.
+const BTCPP_UNSUPPORTED_LEAVES: [&str; 5] =
+    ["Script", "SetBlackboard", "UnsetBlackboard", "WasEntryUpdated", "ScriptCondition"];
+
+/// A builtin node type the executor implements.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Builtin {
+    /// `Sequence`.
+    Sequence,
+    /// `SequenceWithMemory`.
+    SequenceWithMemory,
+    /// `Fallback`.
+    Fallback,
+    /// `ReactiveSequence`.
+    ReactiveSequence,
+    /// `ReactiveFallback`.
+    ReactiveFallback,
+    /// `Parallel`.
+    Parallel,
+    /// `RetryUntilSuccessful`.
+    Retry,
+    /// `Repeat`.
+    Repeat,
+    /// `Timeout`.
+    Timeout,
+    /// `Delay`.
+    Delay,
+    /// `Inverter`.
+    Inverter,
+    /// `ForceSuccess`.
+    ForceSuccess,
+    /// `ForceFailure`.
+    ForceFailure,
+    /// `KeepRunningUntilFailure`.
+    KeepRunningUntilFailure,
+    /// `AlwaysSuccess`.
+    AlwaysSuccess,
+    /// `AlwaysFailure`.
+    AlwaysFailure,
+    /// `Sleep`.
+    Sleep,
+}
+
+impl Builtin {
+    fn arity(self) -> Arity {
+        use Builtin::*;
+        match self {
+            Sequence | SequenceWithMemory | Fallback | ReactiveSequence | ReactiveFallback | Parallel => Arity::Control,
+            AlwaysSuccess | AlwaysFailure | Sleep => Arity::Leaf,
+            _ => Arity::Decorator,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Arity {
+    Leaf,
+    Decorator,
+    Control,
+}
+
+/// Why a tree did not load. Every variant that concerns a node carries its path (see
+/// [`super::LeafCall::path`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LoadError {
+    /// The text is not XML.
+    #[error("XML parse error: {0}")]
+    Xml(#[from] ParseError),
+    /// Reference mode: non-blank text outside the root element (Python's XML parser rejects it).
+    #[error("text outside the root element: {0:?}")]
+    TextOutsideRoot(Text),
+    /// Reference mode: a second top-level element.
+    #[error("junk after the document element: <{0}>")]
+    ExtraRootElement(Text),
+    /// The root element is not `<root>`.
+    #[error("the root element is <{0}>, not <root>")]
+    RootTag(Text),
+    /// No `<BehaviorTree>` with the main tree's ID.
+    #[error("no <BehaviorTree ID=\"{0}\">")]
+    NoMainTree(Text),
+    /// BtCpp mode: several trees and no `main_tree_to_execute`.
+    #[error("several <BehaviorTree>s and no main_tree_to_execute")]
+    NoMainTreeChosen,
+    /// A `<BehaviorTree>` without the node(s) it needs.
+    #[error("<BehaviorTree ID=\"{tree}\"> has {found} nodes, expected {expected}")]
+    TreeChildren {
+        /// The tree's ID.
+        tree: Text,
+        /// How many it has.
+        found: usize,
+        /// What the mode requires.
+        expected: &'static str,
+    },
+    /// Reference mode: a tag the authors' executor does not know.
+    #[error("unrecognised tag <{tag}> at {path}")]
+    Unrecognised {
+        /// The tag.
+        tag: Text,
+        /// Where.
+        path: Text,
+    },
+    /// Reference mode: `Inverter`, `ForceSuccess`, `ForceFailure` (broken constructor).
+    #[error("<{tag}> at {path} cannot be constructed by the reference executor")]
+    BrokenInReference {
+        /// The tag.
+        tag: Text,
+        /// Where.
+        path: Text,
+    },
+    /// BtCpp mode: a node type nobody registered.
+    #[error("unknown node type '{id}' at {path}")]
+    UnknownNode {
+        /// The node type.
+        id: Text,
+        /// Where.
+        path: Text,
+    },
+    /// BtCpp mode: a registered node type (or feature) this executor does not implement.
+    #[error("'{id}' at {path} is not supported: {what}")]
+    Unsupported {
+        /// The node type.
+        id: Text,
+        /// Where.
+        path: Text,
+        /// What is missing.
+        what: &'static str,
+    },
+    /// A `SubTree` whose ID names no tree.
+    #[error("SubTree '{id}' at {path} is not defined")]
+    UndefinedSubTree {
+        /// The ID.
+        id: Text,
+        /// Where.
+        path: Text,
+    },
+    /// A `SubTree` that expands (directly or not) inside itself.
+    #[error("SubTree cycle: {0}")]
+    SubTreeCycle(String),
+    /// Wrong number of children.
+    #[error("'{id}' at {path} has {found} children, expected {expected}")]
+    Children {
+        /// The node type.
+        id: Text,
+        /// Where.
+        path: Text,
+        /// How many it has.
+        found: usize,
+        /// What it needs.
+        expected: &'static str,
+    },
+    /// A required port without a value.
+    #[error("'{id}' at {path} requires port '{port}'")]
+    MissingPort {
+        /// The node type.
+        id: Text,
+        /// Where.
+        path: Text,
+        /// The port.
+        port: &'static str,
+    },
+    /// A port value that does not convert, or is out of range.
+    #[error("'{id}' at {path}: invalid value {value:?} for port '{port}'")]
+    BadPort {
+        /// The node type.
+        id: Text,
+        /// Where.
+        path: Text,
+        /// The port.
+        port: &'static str,
+        /// The value after substitution.
+        value: Text,
+    },
+    /// Expansion past [`MAX_PROGRAM_NODES`] nodes, [`MAX_PROGRAM_DEPTH`] levels or
+    /// [`MAX_PROGRAM_BYTES`] bytes.
+    #[error("the expanded tree is too large (limit {0})")]
+    TooLarge(&'static str),
+}
+
+/// What a loaded node does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum NodeType {
+    Sequence,
+    SequenceWithMemory,
+    Fallback,
+    ReactiveSequence,
+    ReactiveFallback,
+    /// BT.CPP's Parallel with thresholds already resolved against the child count.
+    Parallel {
+        success: usize,
+        failure: usize,
+    },
+    /// The reference Parallel: succeed iff at least `threshold` children succeeded.
+    ReferenceParallel {
+        threshold: usize,
+    },
+    /// `None`: unbounded.
+    Retry {
+        attempts: Option<u64>,
+    },
+    /// `None`: unbounded.
+    Repeat {
+        cycles: Option<u64>,
+    },
+    /// `None` or `Some(0)`: never fires.
+    Timeout {
+        msec: Option<u64>,
+    },
+    Delay {
+        msec: u64,
+    },
+    Inverter,
+    ForceSuccess,
+    ForceFailure,
+    KeepRunningUntilFailure,
+    AlwaysSuccess,
+    AlwaysFailure,
+    Sleep {
+        msec: u64,
+    },
+    Leaf(LeafKind),
+}
+
+/// One loaded node.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct ProgramNode {
+    pub(crate) kind: NodeType,
+    /// Node type as written (`Sequence`, `GRASP`).
+    pub(crate) id: Text,
+    /// Leaf parameters after substitution (empty for non-leaves), shared with the trace.
+    pub(crate) params: Arc<[(Text, Text)]>,
+    pub(crate) path: Arc<str>,
+    pub(crate) children: Vec<usize>,
+    /// One past the last node of this subtree.
+    pub(crate) end: usize,
+}
+
+/// A loaded tree: nodes in preorder, the main tree's top node first.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Program {
+    pub(crate) nodes: Vec<ProgramNode>,
+    mode: ExecMode,
+}
+
+impl Program {
+    /// Number of nodes after expansion.
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Whether the program is empty (never, for a loaded program).
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    /// The mode it was loaded for.
+    pub fn mode(&self) -> ExecMode {
+        self.mode
+    }
+
+    /// Node type and path of node `i`.
+    pub fn node(&self, i: usize) -> Option<(&str, &str)> {
+        self.nodes.get(i).map(|n| (n.id.as_str(), &*n.path))
+    }
+}
+
+fn registry() -> &'static Registry {
+    static REGISTRY: OnceLock<Registry> = OnceLock::new();
+    REGISTRY.get_or_init(Registry::pal_v1)
+}
+
+/// Parses `text` (PAL v1 registry) and loads it. In Reference mode, non-blank text or a second
+/// element at the top level is also a failure, as for Python's XML parser.
+pub fn load_text(text: &str, mode: ExecMode) -> Result<Program, LoadError> {
+    let xml = bt_core::xml::parse(text).map_err(ParseError::from)?;
+    if mode == ExecMode::Reference {
+        let mut elements = 0;
+        for node in &xml.nodes {
+            match node {
+                XmlNode::Text { text, .. } if !text.trim().is_empty() => {
+                    let shown: String = text.trim().chars().take(40).collect();
+                    return Err(LoadError::TextOutsideRoot(shown.into()));
+                }
+                XmlNode::Element(e) => {
+                    elements += 1;
+                    if elements > 1 {
+                        return Err(LoadError::ExtraRootElement(e.name.clone()));
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    let doc = Document::from_xml(xml, registry())?;
+    load(&doc, mode)
+}
+
+/// Loads `doc` for `mode`: picks the main tree, classifies every node, expands `SubTree`s.
+pub fn load(doc: &Document, mode: ExecMode) -> Result<Program, LoadError> {
+    if doc.root_tag != "root" {
+        return Err(LoadError::RootTag(doc.root_tag.clone()));
+    }
+    let top = match mode {
+        ExecMode::Reference => {
+            let id = doc.main_tree_to_execute().unwrap_or("MainTree");
+            let tree = doc.tree(id).ok_or_else(|| LoadError::NoMainTree(id.into()))?;
+            tree_top(tree, mode)?
+        }
+        ExecMode::BtCpp => {
+            let tree = doc.main_tree().ok_or_else(|| match doc.main_tree_to_execute() {
+                Some(id) => LoadError::NoMainTree(id.into()),
+                None => LoadError::NoMainTreeChosen,
+            })?;
+            tree_top(tree, mode)?
+        }
+    };
+    Loader {
+        doc,
+        mode,
+        nodes: Vec::new(),
+        envs: vec![Vec::new()],
+        env_entries: 0,
+        chains: Vec::new(),
+        expansions: 0,
+        bytes: 0,
+    }
+    .build(top)
+}
+
+/// The node a tree runs: the first node (Reference) or its only node (BtCpp).
+fn tree_top(tree: &BehaviorTree, mode: ExecMode) -> Result<&Node, LoadError> {
+    let name = || tree.id.clone().unwrap_or_default();
+    match mode {
+        ExecMode::Reference => tree.nodes().next().ok_or_else(|| LoadError::TreeChildren {
+            tree: name(),
+            found: 0,
+            expected: "at least 1",
+        }),
+        ExecMode::BtCpp => tree.top().ok_or_else(|| LoadError::TreeChildren {
+            tree: name(),
+            found: tree.nodes().count(),
+            expected: "exactly 1",
+        }),
+    }
+}
+
+/// A node waiting to be built.
+struct Work<'d> {
+    node: &'d Node,
+    parent: Option<usize>,
+    path: Text,
+    env: usize,
+    /// Index in `Loader::chains` of the innermost SubTree expansion, if any.
+    chain: Option<usize>,
+    depth: usize,
+}
+
+/// How a source node is to be built.
+enum Class {
+    SubTree,
+    Node(NodeType, Arity),
+}
+
+struct Loader<'d> {
+    doc: &'d Document,
+    mode: ExecMode,
+    nodes: Vec<ProgramNode>,
+    /// Blackboards: `envs[0]` is the main tree's (empty).
+    envs: Vec<Vec<(Text, Text)>>,
+    env_entries: usize,
+    /// Expansion chains as a parent-linked list: (SubTree ID, enclosing expansion).
+    chains: Vec<(Text, Option<usize>)>,
+    expansions: usize,
+    /// Bytes copied so far (see [`MAX_PROGRAM_BYTES`]).
+    bytes: usize,
+}
+
+impl<'d> Loader<'d> {
+    fn build(mut self, top: &'d Node) -> Result<Program, LoadError> {
+        let mut stack = vec![Work { node: top, parent: None, path: Text::from("0"), env: 0, chain: None, depth: 0 }];
+        while let Some(work) = stack.pop() {
+            if work.depth >= MAX_PROGRAM_DEPTH {
+                return Err(LoadError::TooLarge("4096 levels"));
+            }
+            match self.classify(work.node, &work.path)? {
+                Class::SubTree => stack.push(self.expand(work)?),
+                Class::Node(kind, arity) => {
+                    if self.nodes.len() >= MAX_PROGRAM_NODES {
+                        return Err(LoadError::TooLarge("100000 nodes"));
+                    }
+                    let children: Vec<&'d Node> = work.node.nodes().collect();
+                    let take = self.check_arity(work.node, &work.path, arity, children.len())?;
+                    let kind = self.resolve_ports(work.node, &work.path, kind, work.env, take)?;
+                    let params = match kind {
+                        NodeType::Leaf(_) => self.params(work.node, work.env),
+                        _ => Vec::new(),
+                    };
+                    let params_bytes: usize = params.iter().map(|(k, v)| k.len() + v.len()).sum();
+                    self.account(work.node.id.len() + work.path.len() + params_bytes)?;
+                    let index = self.nodes.len();
+                    self.nodes.push(ProgramNode {
+                        kind,
+                        id: work.node.id.clone(),
+                        params: params.into(),
+                        path: Arc::from(work.path.as_str()),
+                        children: Vec::new(),
+                        end: index + 1,
+                    });
+                    if let Some(parent) = work.parent {
+                        self.nodes[parent].children.push(index);
+                    }
+                    for (i, child) in children.into_iter().enumerate().take(take).rev() {
+                        stack.push(Work {
+                            node: child,
+                            parent: Some(index),
+                            path: format!("{}/{i}", work.path).into(),
+                            env: work.env,
+                            chain: work.chain,
+                            depth: work.depth + 1,
+                        });
+                    }
+                }
+            }
+        }
+        for i in (0..self.nodes.len()).rev() {
+            if let Some(&last) = self.nodes[i].children.last() {
+                self.nodes[i].end = self.nodes[last].end;
+            }
+        }
+        Ok(Program { nodes: self.nodes, mode: self.mode })
+    }
+
+    /// Counts `bytes` against [`MAX_PROGRAM_BYTES`].
+    fn account(&mut self, bytes: usize) -> Result<(), LoadError> {
+        self.bytes = self.bytes.saturating_add(bytes);
+        if self.bytes > MAX_PROGRAM_BYTES { Err(LoadError::TooLarge("64 MiB")) } else { Ok(()) }
+    }
+
+    fn classify(&self, node: &Node, path: &str) -> Result<Class, LoadError> {
+        match self.mode {
+            ExecMode::Reference => classify_reference(node, path),
+            ExecMode::BtCpp => classify_btcpp(node, path),
+        }
+    }
+
+    /// How many children to build; errors when the count is wrong for the mode.
+    fn check_arity(&self, node: &Node, path: &str, arity: Arity, found: usize) -> Result<usize, LoadError> {
+        let error = |expected| LoadError::Children { id: node.id.clone(), path: path.into(), found, expected };
+        match (arity, self.mode) {
+            (Arity::Leaf, _) => Ok(0),
+            (Arity::Decorator, ExecMode::Reference) if found >= 1 => Ok(1),
+            (Arity::Decorator, ExecMode::Reference) => Err(error("at least 1")),
+            (Arity::Decorator, ExecMode::BtCpp) if found == 1 => Ok(1),
+            (Arity::Decorator, ExecMode::BtCpp) => Err(error("exactly 1")),
+            (Arity::Control, ExecMode::BtCpp) if found == 0 => Err(error("at least 1")),
+            (Arity::Control, _) => Ok(found),
+        }
+    }
+
+    fn value(&self, node: &Node, name: &str, env: usize) -> Option<Text> {
+        node.attribute(name).map(|v| substitute(v, &self.envs[env]))
+    }
+
+    fn resolve_ports(
+        &self,
+        node: &Node,
+        path: &str,
+        kind: NodeType,
+        env: usize,
+        children: usize,
+    ) -> Result<NodeType, LoadError> {
+        let bad = |port: &'static str, value: Text| LoadError::BadPort {
+            id: node.id.clone(),
+            path: path.into(),
+            port,
+            value,
+        };
+        let missing = |port: &'static str| LoadError::MissingPort { id: node.id.clone(), path: path.into(), port };
+        let int = |port: &'static str| -> Result<Option<i64>, LoadError> {
+            match self.value(node, port, env) {
+                None => Ok(None),
+                Some(v) => v.trim().parse::<i64>().map(Some).map_err(|_| bad(port, v.clone())),
+            }
+        };
+        let unsigned = |port: &'static str| -> Result<u64, LoadError> {
+            let v = self.value(node, port, env).ok_or_else(|| missing(port))?;
+            v.trim().parse::<u64>().map_err(|_| bad(port, v.clone()))
+        };
+        let counter = |n: i64| if n == -1 { None } else { Some(u64::try_from(n).unwrap_or(0)) };
+        Ok(match (self.mode, kind) {
+            (ExecMode::Reference, NodeType::Retry { .. }) => NodeType::Retry {
+                attempts: int("num_attempts")?.and_then(|k| u64::try_from(k).ok()).filter(|&k| k > 0),
+            },
+            (ExecMode::Reference, NodeType::Parallel { .. }) => {
+                let threshold = int("success_threshold")?.unwrap_or(0).max(0);
+                NodeType::ReferenceParallel { threshold: usize::try_from(threshold).unwrap_or(usize::MAX) }
+            }
+            (ExecMode::Reference, NodeType::Timeout { .. }) => NodeType::Timeout { msec: None },
+            (ExecMode::BtCpp, NodeType::Retry { .. }) => {
+                NodeType::Retry { attempts: counter(int("num_attempts")?.ok_or_else(|| missing("num_attempts"))?) }
+            }
+            (ExecMode::BtCpp, NodeType::Repeat { .. }) => {
+                NodeType::Repeat { cycles: counter(int("num_cycles")?.ok_or_else(|| missing("num_cycles"))?) }
+            }
+            (ExecMode::BtCpp, NodeType::Parallel { .. }) => {
+                let n = i64::try_from(children).unwrap_or(i64::MAX);
+                let threshold = |port: &'static str, default: i64| -> Result<usize, LoadError> {
+                    let t = int(port)?.unwrap_or(default);
+                    let required = if t < 0 { n.saturating_add(t).saturating_add(1).max(0) } else { t };
+                    if required > n {
+                        return Err(bad(port, t.to_string().into()));
+                    }
+                    Ok(usize::try_from(required).unwrap_or(0))
+                };
+                NodeType::Parallel { success: threshold("success_count", -1)?, failure: threshold("failure_count", 1)? }
+            }
+            (ExecMode::BtCpp, NodeType::Timeout { .. }) => NodeType::Timeout { msec: Some(unsigned("msec")?) },
+            (ExecMode::BtCpp, NodeType::Delay { .. }) => NodeType::Delay { msec: unsigned("delay_msec")? },
+            (ExecMode::BtCpp, NodeType::Sleep { .. }) => NodeType::Sleep { msec: unsigned("msec")? },
+            (_, other) => other,
+        })
+    }
+
+    fn params(&self, node: &Node, env: usize) -> Vec<(Text, Text)> {
+        let skip: &[&str] = match self.mode {
+            ExecMode::Reference => &["ID", "name"],
+            ExecMode::BtCpp => &bt_core::builtins::RESERVED_ATTRIBUTES,
+        };
+        node.attributes
+            .iter()
+            .filter(|a| !skip.contains(&a.name.as_str()))
+            .map(|a| (a.name.clone(), substitute(&a.value, &self.envs[env])))
+            .collect()
+    }
+
+    /// Replaces a `SubTree` by the top node of the tree it names, with its own blackboard.
+    fn expand(&mut self, work: Work<'d>) -> Result<Work<'d>, LoadError> {
+        let id = work.node.id.clone();
+        let tree = self
+            .doc
+            .tree(&id)
+            .ok_or_else(|| LoadError::UndefinedSubTree { id: id.clone(), path: work.path.clone() })?;
+        // Cycle check along the enclosing expansions (at most MAX_PROGRAM_DEPTH long).
+        let mut link = work.chain;
+        let mut names = vec![id.to_string()];
+        while let Some(i) = link {
+            let (name, up) = &self.chains[i];
+            names.push(name.to_string());
+            if *name == id {
+                names.reverse();
+                return Err(LoadError::SubTreeCycle(names.join(" -> ")));
+            }
+            link = *up;
+        }
+        self.expansions += 1;
+        if self.expansions > MAX_PROGRAM_NODES {
+            return Err(LoadError::TooLarge("100000 SubTree expansions"));
+        }
+        let top = tree_top(tree, self.mode)?;
+        let outer = &self.envs[work.env];
+        let mut env = Vec::new();
+        let autoremap = work.node.attribute("_autoremap").is_some_and(|v| v.trim() == "true" || v.trim() == "1");
+        if self.mode == ExecMode::BtCpp && autoremap {
+            env.extend(outer.iter().cloned());
+        }
+        for a in &work.node.attributes {
+            let reserved = self.mode == ExecMode::BtCpp && (a.name == "name" || a.name.starts_with('_'));
+            if !reserved {
+                env.push((a.name.clone(), substitute(&a.value, outer)));
+            }
+        }
+        self.env_entries += env.len();
+        if self.env_entries > MAX_ENV_ENTRIES {
+            return Err(LoadError::TooLarge("1000000 blackboard entries"));
+        }
+        self.account(env.iter().map(|(k, v)| k.len() + v.len()).sum())?;
+        self.envs.push(env);
+        self.chains.push((id.clone(), work.chain));
+        Ok(Work {
+            node: top,
+            parent: work.parent,
+            path: format!("{}:{id}", work.path).into(),
+            env: self.envs.len() - 1,
+            chain: Some(self.chains.len() - 1),
+            depth: work.depth + 1,
+        })
+    }
+}
+
+/// `{key}` (the whole value) → the entry's value, the last one written winning; else unchanged.
+fn substitute(value: &str, env: &[(Text, Text)]) -> Text {
+    let key = value.strip_prefix('{').and_then(|v| v.strip_suffix('}'));
+    match key.and_then(|key| env.iter().rev().find(|(k, _)| k == key)) {
+        Some((_, v)) => v.clone(),
+        None => value.into(),
+    }
+}
+
+fn builtin_type(builtin: Builtin) -> NodeType {
+    match builtin {
+        Builtin::Sequence => NodeType::Sequence,
+        Builtin::SequenceWithMemory => NodeType::SequenceWithMemory,
+        Builtin::Fallback => NodeType::Fallback,
+        Builtin::ReactiveSequence => NodeType::ReactiveSequence,
+        Builtin::ReactiveFallback => NodeType::ReactiveFallback,
+        Builtin::Parallel => NodeType::Parallel { success: 0, failure: 0 },
+        Builtin::Retry => NodeType::Retry { attempts: None },
+        Builtin::Repeat => NodeType::Repeat { cycles: None },
+        Builtin::Timeout => NodeType::Timeout { msec: None },
+        Builtin::Delay => NodeType::Delay { msec: 0 },
+        Builtin::Inverter => NodeType::Inverter,
+        Builtin::ForceSuccess => NodeType::ForceSuccess,
+        Builtin::ForceFailure => NodeType::ForceFailure,
+        Builtin::KeepRunningUntilFailure => NodeType::KeepRunningUntilFailure,
+        Builtin::AlwaysSuccess => NodeType::AlwaysSuccess,
+        Builtin::AlwaysFailure => NodeType::AlwaysFailure,
+        Builtin::Sleep => NodeType::Sleep { msec: 0 },
+    }
+}
+
+fn lookup(table: &[(&str, Builtin)], id: &str) -> Option<Builtin> {
+    table.iter().find(|(name, _)| *name == id).map(|&(_, b)| b)
+}
+
+/// The reference executor dispatches on the tag.
+fn classify_reference(node: &Node, path: &str) -> Result<Class, LoadError> {
+    let tag = node.tag();
+    match node.form {
+        NodeForm::Explicit(NodeKind::Action) => Ok(Class::Node(NodeType::Leaf(LeafKind::Action), Arity::Leaf)),
+        NodeForm::Explicit(NodeKind::SubTree) => Ok(Class::SubTree),
+        NodeForm::Explicit(_) => Err(LoadError::Unrecognised { tag: tag.into(), path: path.into() }),
+        NodeForm::Compact => {
+            if let Some(builtin) = lookup(&REFERENCE_BUILTINS, tag) {
+                Ok(Class::Node(builtin_type(builtin), builtin.arity()))
+            } else if REFERENCE_PRIMITIVES.contains(&tag) {
+                Ok(Class::Node(NodeType::Leaf(LeafKind::Action), Arity::Leaf))
+            } else if REFERENCE_BROKEN.contains(&tag) {
+                Err(LoadError::BrokenInReference { tag: tag.into(), path: path.into() })
+            } else {
+                Err(LoadError::Unrecognised { tag: tag.into(), path: path.into() })
+            }
+        }
+    }
+}
+
+/// BT.CPP dispatches on the registered node type.
+fn classify_btcpp(node: &Node, path: &str) -> Result<Class, LoadError> {
+    let id = node.id.as_str();
+    let unsupported = |what| LoadError::Unsupported { id: node.id.clone(), path: path.into(), what };
+    if node.kind == Some(NodeKind::SubTree) {
+        return Ok(Class::SubTree);
+    }
+    if node.attributes.iter().any(|a| bt_core::builtins::SCRIPT_HOOKS.contains(&a.name.as_str())) {
+        return Err(unsupported("script hooks (_skipIf, _while, …)"));
+    }
+    if let Some(builtin) = lookup(&BTCPP_BUILTINS, id) {
+        return Ok(Class::Node(builtin_type(builtin), builtin.arity()));
+    }
+    if BTCPP_UNSUPPORTED_LEAVES.contains(&id) {
+        return Err(unsupported("needs a runtime blackboard or scripting"));
+    }
+    match node.kind {
+        Some(NodeKind::Action) => Ok(Class::Node(NodeType::Leaf(LeafKind::Action), Arity::Leaf)),
+        Some(NodeKind::Condition) => Ok(Class::Node(NodeType::Leaf(LeafKind::Condition), Arity::Leaf)),
+        Some(_) => Err(unsupported("builtin not implemented by the symbolic executor")),
+        None => Err(LoadError::UnknownNode { id: node.id.clone(), path: path.into() }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ref_load(xml: &str) -> Result<Program, LoadError> {
+        load_text(xml, ExecMode::Reference)
+    }
+
+    fn tree(body: &str) -> String {
+        format!(r#"<root main_tree_to_execute="MainTree"><BehaviorTree ID="MainTree">{body}</BehaviorTree></root>"#)
+    }
+
+    #[test]
+    fn programs_are_preorder_with_contiguous_subtrees() {
+        let p =
+            ref_load(&tree("<Sequence><Fallback><GRASP obj='a'/><OPEN obj='b'/></Fallback><CUT obj='c'/></Sequence>"))
+                .unwrap();
+        let ids: Vec<_> = p.nodes.iter().map(|n| (n.id.as_str(), &*n.path, n.end)).collect();
+        assert_eq!(
+            ids,
+            [
+                ("Sequence", "0", 5),
+                ("Fallback", "0/0", 4),
+                ("GRASP", "0/0/0", 3),
+                ("OPEN", "0/0/1", 4),
+                ("CUT", "0/1", 5)
+            ]
+        );
+        assert_eq!(p.nodes[0].children, [1, 4]);
+    }
+
+    #[test]
+    fn reference_mode_rejects_what_the_authors_executor_rejects() {
+        for (body, want) in [
+            ("<Sequence><Condition ID='IS_OPEN' obj='x'/></Sequence>", "unrecognised tag <Condition>"),
+            ("<ReactiveSequence><GRASP obj='x'/></ReactiveSequence>", "unrecognised tag <ReactiveSequence>"),
+            ("<Inverter><GRASP obj='x'/></Inverter>", "cannot be constructed"),
+            ("<Sequence><AlwaysSuccess/></Sequence>", "unrecognised tag <AlwaysSuccess>"),
+            ("<Sequence><PUSH obj='x'/></Sequence>", "unrecognised tag <PUSH>"),
+            ("<Sequence><FLIP obj='x'/></Sequence>", "unrecognised tag <FLIP>"),
+            ("<Repeat num_cycles='2'><GRASP obj='x'/></Repeat>", "unrecognised tag <Repeat>"),
+            ("<Control ID='Sequence'><GRASP obj='x'/></Control>", "unrecognised tag <Control>"),
+            ("<RetryUntilSuccessful num_attempts='x'><GRASP/></RetryUntilSuccessful>", "invalid value"),
+            ("<Timeout/>", "has 0 children"),
+        ] {
+            let error = ref_load(&tree(body)).unwrap_err().to_string();
+            assert!(error.contains(want), "{body}: {error}");
+        }
+        assert!(matches!(
+            ref_load("<root><BehaviorTree ID='Main'><GRASP/></BehaviorTree></root>"),
+            Err(LoadError::NoMainTree(_))
+        ));
+        assert!(matches!(
+            ref_load("<Root><BehaviorTree ID='MainTree'><GRASP/></BehaviorTree></Root>"),
+            Err(LoadError::RootTag(_))
+        ));
+        assert!(matches!(ref_load("<root><Sequence/></root>"), Err(LoadError::NoMainTree(_))));
+        assert!(matches!(ref_load(&format!("plan: {}", tree("<GRASP/>"))), Err(LoadError::TextOutsideRoot(_))));
+        assert!(matches!(ref_load(&format!("{}<root/>", tree("<GRASP/>"))), Err(LoadError::ExtraRootElement(_))));
+        assert!(matches!(ref_load("<root><BehaviorTree ID='MainTree'></Sequence></root>"), Err(LoadError::Xml(_))));
+        // Unknown IDs in the explicit form load: the primitive layer fails them at run time.
+        assert!(ref_load(&tree("<Sequence><Action ID='GO_TO' obj='x'/><Action/></Sequence>")).is_ok());
+        // The tree's first node runs; comments and later nodes are ignored.
+        assert_eq!(ref_load(&tree("<!-- c --><GRASP obj='a'/><CUT obj='b'/>")).unwrap().len(), 1);
+    }
+
+    #[test]
+    fn reference_ports() {
+        let kind = |body: &str| ref_load(&tree(body)).unwrap().nodes[0].kind;
+        assert_eq!(kind("<RetryUntilSuccessful><GRASP/></RetryUntilSuccessful>"), NodeType::Retry { attempts: None });
+        assert_eq!(
+            kind("<RetryUntilSuccessful num_attempts='-1'><GRASP/></RetryUntilSuccessful>"),
+            NodeType::Retry { attempts: None }
+        );
+        assert_eq!(
+            kind("<RetryUntilSuccessful num_attempts='0'><GRASP/></RetryUntilSuccessful>"),
+            NodeType::Retry { attempts: None }
+        );
+        assert_eq!(
+            kind("<RetryUntilSuccessful num_attempts=' 3'><GRASP/></RetryUntilSuccessful>"),
+            NodeType::Retry { attempts: Some(3) }
+        );
+        assert_eq!(kind("<Timeout msec='1'><GRASP/></Timeout>"), NodeType::Timeout { msec: None });
+        assert_eq!(kind("<Parallel><GRASP/></Parallel>"), NodeType::ReferenceParallel { threshold: 0 });
+        assert_eq!(
+            kind("<Parallel success_threshold='2'><GRASP/></Parallel>"),
+            NodeType::ReferenceParallel { threshold: 2 }
+        );
+    }
+
+    #[test]
+    fn subtrees_expand_with_substitution() {
+        let xml = r#"<root main_tree_to_execute="MainTree">
+            <BehaviorTree ID="MainTree"><Sequence><SubTree ID="Pick" target="cup" name="n"/><SubTree ID="Pick" target="mug"/></Sequence></BehaviorTree>
+            <BehaviorTree ID="Pick"><Sequence><GRASP obj="{target}"/><SubTree ID="Put" where="{target}"/><OPEN obj="{missing}"/></Sequence></BehaviorTree>
+            <BehaviorTree ID="Put"><PLACE_ON_TOP obj="{where}" name="x"/></BehaviorTree></root>"#;
+        let p = ref_load(xml).unwrap();
+        let leaves: Vec<_> = p
+            .nodes
+            .iter()
+            .filter(|n| matches!(n.kind, NodeType::Leaf(_)))
+            .map(|n| (n.id.as_str(), &*n.path, n.params[0].1.as_str(), n.params.len()))
+            .collect();
+        assert_eq!(
+            leaves,
+            [
+                ("GRASP", "0/0:Pick/0", "cup", 1),
+                ("PLACE_ON_TOP", "0/0:Pick/1:Put", "cup", 1),
+                ("OPEN", "0/0:Pick/2", "{missing}", 1),
+                ("GRASP", "0/1:Pick/0", "mug", 1),
+                ("PLACE_ON_TOP", "0/1:Pick/1:Put", "mug", 1),
+                ("OPEN", "0/1:Pick/2", "{missing}", 1),
+            ]
+        );
+        assert!(matches!(ref_load(&tree("<SubTree ID='Nope'/>")), Err(LoadError::UndefinedSubTree { .. })));
+    }
+
+    #[test]
+    fn subtree_cycles_and_blowups_are_load_failures() {
+        let cycle = r#"<root main_tree_to_execute="MainTree"><BehaviorTree ID="MainTree"><SubTree ID="A"/></BehaviorTree>
+            <BehaviorTree ID="A"><Sequence><GRASP/><SubTree ID="B"/></Sequence></BehaviorTree>
+            <BehaviorTree ID="B"><SubTree ID="A"/></BehaviorTree></root>"#;
+        for mode in [ExecMode::Reference, ExecMode::BtCpp] {
+            let error = load_text(cycle, mode).unwrap_err();
+            assert_eq!(error, LoadError::SubTreeCycle("A -> B -> A".into()), "{mode:?}");
+        }
+        let self_cycle = r#"<root><BehaviorTree ID="MainTree"><SubTree ID="MainTree"/></BehaviorTree></root>"#;
+        assert!(matches!(ref_load(self_cycle), Err(LoadError::SubTreeCycle(_))));
+        // 2^20 leaves through 20 levels of doubling: refused, not built.
+        let mut xml = String::from(r#"<root><BehaviorTree ID="MainTree"><SubTree ID="T0"/></BehaviorTree>"#);
+        for i in 0..20 {
+            xml += &format!(
+                r#"<BehaviorTree ID="T{i}"><Sequence><SubTree ID="T{0}"/><SubTree ID="T{0}"/></Sequence></BehaviorTree>"#,
+                i + 1
+            );
+        }
+        xml += r#"<BehaviorTree ID="T20"><GRASP/></BehaviorTree></root>"#;
+        assert!(matches!(ref_load(&xml), Err(LoadError::TooLarge(_))));
+        // A 900 KiB parameter copied 2^7 times passes 64 MiB: refused.
+        let mut xml = String::from(r#"<root><BehaviorTree ID="MainTree"><SubTree ID="T0"/></BehaviorTree>"#);
+        for i in 0..7 {
+            xml += &format!(
+                r#"<BehaviorTree ID="T{i}"><Sequence><SubTree ID="T{0}"/><SubTree ID="T{0}"/></Sequence></BehaviorTree>"#,
+                i + 1
+            );
+        }
+        xml += &format!(r#"<BehaviorTree ID="T7"><GRASP obj="{}"/></BehaviorTree></root>"#, "x".repeat(900 << 10));
+        assert_eq!(ref_load(&xml), Err(LoadError::TooLarge("64 MiB")));
+        assert!(ref_load(&xml.replace("T0\"/></BehaviorTree>", "T1\"/></BehaviorTree>")).is_ok(), "2^6 copies fit");
+    }
+
+    #[test]
+    fn btcpp_mode_loads_builtins_and_checks_ports() {
+        let bt = |body: &str| load_text(&tree(body), ExecMode::BtCpp);
+        assert!(bt("<ReactiveSequence><Condition ID='IS_OPEN' obj='x'/><Inverter><AlwaysFailure/></Inverter></ReactiveSequence>").is_ok());
+        let p = bt("<Parallel success_count='-1' failure_count='-1'><GRASP/><GRASP/><GRASP/></Parallel>").unwrap();
+        assert_eq!(p.nodes[0].kind, NodeType::Parallel { success: 3, failure: 3 });
+        assert!(matches!(bt("<Parallel success_count='4'><GRASP/></Parallel>"), Err(LoadError::BadPort { .. })));
+        assert!(matches!(
+            bt("<RetryUntilSuccessful><GRASP/></RetryUntilSuccessful>"),
+            Err(LoadError::MissingPort { .. })
+        ));
+        assert!(matches!(bt("<Timeout><GRASP/></Timeout>"), Err(LoadError::MissingPort { .. })));
+        assert!(matches!(bt("<Sequence/>"), Err(LoadError::Children { .. })));
+        assert!(matches!(bt("<Inverter><GRASP/><GRASP/></Inverter>"), Err(LoadError::Children { .. })));
+        assert!(matches!(bt("<GO_TO obj='x'/>"), Err(LoadError::UnknownNode { .. })));
+        assert!(matches!(bt("<SetBlackboard value='1' output_key='k'/>"), Err(LoadError::Unsupported { .. })));
+        assert!(matches!(bt("<IfThenElse><GRASP/><GRASP/></IfThenElse>"), Err(LoadError::Unsupported { .. })));
+        assert!(matches!(bt("<GRASP obj='x' _skipIf='true'/>"), Err(LoadError::Unsupported { .. })));
+        let two =
+            "<root><BehaviorTree ID='A'><GRASP/></BehaviorTree><BehaviorTree ID='B'><GRASP/></BehaviorTree></root>";
+        assert_eq!(load_text(two, ExecMode::BtCpp), Err(LoadError::NoMainTreeChosen));
+        assert!(matches!(
+            load_text("<root><BehaviorTree><GRASP/><GRASP/></BehaviorTree></root>", ExecMode::BtCpp),
+            Err(LoadError::TreeChildren { .. })
+        ));
+    }
+
+    #[test]
+    fn btcpp_subtree_remapping() {
+        let xml = r#"<root main_tree_to_execute="Main">
+            <BehaviorTree ID="Main"><SubTree ID="Outer" obj="cup" n="3"/></BehaviorTree>
+            <BehaviorTree ID="Outer"><SubTree ID="Inner" thing="{obj}" count="{n}" _autoremap="true"/></BehaviorTree>
+            <BehaviorTree ID="Inner"><RetryUntilSuccessful num_attempts="{count}"><Sequence><GRASP obj="{thing}"/><OPEN obj="{obj}"/><CUT obj="{nope}"/></Sequence></RetryUntilSuccessful></BehaviorTree></root>"#;
+        let p = load_text(xml, ExecMode::BtCpp).unwrap();
+        assert_eq!(p.nodes[0].kind, NodeType::Retry { attempts: Some(3) });
+        let params: Vec<_> = p.nodes[2..].iter().map(|n| n.params[0].1.as_str()).collect();
+        assert_eq!(params, ["cup", "cup", "{nope}"]);
+        let unresolved = xml.replace("count=\"{n}\"", "");
+        assert!(matches!(load_text(&unresolved, ExecMode::BtCpp), Err(LoadError::BadPort { .. })));
+    }
+}
