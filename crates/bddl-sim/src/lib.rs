@@ -29,9 +29,11 @@
 //! **Invariant:** no I/O, no panics on any input, deterministic.
 
 pub mod bddl;
+pub mod benchmark;
 pub mod episode;
 pub mod exec;
 pub mod goal;
 pub mod grounding;
+pub mod planner;
 pub mod primitives;
 pub mod world;

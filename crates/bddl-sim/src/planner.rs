@@ -1,0 +1,1 @@
+//! A symbolic planner over the primitive action model (in progress).
