@@ -1,0 +1,39 @@
+//! A [`super::Plan`] as a linear BehaviorTree.CPP tree in the dataset's v3 layout.
+
+use crate::primitives::Primitive;
+
+/// `<root main_tree_to_execute="MainTree"><BehaviorTree ID="MainTree"><Sequence>…` with one
+/// `<Action ID=… obj=…/>` per step (no `obj` for an empty name).
+pub(super) fn linear_tree(steps: &[(Primitive, String)]) -> String {
+    let mut out =
+        String::from("<root main_tree_to_execute=\"MainTree\">\n  <BehaviorTree ID=\"MainTree\">\n    <Sequence>\n");
+    for (primitive, obj) in steps {
+        out.push_str("      <Action ID=\"");
+        out.push_str(primitive.id());
+        out.push('"');
+        if !obj.is_empty() {
+            out.push_str(" obj=\"");
+            out.push_str(&escape(obj));
+            out.push('"');
+        }
+        out.push_str("/>\n");
+    }
+    out.push_str("    </Sequence>\n  </BehaviorTree>\n</root>\n");
+    out
+}
+
+/// XML attribute escaping.
+fn escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
