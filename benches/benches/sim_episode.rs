@@ -26,9 +26,9 @@ fn episodes(suite: &Suite) -> Vec<Episode> {
             let task = suite.tasks().iter().position(|t| t.id == task_name)?;
             let xml = record["bt_xml"].as_str()?.to_owned();
             let mut setup = suite.tasks()[task].setup(suite.tasks()[task].rules());
-            setup.mapping = record["mapping"].as_object().map(|m| {
-                m.iter().filter_map(|(k, v)| Some((k.clone(), v.as_str()?.to_owned()))).collect()
-            });
+            setup.mapping = record["mapping"]
+                .as_object()
+                .map(|m| m.iter().filter_map(|(k, v)| Some((k.clone(), v.as_str()?.to_owned()))).collect());
             Some(Episode { task, xml, setup })
         })
         .collect()

@@ -126,23 +126,17 @@ impl Rules {
         }
     }
 
-    /// [`Rules::omnigibson`] with the semantic overrides of task folder `task` (`05_setting_mousetraps`,
-    /// or just its number `05`) from spec (c)/(b.2): close-all-cabinets (02, 11), place-under (05),
-    /// the camera join (13), step limit 15000 (14). The physics-only overrides (approach distance,
-    /// random side, door crossing, floor placement at 60 %) have no symbolic effect.
+    /// [`Rules::omnigibson`] with the overrides of task folder `task` (`05_setting_mousetraps`, or
+    /// just its number `05`). The overrides are data, not code:
+    /// `data/benchmarks/behavior1k/rule_overrides.json` (embedded) holds, per task number, only the
+    /// fields that differ (close-all-cabinets for 02 and 11, place-under for 05, the camera join
+    /// for 13, step limit 15000 for 14). A task without an entry gets plain [`Rules::omnigibson`].
     pub fn omnigibson_for_task(task: &str) -> Rules {
-        let mut rules = Rules::omnigibson();
         let number = task.split('_').next().unwrap_or("");
-        match number {
-            "02" | "11" => rules.close_all_matching = Some("cabinet".into()),
-            "05" => rules.next_to_places_under = true,
-            "13" => {
-                rules.joins.push(Join { carrier: "container.n.01_1".into(), passenger: "digital_camera.n.01_1".into() })
-            }
-            "14" => rules.step_limit = 15000,
-            _ => {}
-        }
-        rules
+        task_overrides()
+            .get(number)
+            .map(|fields| serde_json::from_value(fields.clone()).expect("rule_overrides.json holds valid Rules fields"))
+            .unwrap_or_else(Rules::omnigibson)
     }
 
     /// A physically plausible rule set: exact-N `forn`; no goal short-circuit; no PLACE target
@@ -176,6 +170,15 @@ impl Rules {
     }
 }
 
+/// The per-task override table, parsed once from the embedded data file.
+fn task_overrides() -> &'static serde_json::Map<String, serde_json::Value> {
+    static TABLE: std::sync::OnceLock<serde_json::Map<String, serde_json::Value>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        serde_json::from_str(include_str!("../../../../data/benchmarks/behavior1k/rule_overrides.json"))
+            .expect("rule_overrides.json is a JSON object")
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -202,5 +205,18 @@ mod tests {
         assert!(!og.require_navigation && strict.require_navigation);
         assert_eq!(og.eval_options().forn, ForN::AtLeast);
         assert_eq!(Rules::default(), og);
+    }
+
+    #[test]
+    fn every_task_override_is_valid_data_that_changes_something() {
+        for (number, fields) in task_overrides().iter().filter(|(k, _)| !k.starts_with('_')) {
+            let rules: Rules = serde_json::from_value(fields.clone()).expect("valid Rules fields");
+            assert_ne!(rules, Rules::omnigibson(), "task {number}: an override that changes nothing");
+            assert_eq!(Rules::omnigibson_for_task(number), rules);
+        }
+        assert!(Rules::omnigibson_for_task("05_setting_mousetraps").next_to_places_under);
+        assert_eq!(Rules::omnigibson_for_task("14").step_limit, 15000);
+        assert_eq!(Rules::omnigibson_for_task("13_loading_the_car").joins.len(), 1);
+        assert_eq!(Rules::omnigibson_for_task("00_turning_on_radio"), Rules::omnigibson());
     }
 }
