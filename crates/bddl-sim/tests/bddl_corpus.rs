@@ -3,7 +3,10 @@
 //! The activity directory (`…/site-packages/bddl/activity_definitions`) comes from
 //! `BDDL_ACTIVITY_DIR` (`.ci/run` installs bddl and sets it); the test is skipped without it.
 
+mod common;
+
 use bddl_sim::bddl::{Formula, Problem, parse_problem};
+use common::problem_files;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -11,26 +14,6 @@ use std::time::Instant;
 /// two oddities of the corpus (a stray `\` in wash_a_baseball_cap, a second goal expression in
 /// loading_the_car) are skipped by bddl and land in `Problem::ignored`.
 const KNOWN_MALFORMED: &[(&str, &str)] = &[];
-
-/// `<dir>/<activity>/problem*.bddl`, sorted.
-fn problem_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
-    let mut files = Vec::new();
-    for activity in std::fs::read_dir(dir)? {
-        let activity = activity?.path();
-        if !activity.is_dir() {
-            continue;
-        }
-        for file in std::fs::read_dir(&activity)? {
-            let file = file?.path();
-            let name = file.file_name().and_then(|n| n.to_str()).unwrap_or("");
-            if name.starts_with("problem") && name.ends_with(".bddl") {
-                files.push(file);
-            }
-        }
-    }
-    files.sort();
-    Ok(files)
-}
 
 /// The connective names a formula uses, for the summary.
 fn connectives(f: &Formula, out: &mut std::collections::BTreeMap<&'static str, usize>) {

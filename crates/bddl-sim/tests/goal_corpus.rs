@@ -3,31 +3,14 @@
 //! The activity directory comes from `BDDL_ACTIVITY_DIR` (as in `bddl_corpus.rs`); the test is
 //! skipped without it. An initial state is a sampling recipe, so almost no goal holds in it.
 
+mod common;
+
 use bddl_sim::bddl::parse_problem;
 use bddl_sim::goal::{EvalOptions, ForN, evaluate_goal};
 use bddl_sim::world::World;
-use std::path::{Path, PathBuf};
+use common::problem_files;
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
-
-/// `<dir>/<activity>/problem*.bddl`, sorted.
-fn problem_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
-    let mut files = Vec::new();
-    for activity in std::fs::read_dir(dir)? {
-        let activity = activity?.path();
-        if !activity.is_dir() {
-            continue;
-        }
-        for file in std::fs::read_dir(&activity)? {
-            let file = file?.path();
-            let name = file.file_name().and_then(|n| n.to_str()).unwrap_or("");
-            if name.starts_with("problem") && name.ends_with(".bddl") {
-                files.push(file);
-            }
-        }
-    }
-    files.sort();
-    Ok(files)
-}
 
 #[test]
 fn every_initial_state_evaluates_its_goal() {
