@@ -187,8 +187,8 @@ impl Machine<'_> {
             T::ReactiveFallback => self.reactive(node, returned, Status::Success),
             T::Parallel { success, failure } => self.parallel(node, returned, success, failure),
             T::ReferenceParallel { threshold } => self.reference_parallel(node, returned, threshold),
-            T::Retry { attempts } => self.retry(node, returned, attempts),
-            T::Repeat { cycles } => self.repeat(node, returned, cycles),
+            T::Retry { attempts } => self.loop_until(node, returned, attempts, Status::Failure),
+            T::Repeat { cycles } => self.loop_until(node, returned, cycles, Status::Success),
             T::Timeout { msec } => self.timeout(node, returned, msec.unwrap_or(0)),
             T::Delay { msec } => self.delay(node, returned, msec),
             T::Inverter => self.map_child(node, returned, |s| match s {
@@ -332,62 +332,35 @@ impl Machine<'_> {
         Next::Done(if succeeded >= threshold { Status::Success } else { Status::Failure })
     }
 
-    /// BT.CPP 4 `RetryNode`: the child is reset and ticked again within the same tick after each
-    /// failure, until success or `attempts` failures (`None`: no limit).
-    fn retry(&mut self, node: usize, returned: Option<Status>, attempts: Option<u64>) -> Next {
+    /// BT.CPP 4 `RetryNode` (`again_on` = Failure) and `RepeatNode` (`again_on` = Success): the
+    /// child is reset and ticked again within the same tick each time it returns `again_on`, until
+    /// it returns the other status or `limit` rounds have run (`None`: no limit); after the last
+    /// round the node returns `again_on`.
+    fn loop_until(&mut self, node: usize, returned: Option<Status>, limit: Option<u64>, again_on: Status) -> Next {
         let child = self.only_child(node);
-        let allowed = |count: u64| attempts.is_none_or(|k| count < k);
+        let allowed = |count: u64| limit.is_none_or(|k| count < k);
         match returned {
             None if allowed(self.states[node].count) => Next::Child(child),
-            None => {
-                self.states[node].count = 0;
-                Next::Done(Status::Failure)
-            }
-            Some(Status::Success) => {
-                self.states[node].count = 0;
-                self.reset(child);
-                Next::Done(Status::Success)
-            }
-            Some(Status::Failure) => {
+            Some(Status::Running) => Next::Done(Status::Running),
+            Some(status) if status == again_on => {
                 self.states[node].count += 1;
                 self.reset(child);
                 if allowed(self.states[node].count) {
                     Next::Child(child)
                 } else {
                     self.states[node].count = 0;
-                    Next::Done(Status::Failure)
+                    Next::Done(again_on)
                 }
             }
-            Some(Status::Running) => Next::Done(Status::Running),
-        }
-    }
-
-    /// BT.CPP 4 `RepeatNode`: the child again after each success, `cycles` times (`None`: forever).
-    fn repeat(&mut self, node: usize, returned: Option<Status>, cycles: Option<u64>) -> Next {
-        let child = self.only_child(node);
-        let allowed = |count: u64| cycles.is_none_or(|k| count < k);
-        match returned {
-            None if allowed(self.states[node].count) => Next::Child(child),
             None => {
                 self.states[node].count = 0;
-                Next::Done(Status::Success)
+                Next::Done(again_on)
             }
-            Some(Status::Success) => {
-                self.states[node].count += 1;
-                self.reset(child);
-                if allowed(self.states[node].count) {
-                    Next::Child(child)
-                } else {
-                    self.states[node].count = 0;
-                    Next::Done(Status::Success)
-                }
-            }
-            Some(Status::Failure) => {
+            Some(other) => {
                 self.states[node].count = 0;
                 self.reset(child);
-                Next::Done(Status::Failure)
+                Next::Done(other)
             }
-            Some(Status::Running) => Next::Done(Status::Running),
         }
     }
 
