@@ -44,18 +44,13 @@ pub(crate) fn toggle(world: &mut World, robot: &Robot, ctx: &Ctx<'_>, on: bool) 
 #[cfg(test)]
 mod tests {
     use super::super::test_support::*;
-    use super::super::{Primitive, Rules, apply};
+    use super::super::{Primitive, Rules};
     use super::*;
 
     const OBJECTS: &str = "cabinet.n.01_1 cabinet.n.01_2 - cabinet.n.01 toy_box.n.01_1 - toy_box.n.01
         radio_receiver.n.01_1 - radio_receiver.n.01 apple.n.01_1 - apple.n.01 table.n.02_1 - table.n.02";
     const INIT: &str = "(open cabinet.n.01_2) (not (toggled_on radio_receiver.n.01_1))
         (ontop radio_receiver.n.01_1 table.n.02_1)";
-
-    fn run(w: &mut World, r: &mut Robot, p: Primitive, target: &str, rules: &Rules) -> Result<(), Reason> {
-        let t = w.object(target);
-        apply(w, r, p, t, rules).map_err(|e| e.reason)
-    }
 
     #[test]
     fn open_and_close_need_an_empty_hand_and_an_openable() {

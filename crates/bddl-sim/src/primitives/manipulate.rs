@@ -132,11 +132,6 @@ mod tests {
         (ontop box.n.01_1 floor.n.01_1) (inside can.n.01_2 cabinet.n.01_1) (ontop container.n.01_1 floor.n.01_1)
         (ontop digital_camera.n.01_1 table.n.01_1) (not (open car.n.01_1))";
 
-    fn run(w: &mut World, r: &mut Robot, p: Primitive, target: &str, rules: &Rules) -> Result<(), Reason> {
-        let t = w.object(target);
-        apply(w, r, p, t, rules).map_err(|e| e.reason)
-    }
-
     fn holding(w: &World, name: &str) -> Robot {
         Robot { held: w.object(name), last_nav: None }
     }

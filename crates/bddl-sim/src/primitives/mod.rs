@@ -418,6 +418,7 @@ pub fn apply_id(
 
 #[cfg(test)]
 pub(crate) mod test_support {
+    use super::{Primitive, Reason, Robot, Rules, apply};
     use crate::bddl::parse_problem;
     use crate::world::{Fact, ObjId, Pred, World};
 
@@ -445,6 +446,12 @@ pub(crate) mod test_support {
     pub fn flag(w: &World, pred: &str, a: &str) -> bool {
         let p = Pred::from_name(pred).expect("known predicate");
         w.holds(&Fact::Unary(p, id(w, a)))
+    }
+
+    /// Applies `p` to the instance named `target` (absent: no object), keeping only the reason.
+    pub fn run(w: &mut World, r: &mut Robot, p: Primitive, target: &str, rules: &Rules) -> Result<(), Reason> {
+        let t = w.object(target);
+        apply(w, r, p, t, rules).map_err(|e| e.reason)
     }
 }
 

@@ -143,7 +143,7 @@ pub(crate) fn near_heating(world: &mut World, robot: &mut Robot, ctx: &Ctx<'_>) 
 #[cfg(test)]
 mod tests {
     use super::super::test_support::*;
-    use super::super::{Primitive, Rules, apply};
+    use super::super::{Primitive, Rules};
     use super::*;
 
     const OBJECTS: &str = "sink.n.01_1 - sink.n.01 water.n.06_1 - water.n.06 rag.n.01_1 - rag.n.01
@@ -153,11 +153,6 @@ mod tests {
     const INIT: &str = "(insource sink.n.01_1 water.n.06_1) (filled bucket.n.01_1 water.n.06_1)
         (ontop apple.n.01_1 table.n.02_1) (future half__apple.n.01_1) (future half__apple.n.01_2)
         (covered table.n.02_1 dust.n.01_1)";
-
-    fn run(w: &mut World, r: &mut Robot, p: Primitive, target: &str, rules: &Rules) -> Result<(), Reason> {
-        let t = w.object(target);
-        apply(w, r, p, t, rules).map_err(|e| e.reason)
-    }
 
     fn robot(w: &World, held: &str, at: &str) -> Robot {
         Robot { held: w.object(held), last_nav: w.object(at) }
