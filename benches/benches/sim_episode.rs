@@ -4,7 +4,7 @@
 //! `../shared/data/b1k_calibration.jsonl`, or the committed sample of bt-sim's tests when absent.
 
 use bddl_sim::benchmark::Suite;
-use bddl_sim::episode::{EpisodeSetup, run_episode};
+use bddl_sim::episode::{EpisodeSetup, mapping_from_json, run_episode};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::path::Path;
 
@@ -26,9 +26,7 @@ fn episodes(suite: &Suite) -> Vec<Episode> {
             let task = suite.tasks().iter().position(|t| t.id == task_name)?;
             let xml = record["bt_xml"].as_str()?.to_owned();
             let mut setup = suite.tasks()[task].setup(suite.tasks()[task].rules());
-            setup.mapping = record["mapping"]
-                .as_object()
-                .map(|m| m.iter().filter_map(|(k, v)| Some((k.clone(), v.as_str()?.to_owned()))).collect());
+            setup.mapping = mapping_from_json(record.get("mapping")).ok()?;
             Some(Episode { task, xml, setup })
         })
         .collect()

@@ -4,7 +4,7 @@ use crate::args::{BatchArgs, ModeArg, PlanArgs, RulesArg, RunArgs, TasksArgs};
 use anyhow::{Context, Result, bail};
 use bddl_sim::bddl::{Binder, Formula};
 use bddl_sim::benchmark::{Suite, Task};
-use bddl_sim::episode::{EpisodeResult, EpisodeSetup, run_episode};
+use bddl_sim::episode::{EpisodeResult, EpisodeSetup, mapping_from_json, run_episode};
 use bddl_sim::exec::ExecMode;
 use bddl_sim::planner::{self, PlanOptions};
 use bddl_sim::primitives::Rules;
@@ -169,17 +169,7 @@ fn batch_line(suite: &Suite, line: &str, args: &BatchArgs) -> Result<Value> {
     let task = suite.task(name)?;
     let xml = record.remove("bt_xml").context("no `bt_xml`")?;
     let xml = xml.as_str().context("`bt_xml` is not a string")?;
-    let mapping = match record.get("mapping") {
-        None | Some(Value::Null) => None,
-        Some(Value::Object(m)) => Some(
-            m.iter()
-                .map(|(k, v)| {
-                    Ok((k.clone(), v.as_str().with_context(|| format!("mapping `{k}` is not a string"))?.to_owned()))
-                })
-                .collect::<Result<Vec<_>>>()?,
-        ),
-        Some(_) => bail!("`mapping` is not an object"),
-    };
+    let mapping = mapping_from_json(record.get("mapping")).map_err(anyhow::Error::msg)?;
     let result = run_episode(&task.problem, xml, &setup(task, args.rules, args.mode, mapping));
     if let Some(e) = &result.error {
         bail!("task {}: {e}", task.id);

@@ -149,6 +149,23 @@ impl EpisodeResult {
     }
 }
 
+/// Reads a run's `mapping` as recorded in JSON (`{"bddl_instance": "scene_name", …}`) into
+/// [`EpisodeSetup::mapping`]'s form: absent or `null` is `None`; anything but an object of
+/// strings is an error naming the offending entry.
+pub fn mapping_from_json(value: Option<&serde_json::Value>) -> Result<Option<Vec<(String, String)>>, String> {
+    match value {
+        None | Some(serde_json::Value::Null) => Ok(None),
+        Some(serde_json::Value::Object(m)) => m
+            .iter()
+            .map(|(k, v)| {
+                v.as_str().map(|v| (k.clone(), v.to_owned())).ok_or_else(|| format!("mapping `{k}` is not a string"))
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map(Some),
+        Some(_) => Err("`mapping` is not an object".into()),
+    }
+}
+
 /// Runs `tree_xml` on `problem` under `setup` (see the [module docs](self)).
 pub fn run_episode(problem: &Problem, tree_xml: &str, setup: &EpisodeSetup) -> EpisodeResult {
     let world = match &setup.mapping {
@@ -532,5 +549,15 @@ mod tests {
         );
         let r = run_episode(&problem, &xml, &setup);
         assert!(r.success && r.bt_success, "{r:?}");
+    }
+
+    #[test]
+    fn mappings_are_read_strictly() {
+        let ok = serde_json::json!({"radio.n.01_1": "radio_89"});
+        assert_eq!(mapping_from_json(Some(&ok)), Ok(Some(vec![("radio.n.01_1".into(), "radio_89".into())])));
+        assert_eq!(mapping_from_json(None), Ok(None));
+        assert_eq!(mapping_from_json(Some(&serde_json::Value::Null)), Ok(None));
+        assert!(mapping_from_json(Some(&serde_json::json!({"a": 1}))).unwrap_err().contains("`a`"));
+        assert!(mapping_from_json(Some(&serde_json::json!([1]))).is_err());
     }
 }

@@ -5,7 +5,7 @@
 //! a message when the data is absent.
 
 use bddl_sim::bddl::{Binder, Formula, Problem, parse_problem};
-use bddl_sim::episode::{EpisodeSetup, run_episode};
+use bddl_sim::episode::{EpisodeSetup, mapping_from_json, run_episode};
 use bddl_sim::grounding::AliasFile;
 use bddl_sim::primitives::Rules;
 use serde_json::Value;
@@ -145,9 +145,7 @@ fn calibration_runs_replay() {
             let text = std::fs::read_to_string(&file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
             parse_problem(&text).unwrap_or_else(|e| panic!("{}: {e}", file.display()))
         });
-        let mapping: Option<Vec<(String, String)>> = record["mapping"]
-            .as_object()
-            .map(|m| m.iter().filter_map(|(k, v)| Some((k.clone(), v.as_str()?.to_owned()))).collect());
+        let mapping = mapping_from_json(record.get("mapping")).expect("recorded mappings are objects of strings");
         let setup = EpisodeSetup {
             rules: Rules::omnigibson_for_task(&task),
             aliases: aliases.task(&task).cloned(),

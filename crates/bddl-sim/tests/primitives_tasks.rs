@@ -3,6 +3,7 @@
 //! grounding + primitives + goal evaluation under both rule sets.
 
 use bddl_sim::bddl::{Problem, parse_problem};
+use bddl_sim::episode::mapping_from_json;
 use bddl_sim::goal::evaluate_goal;
 use bddl_sim::grounding::{AliasFile, Grounder};
 use bddl_sim::primitives::{ActionFailure, Reason, Robot, Rules, apply_id};
@@ -27,11 +28,7 @@ fn setup(task: &str) -> Option<(Problem, World, Grounder)> {
         .lines()
         .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
         .find(|r| r["task"] == task)
-        .and_then(|r| {
-            r["mapping"]
-                .as_object()
-                .map(|m| m.iter().filter_map(|(k, v)| Some((k.clone(), v.as_str()?.to_owned()))).collect())
-        })
+        .and_then(|r| mapping_from_json(r.get("mapping")).expect("recorded mappings are objects of strings"))
         .expect("the task has a recorded mapping");
     let activity = task.split_once('_').map_or(task, |(_, a)| a);
     let text = std::fs::read_to_string(Path::new(&dir).join(activity).join("problem0.bddl")).expect("problem file");
