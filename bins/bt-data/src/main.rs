@@ -1,0 +1,3 @@
+//! Build, augment, split and inspect the multimodal behaviour-tree dataset.
+
+fn main() {}

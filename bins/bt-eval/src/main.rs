@@ -1,0 +1,3 @@
+//! Score predictions: offline structural metrics, simulation success, the benchmark table.
+
+fn main() {}

@@ -1,0 +1,3 @@
+//! Generate a behaviour tree from an image and an instruction with a local VLM.
+
+fn main() {}

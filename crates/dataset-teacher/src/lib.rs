@@ -1,0 +1,1 @@
+//! RLDS episodes to frames, teacher calls, augmentation and two-turn training records.

@@ -1,0 +1,1 @@
+//! The paper's offline and simulation metrics, tables and plots.
