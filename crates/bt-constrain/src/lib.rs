@@ -1,0 +1,1 @@
+//! Grammar-constrained decoding for behaviour-tree generation.
