@@ -241,7 +241,7 @@ def main():
 
     st_path = os.path.join(out_dir, "logits_last_prompt_a.safetensors")
     save_file({"logits": tensors["logits_last_prompt_a"], "prompt_ids": tensors["prompt_ids_a"]}, st_path,
-              metadata={"format": "pt", "prompt": "a"})
+              metadata={"format": "pt"})  # one key: safetensors orders several keys randomly
     ref["files"] = {"logits_last_prompt_a.safetensors": {
         "logits": {"dtype": "float32", "shape": list(tensors["logits_last_prompt_a"].shape)},
         "prompt_ids": {"dtype": "int64", "shape": list(tensors["prompt_ids_a"].shape)},
