@@ -1,0 +1,153 @@
+//! Offline end to end: synthetic RLDS episodes with corpus instructions, through the mock
+//! teacher replaying ../shared/data/teacher_corpus.jsonl, into records equal to the recorded ones.
+
+use dataset_teacher::build::store::committed;
+use dataset_teacher::build::{BuildConfig, BuildOptions, ShardSpec, build};
+use dataset_teacher::corpus::{CorpusRecord, read_corpus};
+use dataset_teacher::records::EpisodeRecord;
+use dataset_teacher::rlds::synth::{SynthOptions, corpus_episodes, write_datasets};
+use dataset_teacher::teacher::mock::{MockOptions, MockServer, MockTeacher};
+use std::path::Path;
+use std::time::Duration;
+
+const CORPUS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/teacher_corpus.jsonl");
+
+fn corpus() -> Option<Vec<CorpusRecord>> {
+    if !Path::new(CORPUS).exists() {
+        eprintln!("skipped: {CORPUS} is absent");
+        return None;
+    }
+    Some(read_corpus(Path::new(CORPUS)).unwrap())
+}
+
+fn options(rlds: &Path, out: &Path, url: String, resume: bool) -> BuildOptions {
+    let mut config = BuildConfig { concurrency: 8, ..BuildConfig::default() };
+    config.teacher.base_url = url;
+    config.teacher.timeout_s = 0.5;
+    config.teacher.retry_base_sleep_s = 0.01;
+    BuildOptions { rlds: rlds.into(), out: out.into(), shard: ShardSpec::ALL, resume, progress: false, config }
+}
+
+/// Every record equals the first corpus record with its instruction.
+fn assert_recorded(records: &[EpisodeRecord], corpus: &[CorpusRecord]) {
+    for record in records {
+        let recorded = corpus.iter().find(|c| c.instruction == record.instruction).unwrap();
+        assert_eq!(record.scene_analysis, recorded.scene_analysis, "{}", record.key);
+        assert_eq!(record.conformance_xml, recorded.conformance_xml, "{}", record.key);
+        assert_eq!(record.architect_xml, recorded.architect_xml, "{}", record.key);
+        let listed = record.student_prompt.lines().nth(1).unwrap();
+        let mut ids: Vec<&str> =
+            listed.trim_start_matches("Allowed Actions: [").trim_end_matches(']').split(", ").collect();
+        let mut recorded_ids: Vec<&str> = recorded
+            .student_prompt
+            .lines()
+            .nth(1)
+            .unwrap()
+            .trim_start_matches("Allowed Actions: [")
+            .trim_end_matches(']')
+            .split(", ")
+            .collect();
+        ids.sort_unstable();
+        recorded_ids.sort_unstable();
+        // Same action set; the recorded prompts list FOLD()/UNFOLD() with a stale signature.
+        if !recorded.student_prompt.contains("FOLD()") {
+            assert_eq!(ids, recorded_ids, "{}", record.key);
+        }
+    }
+}
+
+#[test]
+fn records_built_through_the_mock_equal_the_recorded_teacher_outputs() {
+    let Some(corpus) = corpus() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let (rlds, out) = (dir.path().join("rlds"), dir.path().join("out"));
+    write_datasets(&rlds, &corpus_episodes(&corpus, 24, 7), &SynthOptions { seed: 7, ..SynthOptions::default() })
+        .unwrap();
+    let mock = MockServer::start("127.0.0.1:0", MockTeacher::new(corpus.clone(), MockOptions::default())).unwrap();
+    let summary = build(&options(&rlds, &out, mock.base_url(), false)).unwrap();
+    eprintln!("clean run: {summary}");
+    assert_eq!((summary.planned, summary.succeeded, summary.failed), (24, 24, 0));
+    assert_eq!(summary.usage.requests, 48);
+    let records: Vec<EpisodeRecord> = committed(&out, "episodes").unwrap();
+    assert_eq!(records.len(), 24);
+    assert_recorded(&records, &corpus);
+    for record in &records {
+        assert!(out.join(&record.student_image).is_file() && out.join(&record.teacher_image).is_file());
+    }
+    // Nothing left to do on resume.
+    let again = build(&options(&rlds, &out, mock.base_url(), true)).unwrap();
+    assert_eq!((again.already_done, again.succeeded, again.usage.requests), (24, 0, 0));
+}
+
+#[test]
+fn injected_faults_are_retried_or_logged_and_resuming_completes_the_set() {
+    let Some(corpus) = corpus() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let (rlds, out) = (dir.path().join("rlds"), dir.path().join("out"));
+    write_datasets(&rlds, &corpus_episodes(&corpus, 30, 11), &SynthOptions { seed: 11, ..SynthOptions::default() })
+        .unwrap();
+    let fault_options =
+        MockOptions { fault_rate: 0.4, seed: 5, stall: Duration::from_millis(800), ..MockOptions::default() };
+    let mock = MockServer::start("127.0.0.1:0", MockTeacher::new(corpus.clone(), fault_options)).unwrap();
+    let mut runs = Vec::new();
+    let mut resume = false;
+    while runs.len() < 10 {
+        let summary = build(&options(&rlds, &out, mock.base_url(), resume)).unwrap();
+        resume = true;
+        let complete = summary.already_done + summary.succeeded == summary.planned;
+        runs.push(summary);
+        if complete {
+            break;
+        }
+    }
+    let faults = mock.teacher.faults();
+    eprintln!("{} runs; faults injected {faults:?} over {} requests", runs.len(), mock.teacher.requests());
+    for run in &runs {
+        eprintln!("  {}", run.to_string().replace('\n', "; "));
+    }
+    assert!(faults.iter().all(|(_, n)| *n > 0), "every fault kind was injected: {faults:?}");
+    let records: Vec<EpisodeRecord> = committed(&out, "episodes").unwrap();
+    let mut keys: Vec<&str> = records.iter().map(|r| r.key.as_str()).collect();
+    keys.sort_unstable();
+    keys.dedup();
+    assert_eq!((records.len(), keys.len()), (30, 30), "all episodes, none twice");
+    assert_recorded(&records, &corpus);
+    // Rejected Architect answers are recorded with their reason.
+    let rejected: Vec<&String> = records.iter().flat_map(|r| &r.rejected).collect();
+    assert!(rejected.iter().any(|r| r.contains("TELEPORT_")), "{rejected:?}");
+    let failures = std::fs::read_to_string(out.join("failures.jsonl")).unwrap_or_default();
+    let logged = runs.iter().map(|r| r.failed).sum::<usize>();
+    assert_eq!(failures.lines().count(), logged);
+}
+
+#[test]
+fn an_unreachable_teacher_fails_every_episode_with_reasons_and_a_resume_redoes_them() {
+    let Some(corpus) = corpus() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let (rlds, out) = (dir.path().join("rlds"), dir.path().join("out"));
+    write_datasets(&rlds, &corpus_episodes(&corpus, 6, 3), &SynthOptions::default()).unwrap();
+    let always = MockOptions { fault_rate: 1.0, seed: 1, stall: Duration::from_millis(800), ..MockOptions::default() };
+    let broken = MockServer::start("127.0.0.1:0", MockTeacher::new(corpus.clone(), always)).unwrap();
+    let mut failing = options(&rlds, &out, broken.base_url(), false);
+    failing.config.teacher.max_retries = 0;
+    failing.config.architect_attempts = 1;
+    let summary = build(&failing).unwrap();
+    assert_eq!((summary.succeeded, summary.failed), (0, 6));
+    let failures: Vec<serde_json::Value> = std::fs::read_to_string(out.join("failures.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(failures.len(), 6);
+    for failure in &failures {
+        let reason = failure["reasons"][0].as_str().unwrap();
+        let known = ["HTTP 429", "HTTP 500", "timed out", "malformed response"];
+        assert!(failure["stage"] == "scene_analysis" && known.iter().any(|k| reason.contains(k)), "{failure}");
+    }
+    assert!(committed::<EpisodeRecord>(&out, "episodes").unwrap().is_empty());
+
+    let healthy = MockServer::start("127.0.0.1:0", MockTeacher::new(corpus.clone(), MockOptions::default())).unwrap();
+    let summary = build(&options(&rlds, &out, healthy.base_url(), true)).unwrap();
+    assert_eq!((summary.succeeded, summary.failed), (6, 0));
+    assert_recorded(&committed::<EpisodeRecord>(&out, "episodes").unwrap(), &corpus);
+}
