@@ -1,0 +1,272 @@
+//! What the output must look like: allowed primitives, objects, layout and tree shape, checked
+//! against the primitive library before any grammar is built.
+
+use crate::error::{ConstrainError, Result};
+use bt_core::manifest::Requirement;
+use bt_core::{NodeKind, PortType, Registry};
+
+/// The longest object name accepted in an objects list.
+pub const MAX_OBJECT_NAME: usize = 64;
+
+/// The required format of one generation.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ConstraintSpec {
+    /// The prompt's "Allowed Actions" (library primitive IDs); must not be empty.
+    pub allowed_actions: Vec<String>,
+    /// The prompt's "Allowed Conditions"; empty: no `<Condition>` nodes.
+    pub allowed_conditions: Vec<String>,
+    /// The prompt's "Available Objects"; `None`: any snake_case name.
+    pub objects: Option<ObjectList>,
+    /// Whether the `scene_analysis:` block and `Plan:` come before the tree.
+    pub require_scene_analysis: bool,
+    /// Which `<root>` layouts are accepted.
+    pub tree_format: TreeFormat,
+    /// Which nodes may appear and how large the tree may grow.
+    pub structure: Structure,
+}
+
+/// The objects that `obj`-like parameters may name.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ObjectList {
+    /// The names, as the prompt lists them (`table`, `can_of_soda_1`, `cabinet.n.01_1`).
+    pub names: Vec<String>,
+    /// Whether `name_N` (N = 1..=99) is accepted for every listed `name`, as the benchmark prompts
+    /// ask when several instances of one kind are present.
+    pub numbered_instances: bool,
+}
+
+/// The `<root>` layouts the grammar accepts. Both name the main tree `MainTree`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TreeFormat {
+    /// `<root main_tree_to_execute="MainTree">`: the training data's layout.
+    V3,
+    /// `<root BTCPP_format="4" main_tree_to_execute="MainTree">`: BehaviorTree.CPP 4's layout.
+    V4,
+    /// Either of the two.
+    Either,
+}
+
+/// The node types a tree may use and its size limits. Every limit is at least 1; the limits
+/// bound the output, so sampling always ends.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Structure {
+    /// Builtin control nodes (`Sequence`, `Fallback`); the tree's top node is one of them.
+    pub controls: Vec<String>,
+    /// Builtin decorators (`RetryUntilSuccessful`, `Timeout`); their required ports become
+    /// typed attributes.
+    pub decorators: Vec<String>,
+    /// Control nodes nested inside each other, the top one included (1: a flat list).
+    pub max_depth: usize,
+    /// Children of the top control node.
+    pub max_children: usize,
+    /// Children of every nested control node.
+    pub max_nested_children: usize,
+    /// Decorators wrapped around one node.
+    pub max_decorators: usize,
+}
+
+impl Structure {
+    /// A flat `<Sequence>` of actions and conditions: the base dataset's shape.
+    pub fn linear() -> Self {
+        Self { controls: vec!["Sequence".into()], decorators: Vec::new(), max_depth: 1, ..Self::default() }
+    }
+}
+
+impl Default for Structure {
+    /// The shapes of the augmented dataset: `Sequence` and `Fallback` nested up to four deep,
+    /// `RetryUntilSuccessful` and `Timeout` up to three around a node, 32 top-level children.
+    fn default() -> Self {
+        Self {
+            controls: vec!["Sequence".into(), "Fallback".into()],
+            decorators: vec!["RetryUntilSuccessful".into(), "Timeout".into()],
+            max_depth: 4,
+            max_children: 32,
+            max_nested_children: 6,
+            max_decorators: 3,
+        }
+    }
+}
+
+impl ConstraintSpec {
+    /// The training format (scene analysis, `Plan:`, v3 tree of the default structure) for
+    /// `allowed_actions`, with no conditions and any object names.
+    pub fn new<S: Into<String>>(allowed_actions: impl IntoIterator<Item = S>) -> Self {
+        Self {
+            allowed_actions: allowed_actions.into_iter().map(Into::into).collect(),
+            allowed_conditions: Vec::new(),
+            objects: None,
+            require_scene_analysis: true,
+            tree_format: TreeFormat::V3,
+            structure: Structure::default(),
+        }
+    }
+
+    /// Checks the spec against `registry`: every name must exist with the right category, and
+    /// every decorator port the grammar writes must have a type it can constrain.
+    pub fn check(&self, registry: &Registry) -> Result<()> {
+        if self.allowed_actions.is_empty() {
+            return Err(ConstrainError::NoActions);
+        }
+        for name in &self.allowed_actions {
+            check_primitive(registry, name, NodeKind::Action)?;
+        }
+        for name in &self.allowed_conditions {
+            check_primitive(registry, name, NodeKind::Condition)?;
+        }
+        if let Some(objects) = &self.objects {
+            objects.check()?;
+        }
+        self.structure.check(registry)
+    }
+}
+
+fn check_primitive(registry: &Registry, name: &str, kind: NodeKind) -> Result<()> {
+    let found = registry.get(name).filter(|m| !m.builtin && m.kind == kind);
+    if found.is_some() {
+        return Ok(());
+    }
+    let library = registry.library();
+    let hint = match library.synonym_of(name) {
+        Some(id) => format!(" (did you mean {id}?)"),
+        None if registry.get(name).is_some() => format!(" (it is a {})", registry.get(name).map_or(kind, |m| m.kind)),
+        None => String::new(),
+    };
+    let kind = if kind == NodeKind::Condition { "condition" } else { "action" };
+    Err(ConstrainError::UnknownPrimitive { kind, name: name.to_owned(), library: library.name.clone(), hint })
+}
+
+impl ObjectList {
+    /// The listed names, each admitting numbered instances when `numbered_instances`.
+    pub fn new<S: Into<String>>(names: impl IntoIterator<Item = S>, numbered_instances: bool) -> Self {
+        Self { names: names.into_iter().map(Into::into).collect(), numbered_instances }
+    }
+
+    fn check(&self) -> Result<()> {
+        if self.names.is_empty() {
+            return Err(ConstrainError::NoObjects);
+        }
+        self.names.iter().try_for_each(|name| check_object_name(name))
+    }
+}
+
+/// Object names are what BDDL and the prompts use: ASCII letters, digits, `_`, `.` and `-`,
+/// starting with a letter or digit.
+fn check_object_name(name: &str) -> Result<()> {
+    let invalid = |reason| Err(ConstrainError::InvalidObject { name: name.to_owned(), reason });
+    match name.chars().next() {
+        None => invalid("it is empty"),
+        Some(first) if !first.is_ascii_alphanumeric() => invalid("it must start with a letter or digit"),
+        _ if name.len() > MAX_OBJECT_NAME => invalid("it is longer than 64 characters"),
+        _ if !name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '-')) => {
+            invalid("only ASCII letters, digits, '_', '.' and '-' are allowed")
+        }
+        _ => Ok(()),
+    }
+}
+
+impl Structure {
+    fn check(&self, registry: &Registry) -> Result<()> {
+        for (limit, name) in [
+            (self.max_depth, "max_depth"),
+            (self.max_children, "max_children"),
+            (self.max_nested_children, "max_nested_children"),
+        ] {
+            if limit == 0 {
+                return Err(ConstrainError::ZeroLimit(name));
+            }
+        }
+        if self.controls.is_empty() {
+            return Err(ConstrainError::ZeroLimit("controls"));
+        }
+        for id in &self.controls {
+            check_builtin(registry, id, NodeKind::Control)?;
+        }
+        for id in &self.decorators {
+            check_builtin(registry, id, NodeKind::Decorator)?;
+        }
+        Ok(())
+    }
+}
+
+/// A builtin of `kind` whose required ports all have scalar types, and no tick-time child count
+/// narrower than its category's.
+fn check_builtin(registry: &Registry, id: &str, kind: NodeKind) -> Result<()> {
+    let role = if kind == NodeKind::Control { "control" } else { "decorator" };
+    let unsupported = |reason: String| Err(ConstrainError::UnsupportedNode { id: id.to_owned(), role, reason });
+    let Some(manifest) = registry.get(id).filter(|m| m.builtin) else {
+        return unsupported("it is not a BehaviorTree.CPP builtin".into());
+    };
+    if manifest.kind != kind {
+        return unsupported(format!("it is a {}", manifest.kind));
+    }
+    if manifest.tick_children.is_some() {
+        return unsupported("it needs a fixed number of children".into());
+    }
+    let required = manifest.ports.iter().filter(|p| p.required != Requirement::Optional);
+    for port in required {
+        if !matches!(port.ty, PortType::Int | PortType::Unsigned | PortType::Bool | PortType::Double) {
+            return unsupported(format!(
+                "its port '{}' has type {}, which no grammar constrains",
+                port.name,
+                port.ty.cpp_name()
+            ));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(spec: &ConstraintSpec) -> String {
+        spec.check(&Registry::pal_v1()).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn bad_input_gets_precise_errors() {
+        assert_eq!(err(&ConstraintSpec::new(Vec::<String>::new())), ConstrainError::NoActions.to_string());
+        let message = err(&ConstraintSpec::new(["NAVIGATE_TO", "GRAB"]));
+        assert!(
+            message.contains("action 'GRAB' is not in the primitive library")
+                && message.contains("did you mean GRASP?"),
+            "{message}"
+        );
+        assert!(err(&ConstraintSpec::new(["Sequence"])).contains("(it is a control)"));
+        let mut spec = ConstraintSpec::new(["GRASP"]);
+        spec.allowed_conditions = vec!["GRASP".into()];
+        assert!(err(&spec).contains("condition 'GRASP'"), "{}", err(&spec));
+    }
+
+    #[test]
+    fn object_lists_are_checked_name_by_name() {
+        let mut spec = ConstraintSpec::new(["GRASP"]);
+        spec.objects = Some(ObjectList::new(Vec::<String>::new(), false));
+        assert_eq!(err(&spec), ConstrainError::NoObjects.to_string());
+        for (name, reason) in
+            [("", "empty"), ("_cup", "start with"), ("red cup", "only ASCII"), ("cup\"", "only ASCII")]
+        {
+            spec.objects = Some(ObjectList::new(["table", name], true));
+            assert!(err(&spec).contains(reason), "{name:?}: {}", err(&spec));
+        }
+        spec.objects = Some(ObjectList::new(["table", "cabinet.n.01_1", "7up_can"], true));
+        assert!(spec.check(&Registry::pal_v1()).is_ok());
+    }
+
+    #[test]
+    fn structure_nodes_must_be_constrainable_builtins() {
+        let mut spec = ConstraintSpec::new(["GRASP"]);
+        spec.structure.decorators.push("Sequence".into());
+        assert!(err(&spec).contains("Sequence cannot be used as a decorator: it is a control"));
+        spec.structure = Structure::default();
+        spec.structure.decorators.push("Precondition".into());
+        assert!(err(&spec).contains("port 'if' has type std::string"), "{}", err(&spec));
+        spec.structure = Structure { controls: vec!["IfThenElse".into()], ..Structure::default() };
+        assert!(err(&spec).contains("fixed number of children"));
+        spec.structure = Structure { max_children: 0, ..Structure::default() };
+        assert_eq!(err(&spec), ConstrainError::ZeroLimit("max_children").to_string());
+        spec.structure =
+            Structure { decorators: vec!["Repeat".into(), "Inverter".into(), "Delay".into()], ..Structure::default() };
+        assert!(spec.check(&Registry::pal_v1()).is_ok());
+    }
+}

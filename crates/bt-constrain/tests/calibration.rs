@@ -1,0 +1,46 @@
+//! The fine-tuned adapter's recorded benchmark answers: those naming only available objects
+//! are accepted under their prompt's actions and objects, the others are refused.
+
+mod common;
+
+use bt_constrain::{ConstraintFactory, ConstraintSpec, ObjectList, Vocabulary};
+use bt_core::Registry;
+
+#[test]
+fn adapter_answers_pass_exactly_when_their_objects_are_available() {
+    let Some(dir) = common::shared_data() else {
+        eprintln!("SKIPPED: ../shared/data is absent");
+        return;
+    };
+    let text = std::fs::read_to_string(dir.join("b1k_calibration.jsonl")).unwrap();
+    let records: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let answers: Vec<(&str, &str)> = records
+        .iter()
+        .filter(|r| r["model_dir"] == "adapter")
+        .filter_map(|r| Some((r["prompt"].as_str()?, r["vlm_output"].as_str()?)))
+        .collect();
+    let texts: Vec<String> = answers.iter().map(|(_, answer)| answer.to_string()).collect();
+    let tokenizer = common::byte_level_tokenizer(&texts, 800);
+    let factory = ConstraintFactory::new(Vocabulary::new(&tokenizer, &[0], None).unwrap(), Registry::pal_v1()).unwrap();
+    let (mut accepted, mut refused) = (0, 0);
+    for (prompt, answer) in &answers {
+        let objects: Vec<&str> =
+            prompt.lines().find_map(|l| l.strip_prefix("Available Objects: ")).unwrap().split(", ").collect();
+        let mut spec = ConstraintSpec::new(common::allowed_actions(prompt));
+        spec.objects = Some(ObjectList::new(objects.iter().copied(), true));
+        let listed = answer.split("obj=\"").skip(1).all(|rest| {
+            let used = &rest[..rest.find('"').unwrap()];
+            objects.iter().any(|o| {
+                used == *o
+                    || used.strip_prefix(o).and_then(|s| s.strip_prefix('_')).is_some_and(|n| n.parse::<u8>().is_ok())
+            })
+        });
+        let mut constraint = factory.constraint(&spec).unwrap();
+        let tokens = factory.vocabulary().tokenize(answer.trim_end());
+        let ok = tokens.iter().all(|&t| constraint.commit(t).is_ok()) && constraint.is_accepting();
+        assert_eq!(ok, listed, "{answer}");
+        if ok { accepted += 1 } else { refused += 1 }
+    }
+    println!("adapter answers: {accepted} accepted, {refused} refused for unlisted objects");
+    assert!(accepted >= 10 && refused >= 1, "{accepted} accepted, {refused} refused");
+}
