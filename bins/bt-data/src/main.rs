@@ -2,10 +2,14 @@
 
 use clap::{Parser, Subcommand};
 use dataset_teacher::augment::lexical::LexicalConfig;
+use dataset_teacher::augment::run::{self, lexical_pass, structural_pass};
+use dataset_teacher::augment::structural::StructuralConfig;
 use dataset_teacher::build::{BuildConfig, BuildOptions, ShardSpec};
 use dataset_teacher::rlds::synth;
 use dataset_teacher::split::Variant;
+use dataset_teacher::split::{AUGMENTED, AUGMENTED_LEXICAL};
 use dataset_teacher::teacher::ApiKey;
+use dataset_teacher::teacher::ChatClient;
 use dataset_teacher::teacher::mock::{MockOptions, MockTeacher};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -26,14 +30,27 @@ enum Command {
         /// The build directory.
         dir: PathBuf,
     },
-    /// Write the lexical variant of a build's records (episodes_lexical.jsonl).
+    /// Augment a build's records: structurally through the teacher (augmented.jsonl, with
+    /// --structural), then lexically (episodes_lexical.jsonl, augmented_lexical.jsonl).
     Augment {
         /// The build directory.
         #[arg(long)]
         out: PathBuf,
-        /// Seed of the episode and action draws.
+        /// Seed of the episode, decorator and action draws.
         #[arg(long, default_value_t = 42)]
         seed: u64,
+        /// Run the structural pass first (needs the teacher).
+        #[arg(long)]
+        structural: bool,
+        /// Teacher base URL, up to /v1 (structural pass).
+        #[arg(long)]
+        teacher_url: Option<String>,
+        /// Teacher model (default: the paper's gpt-5-mini).
+        #[arg(long)]
+        teacher_model: Option<String>,
+        /// TOML configuration ([teacher] table); flags override it.
+        #[arg(long)]
+        config: Option<PathBuf>,
     },
     /// Write the training files, split by source dataset.
     Split {
@@ -128,17 +145,53 @@ struct BuildArgs {
     quiet: bool,
 }
 
-fn build(args: BuildArgs) -> Result<String, String> {
-    let mut config = match &args.config {
+/// The configuration file's settings with the teacher flags and the key from the environment.
+fn load_config(path: Option<&PathBuf>, url: Option<String>, model: Option<String>) -> Result<BuildConfig, String> {
+    let mut config = match path {
         Some(path) => BuildConfig::from_path(path).map_err(|e| e.to_string())?,
         None => BuildConfig::default(),
     };
-    if let Some(url) = args.teacher_url {
+    if let Some(url) = url {
         config.teacher.base_url = url;
     }
-    if let Some(model) = args.teacher_model {
+    if let Some(model) = model {
         config.teacher.model = model;
     }
+    config.teacher.api_key = ApiKey::new(std::env::var("OPENAI_API_KEY").ok());
+    Ok(config)
+}
+
+fn augment(out: PathBuf, seed: u64, structural: Option<BuildConfig>) -> Result<String, String> {
+    let mut report = Vec::new();
+    if let Some(config) = structural {
+        let client = ChatClient::new(config.teacher).map_err(|e| e.to_string())?;
+        let runtime = tokio::runtime::Runtime::new().map_err(|e| e.to_string())?;
+        let summary = runtime
+            .block_on(structural_pass(&out, &client, seed, &StructuralConfig::embedded()))
+            .map_err(|e| e.to_string())?;
+        report.push(format!(
+            "structural: {} chosen, {} new, {} from earlier runs, {} failed (augment_failures.jsonl); kinds {:?}; {} requests",
+            summary.chosen, summary.succeeded, summary.already_done, summary.failed, summary.kinds, summary.usage.requests
+        ));
+    }
+    let lexical = LexicalConfig::embedded();
+    for (input, output) in
+        [(dataset_teacher::build::run::EPISODES, run::EPISODES_LEXICAL), (AUGMENTED, AUGMENTED_LEXICAL)]
+    {
+        if input == AUGMENTED && !out.join(format!("{AUGMENTED}.manifest.jsonl")).exists() {
+            continue;
+        }
+        let summary = lexical_pass(&out, input, output, seed, &lexical).map_err(|e| e.to_string())?;
+        report.push(format!(
+            "lexical {output}: {} records, {} transformed, {} changed; changes by type: {:?}",
+            summary.records, summary.transformed, summary.changed, summary.by_type
+        ));
+    }
+    Ok(report.join("\n"))
+}
+
+fn build(args: BuildArgs) -> Result<String, String> {
+    let mut config = load_config(args.config.as_ref(), args.teacher_url, args.teacher_model)?;
     if let Some(k) = args.concurrency {
         config.concurrency = k;
     }
@@ -151,7 +204,6 @@ fn build(args: BuildArgs) -> Result<String, String> {
     if let Some(n) = args.architect_attempts {
         config.architect_attempts = n;
     }
-    config.teacher.api_key = ApiKey::new(std::env::var("OPENAI_API_KEY").ok());
     let options = BuildOptions {
         rlds: args.rlds,
         out: args.out,
@@ -170,13 +222,10 @@ fn run(command: Command) -> Result<String, String> {
         Command::Stats { dir } => {
             dataset_teacher::stats::Stats::of_dir(&dir).map(|s| s.to_string()).map_err(|e| e.to_string())
         }
-        Command::Augment { out, seed } => {
-            let summary = dataset_teacher::augment::run::lexical_pass(&out, seed, &LexicalConfig::embedded())
-                .map_err(|e| e.to_string())?;
-            Ok(format!(
-                "lexical: {} records, {} transformed, {} changed; changes by type: {:?}",
-                summary.records, summary.transformed, summary.changed, summary.by_type
-            ))
+        Command::Augment { out, seed, structural, teacher_url, teacher_model, config } => {
+            let structural =
+                if structural { Some(load_config(config.as_ref(), teacher_url, teacher_model)?) } else { None };
+            augment(out, seed, structural)
         }
         Command::Split { out, lexical } => {
             let variant = if lexical { Variant::Lexical } else { Variant::Plain };

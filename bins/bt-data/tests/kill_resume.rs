@@ -134,7 +134,7 @@ fn sigkill_at_random_points_then_resume_loses_and_duplicates_nothing() {
     }
 
     for (args, expect) in [
-        (vec!["augment", "--out", out.to_str().unwrap()], "lexical: 40 records, 20 transformed"),
+        (vec!["augment", "--out", out.to_str().unwrap()], "lexical episodes_lexical: 40 records, 20 transformed"),
         (vec!["split", "--out", out.to_str().unwrap()], "train 40"),
         (vec!["stats", out.to_str().unwrap()], "records: 40 (40 base + 0 augmented)"),
     ] {

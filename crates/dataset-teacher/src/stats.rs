@@ -78,7 +78,7 @@ impl Stats {
             let counts = stats.datasets.entry(record.dataset.clone()).or_default();
             counts.split = record.split.clone();
             counts.augmented += 1;
-            let kind = record.augmentation.as_ref().and_then(|a| a["type"].as_str()).unwrap_or("unknown");
+            let kind = record.augmentation.as_ref().and_then(|a| a["decorator_type"].as_str()).unwrap_or("unknown");
             *stats.decorators.entry(kind.to_owned()).or_default() += 1;
             stats.usage.add(record.usage);
         }

@@ -3,3 +3,4 @@
 
 pub mod lexical;
 pub mod run;
+pub mod structural;

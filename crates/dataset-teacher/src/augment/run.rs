@@ -1,17 +1,24 @@
-//! The lexical pass over a build's records.
+//! The augmentation passes over a build's records: structural (teacher-applied decorators) and
+//! lexical.
 
 use super::lexical::{
     LexicalConfig, LexicalError, TransformType, allowed_actions, apply, draw_changes, rebuild_prompt, rng_for,
     transformed_episodes,
 };
-use crate::build::run::EPISODES;
+use super::structural::{StructuralConfig, TextTeacher, actions_of, augment_record, select_decorator, select_episodes};
+use crate::build::run::{EPISODES, FailureRecord};
 use crate::build::store::{Store, StoreError, committed};
 use crate::records::EpisodeRecord;
+use crate::split::AUGMENTED;
+use crate::teacher::Usage;
+use rand::SeedableRng;
 use std::collections::BTreeMap;
 use std::path::Path;
 
 /// File stem of the lexical variant of the base records.
 pub const EPISODES_LEXICAL: &str = "episodes_lexical";
+/// File stem of the structural pass's failure log.
+pub const AUGMENT_FAILURES: &str = "augment_failures";
 
 /// What the lexical pass did.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -50,20 +57,27 @@ pub enum AugmentError {
     },
 }
 
-/// Writes `<out>/episodes_lexical.jsonl`: every base record, the transformed ones with their
-/// changed tree, rebuilt Allowed Actions and the changes under `augmentation.lexical`. Half of
-/// each dataset's episodes (rounded up) are transformed, each action with p = 0.5, all seeded.
-pub fn lexical_pass(out: &Path, seed: u64, config: &LexicalConfig) -> Result<LexicalSummary, AugmentError> {
-    let records: Vec<EpisodeRecord> = committed(out, EPISODES)?;
+/// Writes `<out>/<output>.jsonl` from `<out>/<input>.jsonl`: every record, the transformed ones
+/// with their changed tree, rebuilt Allowed Actions and the changes under
+/// `augmentation.lexical`. Half of each dataset's records (rounded up) are transformed, each
+/// action with p = 0.5, all seeded.
+pub fn lexical_pass(
+    out: &Path,
+    input: &str,
+    output: &str,
+    seed: u64,
+    config: &LexicalConfig,
+) -> Result<LexicalSummary, AugmentError> {
+    let records: Vec<EpisodeRecord> = committed(out, input)?;
     for suffix in ["jsonl", "manifest.jsonl"] {
-        let path = out.join(format!("{EPISODES_LEXICAL}.{suffix}"));
+        let path = out.join(format!("{output}.{suffix}"));
         if let Err(source) = std::fs::remove_file(&path)
             && source.kind() != std::io::ErrorKind::NotFound
         {
             return Err(AugmentError::Io { path: path.display().to_string(), source });
         }
     }
-    let mut store = Store::open(out, EPISODES_LEXICAL, false)?;
+    let mut store = Store::open(out, output, false)?;
     let mut per_dataset: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
     for (i, record) in records.iter().enumerate() {
         per_dataset.entry(&record.dataset).or_default().push(i);
@@ -98,10 +112,84 @@ pub fn lexical_pass(out: &Path, seed: u64, config: &LexicalConfig) -> Result<Lex
                     rebuild_prompt(&record.student_prompt, &allowed_actions(&xml).map_err(error)?);
                 out_record.architect_xml = xml.clone();
                 out_record.conformance_xml = xml;
-                out_record.augmentation = Some(serde_json::json!({ "lexical": changes }));
+                let mut augmentation = record.augmentation.clone().unwrap_or_else(|| serde_json::json!({}));
+                augmentation["lexical"] = serde_json::to_value(&changes).expect("changes serialize");
+                out_record.augmentation = Some(augmentation);
             }
         }
         store.append(&record.key, &out_record)?;
+    }
+    Ok(summary)
+}
+
+/// What the structural pass did.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct StructuralSummary {
+    /// Records chosen for augmentation (all splits).
+    pub chosen: usize,
+    /// Augmented records committed by earlier runs.
+    pub already_done: usize,
+    /// Augmented records committed now.
+    pub succeeded: usize,
+    /// Records whose augmentation failed (logged in `augment_failures.jsonl`).
+    pub failed: usize,
+    /// Teacher usage.
+    pub usage: Usage,
+    /// Decorator kind → records committed now.
+    pub kinds: BTreeMap<String, usize>,
+}
+
+/// Augments `budget_fraction` of each split's base records (seed `seed` for the first split in
+/// name order, `seed + 1` for the next, …) into `<out>/augmented.jsonl`; resumable: records
+/// already committed are skipped, and the seeded choices come out the same.
+pub async fn structural_pass(
+    out: &Path,
+    teacher: &impl TextTeacher,
+    seed: u64,
+    config: &StructuralConfig,
+) -> Result<StructuralSummary, AugmentError> {
+    let records: Vec<EpisodeRecord> = committed(out, EPISODES)?;
+    let mut by_split: BTreeMap<&str, Vec<&EpisodeRecord>> = BTreeMap::new();
+    for record in &records {
+        by_split.entry(&record.split).or_default().push(record);
+    }
+    let mut store = Store::open(out, AUGMENTED, true)?;
+    let failures_path = out.join(format!("{AUGMENT_FAILURES}.jsonl"));
+    let io = |source| AugmentError::Io { path: failures_path.display().to_string(), source };
+    let mut failures = std::fs::OpenOptions::new().create(true).append(true).open(&failures_path).map_err(io)?;
+    let mut summary = StructuralSummary::default();
+    for (offset, split_records) in by_split.values().enumerate() {
+        let budget = (split_records.len() as f64 * config.budget_fraction).floor() as usize;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed + offset as u64);
+        for index in select_episodes(split_records, budget, config, &mut rng) {
+            let record = split_records[index];
+            summary.chosen += 1;
+            if store.contains(&record.key) {
+                summary.already_done += 1;
+                continue;
+            }
+            let actions = actions_of(&record.conformance_xml).map_err(|message| AugmentError::Lexical {
+                key: record.key.clone(),
+                source: LexicalError::Parse(message),
+            })?;
+            let selection = select_decorator(&actions, config, &mut rng_for(seed, &record.key));
+            match augment_record(record, &selection, teacher, config, seed).await {
+                Ok(augmented) => {
+                    summary.usage.add(augmented.usage);
+                    *summary.kinds.entry(selection.decorator_type.clone()).or_default() += 1;
+                    store.append(&record.key, &augmented)?;
+                    summary.succeeded += 1;
+                }
+                Err((reasons, usage)) => {
+                    summary.usage.add(usage);
+                    summary.failed += 1;
+                    let failure = FailureRecord { key: record.key.clone(), stage: "structural".into(), reasons };
+                    let mut line = serde_json::to_string(&failure).expect("failures serialize");
+                    line.push('\n');
+                    std::io::Write::write_all(&mut failures, line.as_bytes()).map_err(io)?;
+                }
+            }
+        }
     }
     Ok(summary)
 }
