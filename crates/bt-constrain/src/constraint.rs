@@ -192,14 +192,15 @@ impl TokenConstraint {
     }
 
     /// The next bytes toward the end: those the grammar forces, else the first closing text it
-    /// accepts, else the first printable ASCII byte it accepts.
+    /// accepts, else the first non-control byte it accepts (which completes a character that a
+    /// token left unfinished).
     fn closing_bytes(&mut self) -> Result<Vec<u8>> {
         let forced = self.matcher.compute_ff_bytes();
         if !forced.is_empty() {
             return Ok(forced);
         }
         let closing = self.closing.clone();
-        let texts = closing.iter().map(|t| t.as_bytes().to_vec()).chain((0x20..0x7f).map(|b| vec![b]));
+        let texts = closing.iter().map(|t| t.as_bytes().to_vec()).chain((0x20..=0xff).map(|b| vec![b]));
         for text in texts {
             if self.accepts(&text)? {
                 return Ok(text);

@@ -16,12 +16,12 @@ use bt_core::manifest::{NodeManifest, Requirement};
 use bt_core::{PortType, Registry};
 use std::fmt::Write;
 
-/// Characters of a quoted scene-analysis name (`target`, `destination`).
-pub const MAX_NAME_STRING: usize = 64;
+/// Characters of a quoted scene-analysis name (`target`, `destination`, or one item of a list).
+pub const MAX_NAME_STRING: usize = 200;
 /// Characters of a quoted scene-analysis sentence.
-pub const MAX_PROSE: usize = 400;
-/// Items of a `target: [..]` list.
-pub const MAX_TARGETS: usize = 8;
+pub const MAX_PROSE: usize = 600;
+/// Items of a `target: [..]` or `destination: [..]` list.
+pub const MAX_NAMES: usize = 8;
 /// Characters of an XML comment's text.
 pub const MAX_COMMENT: usize = 120;
 
@@ -67,9 +67,9 @@ pub fn closing_texts(spec: &ConstraintSpec, registry: &Registry) -> Vec<String> 
 }
 
 fn scene_analysis(g: &mut String) {
-    g.push_str("scene_analysis: SA_TARGET target");
+    g.push_str("scene_analysis: SA_TARGET names");
     for (i, field) in SCENE_FIELDS.iter().enumerate().skip(1) {
-        let value = if i == 1 { "NAME_STRING" } else { "PROSE" };
+        let value = if i == 1 { "names" } else { "PROSE" };
         write!(g, " SA_{} {value}", field.to_uppercase()).unwrap();
     }
     g.push('\n');
@@ -77,8 +77,7 @@ fn scene_analysis(g: &mut String) {
     for field in &SCENE_FIELDS[1..] {
         writeln!(g, "SA_{}: {}", field.to_uppercase(), quote(&format!("\n  {field}: "))).unwrap();
     }
-    writeln!(g, "target: NAME_STRING | \"[\" NAME_STRING (LIST_SEP NAME_STRING){{0,{}}} \"]\"", MAX_TARGETS - 1)
-        .unwrap();
+    writeln!(g, "names: NAME_STRING | \"[\" NAME_STRING (LIST_SEP NAME_STRING){{0,{}}} \"]\"", MAX_NAMES - 1).unwrap();
     g.push_str("LIST_SEP: /, ?/\n");
     writeln!(g, "NAME_STRING: /\"{TEXT_CHAR}{{0,{MAX_NAME_STRING}}}\"/").unwrap();
     writeln!(g, "PROSE: /\"{TEXT_CHAR}{{0,{MAX_PROSE}}}\"/").unwrap();
@@ -209,9 +208,18 @@ fn object_terminal(objects: Option<&ObjectList>) -> String {
     let mut names: Vec<&str> = list.names.iter().map(String::as_str).collect();
     names.sort_unstable();
     names.dedup();
-    let alternatives: Vec<String> = names.iter().map(|n| quote(n)).collect();
-    let suffix = if list.numbered_instances { " /(_[1-9][0-9]?)?/" } else { "" };
-    format!("({}){suffix}", alternatives.join(" | "))
+    let (numbered, plain): (Vec<&str>, Vec<&str>) = names.into_iter().partition(|n| is_numbered(n));
+    let alternatives = |names: &[&str]| names.iter().map(|n| quote(n)).collect::<Vec<_>>().join(" | ");
+    match (list.numbered_instances, plain.is_empty(), numbered.is_empty()) {
+        (false, _, _) | (true, true, _) => format!("({})", alternatives(&[plain, numbered].concat())),
+        (true, false, true) => format!("({}) /(_[1-9][0-9]?)?/", alternatives(&plain)),
+        (true, false, false) => format!("({}) /(_[1-9][0-9]?)?/ | {}", alternatives(&plain), alternatives(&numbered)),
+    }
+}
+
+/// Whether `name` already names one instance (`plate_2`, `cabinet.n.01_1`): it gets no suffix.
+fn is_numbered(name: &str) -> bool {
+    name.rsplit_once('_').is_some_and(|(_, n)| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
 }
 
 /// A Lark string literal.

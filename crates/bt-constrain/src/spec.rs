@@ -30,8 +30,8 @@ pub struct ConstraintSpec {
 pub struct ObjectList {
     /// The names, as the prompt lists them (`table`, `can_of_soda_1`, `cabinet.n.01_1`).
     pub names: Vec<String>,
-    /// Whether `name_N` (N = 1..=99) is accepted for every listed `name`, as the benchmark prompts
-    /// ask when several instances of one kind are present.
+    /// Whether `name_N` (N = 1..=99) is accepted for every listed `name` that is not already
+    /// numbered, as the benchmark prompts ask when several instances of one kind are present.
     pub numbered_instances: bool,
 }
 

@@ -12,7 +12,7 @@ use std::collections::BTreeSet;
 
 const RUNS: u64 = 200;
 /// Tokens sampled before [`TokenConstraint::finish`] closes the output.
-const BUDGET: usize = 3000;
+const BUDGET: usize = 1500;
 const OBJECTS: [&str; 4] = ["table", "radio_receiver", "can_of_soda", "cabinet.n.01_1"];
 
 /// Samples from softmax(logits) with the Gumbel trick.
@@ -51,7 +51,10 @@ fn generate(vocabulary: &Vocabulary, mut constraint: Option<TokenConstraint>, se
         tokens.push(token);
     }
     if let Some(c) = constraint.as_mut() {
-        tokens.extend(c.finish().expect("the output can be finished"));
+        match c.finish() {
+            Ok(tail) => tokens.extend(tail),
+            Err(e) => panic!("seed {seed}: {e} after {:?}", vocabulary.decode(&tokens)),
+        }
         assert!(c.is_finished());
     }
     vocabulary.decode(&tokens)
@@ -62,10 +65,13 @@ fn objects_used(text: &str) -> Vec<&str> {
     text.split("obj=\"").skip(1).map(|rest| &rest[..rest.find('"').unwrap()]).collect()
 }
 
+/// Listed, or a numbered instance of a listed name that is not numbered itself.
 fn listed(object: &str) -> bool {
+    let number = |s: &str| s.parse::<u8>().is_ok();
     OBJECTS.iter().any(|listed| {
+        let numbered = listed.rsplit_once('_').is_some_and(|(_, n)| number(n));
         object == *listed
-            || object.strip_prefix(listed).and_then(|s| s.strip_prefix('_')).is_some_and(|n| n.parse::<u8>().is_ok())
+            || !numbered && object.strip_prefix(listed).and_then(|s| s.strip_prefix('_')).is_some_and(number)
     })
 }
 

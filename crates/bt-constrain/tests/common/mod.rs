@@ -70,7 +70,7 @@ pub fn sentencepiece_tokenizer(texts: &[String], vocab_size: usize) -> Tokenizer
     let trained = train(tokenizer, texts, vocab_size, Default::default());
     let mut json: Value = serde_json::from_str(&trained.to_string(false).unwrap()).unwrap();
     let vocab = json["model"]["vocab"].as_object_mut().unwrap();
-    let mut next = vocab.len() + 1;
+    let mut next = vocab.len();
     for byte in 0..=255u8 {
         vocab.insert(format!("<0x{byte:02X}>"), next.into());
         next += 1;
