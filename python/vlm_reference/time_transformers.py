@@ -10,7 +10,8 @@ Prompt (a) of smollm2_reference.py (ChatML with the template's default system pr
              (includes its own prefill, like the figures in shared/spec/hf-reference-notes.md §3), and
              decode_only_tokens_per_s = 63 / (generate time - prefill time of the same run).
 Prints one JSON object: {prefill_tokens, prefill_s, decode_tokens_per_s: [..], decode_only_tokens_per_s: [..],
-peak_rss_mb, ...}.
+peak_rss_mb, ...}; decode_cpu_time_over_wall (process CPU time / wall time per generate
+call) shows contention: about --threads on an idle machine, ~1 or less when other processes take the cores.
 """
 import argparse
 import json
@@ -53,14 +54,15 @@ def main():
 
     with torch.no_grad():
         gen()  # warm-up
-        prefill, tps, dtps, outs = [], [], [], []
+        prefill, tps, dtps, outs, cpu_ratio = [], [], [], [], []
         for _ in range(a.runs):
             s = time.perf_counter()
             model(input_ids=ids, attention_mask=am, use_cache=True)
             p = time.perf_counter() - s
-            s = time.perf_counter()
+            s, c = time.perf_counter(), time.process_time()
             out = gen()
             g = time.perf_counter() - s
+            cpu_ratio.append((time.process_time() - c) / g)
             assert out.shape[1] - ids.shape[1] == n
             prefill.append(p)
             tps.append(n / g)
@@ -72,6 +74,7 @@ def main():
         "decode_tokens": n,
         "decode_tokens_per_s": [round(x, 3) for x in tps],
         "decode_only_tokens_per_s": [round(x, 3) for x in dtps],
+        "decode_cpu_time_over_wall": [round(x, 2) for x in cpu_ratio],  # ~threads when the cores are free
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
         "tokenizer_load_s": round(t1 - t0, 2),
         "model_load_s": round(t2 - t1, 2),
