@@ -3,31 +3,40 @@
 //! built-in one) under each tokenizer found:
 //! * `$BT_CONSTRAIN_TOKENIZER` (any tokenizer.json),
 //! * `data/fixtures/smollm2/tokenizer.json` (SmolLM2, 49,152 tokens),
-//! * `data/fixtures/tiny_vlms/smolvlm2_tiny/tokenizer.json` (the tiny test model).
+//! * `data/fixtures/tiny_vlms/smolvlm2_tiny/tokenizer.json` (the tiny test model),
+//! * always: a synthetic byte-level tokenizer of SmolLM2's size (49,152 tokens: BPE trained on
+//!   the answer texts, padded with their words and numbers), so that the mask's cost at that
+//!   vocabulary size is measured even without the real tokenizer.
 
 use bt_constrain::{ConstraintFactory, ConstraintSpec, Vocabulary};
 use bt_core::Registry;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::path::{Path, PathBuf};
+use tokenizers::Tokenizer;
 
 const BUILT_IN: (&str, &str) = (
     "scene_analysis:\n  target: \"green_bottle\"\n  destination: \"\"\n  expanded_instruction: \"Pick up the green bottle from the table in front of the robot\"\n  scene_context: \"Robot not holding anything; green bottle on table near front-center; table clear of obstacles.\"\n  expected_sequence: \"Move to the green bottle, grasp it securely, and lift it off the table.\"\nPlan:\n<root main_tree_to_execute=\"MainTree\">\n  <BehaviorTree ID=\"MainTree\">\n    <Sequence>\n      <!-- Navigate to green_bottle -->\n      <Action ID=\"NAVIGATE_TO\" obj=\"green_bottle\"/>\n      <!-- Grasp green_bottle -->\n      <Action ID=\"GRASP\" obj=\"green_bottle\"/>\n    </Sequence>\n  </BehaviorTree>\n</root>",
     "NAVIGATE_TO GRASP",
 );
 
-/// The answer replayed and its allowed actions.
-fn answer() -> (String, Vec<String>) {
+/// The teacher corpus' answers with their allowed actions (the built-in one without the data);
+/// the first is replayed.
+fn answers() -> Vec<(String, Vec<String>)> {
     let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/teacher_corpus.jsonl");
-    let first = std::fs::read_to_string(corpus).ok().and_then(|text| {
-        let record: serde_json::Value = serde_json::from_str(text.lines().next()?).ok()?;
+    let text = std::fs::read_to_string(corpus).unwrap_or_default();
+    let records = text.lines().filter_map(|line| {
+        let record: serde_json::Value = serde_json::from_str(line).ok()?;
         let analysis = record["scene_analysis"].as_str()?.trim();
         let xml = record["conformance_xml"].as_str()?.trim();
-        let prompt = record["student_prompt"].as_str()?;
-        let actions = prompt.split("Allowed Actions: [").nth(1)?.split(']').next()?;
+        let actions = record["student_prompt"].as_str()?.split("Allowed Actions: [").nth(1)?.split(']').next()?;
         let ids = actions.split(", ").map(|a| a.split('(').next().unwrap_or(a).to_owned()).collect();
         Some((format!("{analysis}\nPlan:\n{xml}"), ids))
     });
-    first.unwrap_or_else(|| (BUILT_IN.0.to_owned(), BUILT_IN.1.split(' ').map(String::from).collect()))
+    let mut found: Vec<_> = records.collect();
+    if found.is_empty() {
+        found.push((BUILT_IN.0.to_owned(), BUILT_IN.1.split(' ').map(String::from).collect()));
+    }
+    found
 }
 
 fn tokenizers() -> Vec<(String, PathBuf)> {
@@ -44,11 +53,53 @@ fn tokenizers() -> Vec<(String, PathBuf)> {
     found
 }
 
+/// SmolLM2's vocabulary size.
+const SMOLLM2_VOCAB: usize = 49_152;
+
+/// A byte-level tokenizer of exactly [`SMOLLM2_VOCAB`] tokens: BPE merges learnt from `texts`,
+/// then `Ġword`, `word` and `Ġ<number>` tokens until the size is reached.
+fn synthetic_tokenizer(texts: &[String]) -> Tokenizer {
+    use tokenizers::models::bpe::{BPE, BpeTrainerBuilder};
+    use tokenizers::pre_tokenizers::byte_level::ByteLevel;
+    let mut tokenizer = Tokenizer::new(BPE::default());
+    tokenizer.with_pre_tokenizer(Some(ByteLevel::new(false, true, true)));
+    tokenizer.with_decoder(Some(ByteLevel::default()));
+    let mut trainer: tokenizers::models::TrainerWrapper = BpeTrainerBuilder::new()
+        .vocab_size(SMOLLM2_VOCAB)
+        .show_progress(false)
+        .initial_alphabet(ByteLevel::alphabet().into_iter().collect())
+        .special_tokens(vec![tokenizers::AddedToken::from("<|endoftext|>", true)])
+        .build()
+        .into();
+    tokenizer.train(&mut trainer, texts.iter()).expect("training works");
+    let mut json: serde_json::Value =
+        serde_json::from_str(&tokenizer.to_string(false).expect("serialises")).expect("JSON");
+    let vocab = json["model"]["vocab"].as_object_mut().expect("a BPE vocabulary");
+    let words =
+        texts.iter().flat_map(|t| t.split(|c: char| !c.is_ascii_alphanumeric() && c != '_')).filter(|w| !w.is_empty());
+    let candidates = words.flat_map(|w| [format!("Ġ{w}"), w.to_owned()]).chain((0..).map(|n| format!("Ġ{n}")));
+    for candidate in candidates {
+        if vocab.len() >= SMOLLM2_VOCAB {
+            break;
+        }
+        if !vocab.contains_key(&candidate) {
+            let id = vocab.len();
+            vocab.insert(candidate, id.into());
+        }
+    }
+    json.to_string().parse().expect("a valid tokenizer")
+}
+
 fn per_token(c: &mut Criterion) {
-    let (text, actions) = answer();
+    let answers = answers();
+    let texts: Vec<String> = answers.iter().map(|(text, _)| text.clone()).collect();
+    let (text, actions) = answers.into_iter().next().expect("at least the built-in answer");
     let spec = ConstraintSpec::new(actions);
-    for (name, path) in tokenizers() {
-        let tokenizer = tokenizers::Tokenizer::from_file(&path).expect("a valid tokenizer.json");
+    let synthetic = synthetic_tokenizer(&texts);
+    let loaded = tokenizers()
+        .into_iter()
+        .map(|(name, path)| (name, Tokenizer::from_file(&path).expect("a valid tokenizer.json")));
+    for (name, tokenizer) in loaded.chain([("synthetic_49k".to_owned(), synthetic)]) {
         let eos = tokenizer.token_to_id("<|endoftext|>").or_else(|| tokenizer.token_to_id("</s>")).unwrap_or(0);
         let vocabulary = Vocabulary::new(&tokenizer, &[eos], None).expect("a supported tokenizer");
         let tokens = vocabulary.tokenize(&text);

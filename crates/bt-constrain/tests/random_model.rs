@@ -32,10 +32,12 @@ fn random_logits(n: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
     (0..n).map(|_| rng.random_range(-3.0..3.0)).collect()
 }
 
-/// One seeded generation; with `constraint`, masked and finished within the budget.
-fn generate(vocabulary: &Vocabulary, mut constraint: Option<TokenConstraint>, seed: u64) -> String {
+/// One seeded generation; with `constraint`, masked and finished within the budget. Also says
+/// whether the sampler itself chose to end.
+fn generate(vocabulary: &Vocabulary, mut constraint: Option<TokenConstraint>, seed: u64) -> (String, bool) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut tokens = Vec::new();
+    let mut ended = false;
     while tokens.len() < BUDGET {
         let mut logits = random_logits(vocabulary.size(), &mut rng);
         if let Some(c) = constraint.as_mut() {
@@ -43,6 +45,7 @@ fn generate(vocabulary: &Vocabulary, mut constraint: Option<TokenConstraint>, se
         }
         let token = sample(&logits, &mut rng);
         if token == 0 {
+            ended = true;
             break;
         }
         if let Some(c) = constraint.as_mut() {
@@ -57,7 +60,7 @@ fn generate(vocabulary: &Vocabulary, mut constraint: Option<TokenConstraint>, se
         }
         assert!(c.is_finished());
     }
-    vocabulary.decode(&tokens)
+    (vocabulary.decode(&tokens), ended)
 }
 
 /// The obj values of `text`'s tree.
@@ -81,7 +84,7 @@ fn masked_random_generations_are_all_valid_and_unmasked_ones_are_not() {
     let vocabulary = Vocabulary::new(&tokenizer, &[0], None).unwrap();
     let factory = ConstraintFactory::new(vocabulary.clone(), Registry::pal_v1()).unwrap();
     let pal: Vec<String> = Registry::pal_v1().library().primitives.keys().cloned().collect();
-    let (mut valid_masked, mut valid_unmasked) = (0, 0);
+    let (mut valid_masked, mut valid_unmasked, mut ended_by_sampler) = (0, 0, 0);
     for seed in 0..RUNS {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
         let actions: BTreeSet<String> =
@@ -100,7 +103,8 @@ fn masked_random_generations_are_all_valid_and_unmasked_ones_are_not() {
             report.xml_valid && report.btcpp_valid && report.conformant
         };
 
-        let text = generate(&vocabulary, Some(factory.constraint(&spec).unwrap()), seed);
+        let (text, ended) = generate(&vocabulary, Some(factory.constraint(&spec).unwrap()), seed);
+        ended_by_sampler += usize::from(ended);
         let report = validator.validate_model_output(&text);
         assert!(
             report.xml_valid && report.btcpp_valid && report.conformant,
@@ -110,9 +114,11 @@ fn masked_random_generations_are_all_valid_and_unmasked_ones_are_not() {
         assert!(bt_core::extract::extract_scene_analysis(&text).is_ok(), "seed {seed}: scene analysis\n{text}");
         assert!(objects_used(&text).iter().all(|o| listed(o)), "seed {seed}: unlisted object\n{text}");
         valid_masked += 1;
-        valid_unmasked += usize::from(judge(&generate(&vocabulary, None, seed)));
+        valid_unmasked += usize::from(judge(&generate(&vocabulary, None, seed).0));
     }
-    println!("random logits, {RUNS} seeded runs: {valid_masked} valid with the mask, {valid_unmasked} without");
+    println!(
+        "random logits, {RUNS} seeded runs: {valid_masked} valid with the mask ({ended_by_sampler} ended by the sampler, the rest by finish after {BUDGET} tokens), {valid_unmasked} without"
+    );
     assert_eq!(valid_masked, RUNS as usize);
     assert!(valid_unmasked < RUNS as usize / 10, "{valid_unmasked} unmasked runs were valid");
 }

@@ -70,10 +70,8 @@ pub fn sentencepiece_tokenizer(texts: &[String], vocab_size: usize) -> Tokenizer
     let trained = train(tokenizer, texts, vocab_size, Default::default());
     let mut json: Value = serde_json::from_str(&trained.to_string(false).unwrap()).unwrap();
     let vocab = json["model"]["vocab"].as_object_mut().unwrap();
-    let mut next = vocab.len();
-    for byte in 0..=255u8 {
-        vocab.insert(format!("<0x{byte:02X}>"), next.into());
-        next += 1;
+    for (id, byte) in (vocab.len()..).zip(0..=255u8) {
+        vocab.insert(format!("<0x{byte:02X}>"), id.into());
     }
     json["model"]["byte_fallback"] = true.into();
     json["decoder"] = serde_json::json!({"type": "Sequence", "decoders": [
