@@ -11,6 +11,7 @@ use dataset_teacher::split::{AUGMENTED, AUGMENTED_LEXICAL};
 use dataset_teacher::teacher::ApiKey;
 use dataset_teacher::teacher::ChatClient;
 use dataset_teacher::teacher::mock::{MockOptions, MockTeacher};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -286,7 +287,8 @@ fn run(command: Command) -> Result<String, String> {
 fn main() -> ExitCode {
     match run(Cli::parse().command) {
         Ok(message) => {
-            println!("{message}");
+            // A closed pipe (`bt-data stats DIR | head`) is not an error worth a panic.
+            let _ = writeln!(std::io::stdout(), "{message}");
             ExitCode::SUCCESS
         }
         Err(message) => {

@@ -59,13 +59,8 @@ fn sigkill_at_random_points_then_resume_loses_and_duplicates_nothing() {
         bt_data(&["synth-rlds", "--out", rlds.to_str().unwrap(), "--episodes", &EPISODES.to_string(), "--seed", "3"]);
     assert!(synth.status.success(), "{}", String::from_utf8_lossy(&synth.stderr));
 
-    let options = MockOptions {
-        latency: Duration::from_millis(15),
-        fault_rate: 0.1,
-        seed: 9,
-        stall: Duration::from_millis(600),
-        ..MockOptions::default()
-    };
+    let options =
+        MockOptions { latency: Duration::from_millis(15), fault_rate: 0.1, seed: 9, stall: Duration::from_millis(600) };
     let mock = MockServer::start("127.0.0.1:0", MockTeacher::new(corpus(), options)).unwrap();
     let url = mock.base_url();
     let build_args = |resume: bool| {

@@ -151,3 +151,31 @@ fn an_unreachable_teacher_fails_every_episode_with_reasons_and_a_resume_redoes_t
     assert_eq!((summary.succeeded, summary.failed), (6, 0));
     assert_recorded(&committed::<EpisodeRecord>(&out, "episodes").unwrap(), &corpus);
 }
+
+#[test]
+fn shards_partition_the_plan_and_merge_joins_them_in_plan_order() {
+    let Some(corpus) = corpus() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let (rlds, out, merged) = (dir.path().join("rlds"), dir.path().join("out"), dir.path().join("merged"));
+    write_datasets(&rlds, &corpus_episodes(&corpus, 9, 21), &SynthOptions::default()).unwrap();
+    let mock = MockServer::start("127.0.0.1:0", MockTeacher::new(corpus.clone(), MockOptions::default())).unwrap();
+    let mut total = 0;
+    for index in 0..3 {
+        let mut shard = options(&rlds, &out, mock.base_url(), true);
+        shard.shard = ShardSpec { index, count: 3 };
+        let summary = build(&shard).unwrap();
+        assert_eq!(summary.succeeded, 3);
+        let records: Vec<EpisodeRecord> = committed(&out, &format!("episodes.shard-{index}-of-3")).unwrap();
+        total += records.len();
+    }
+    assert_eq!(total, 9);
+    let summary = dataset_teacher::build::merge::merge(&[out.clone()], &merged).unwrap();
+    assert_eq!((summary.records, summary.files, summary.duplicates), (9, 3, 0));
+    let records: Vec<EpisodeRecord> = committed(&merged, "episodes").unwrap();
+    let plan: dataset_teacher::build::Plan =
+        serde_json::from_str(&std::fs::read_to_string(out.join("plan.json")).unwrap()).unwrap();
+    let keys: Vec<String> = records.iter().map(|r| r.key.clone()).collect();
+    assert_eq!(keys, plan.episodes.iter().map(|e| e.key()).collect::<Vec<_>>());
+    assert!(merged.join(&records[0].student_image).is_file());
+    assert_recorded(&records, &corpus);
+}
