@@ -1,3 +1,33 @@
-//! Score predictions: offline structural metrics, simulation success, the benchmark table.
+//! `bt-eval`: score behaviour-tree predictions with the paper's metrics — offline structural
+//! metrics against reference trees, simulation success in the symbolic BEHAVIOR-1K world, and the
+//! benchmark table of a planner — as markdown, CSV or JSON tables and PNG/SVG figures.
 
-fn main() {}
+mod args;
+mod bench;
+mod episodes;
+mod input;
+mod offline;
+mod output;
+mod plot;
+mod report;
+mod sim;
+
+use args::{Args, Command};
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let result = match &args.command {
+        Command::Offline(a) => offline::run(a),
+        Command::Sim(a) => sim::run(a),
+        Command::Bench(a) => bench::run(a),
+    };
+    match result {
+        Ok(exit) => exit.into(),
+        Err(error) => {
+            eprintln!("bt-eval: error: {error:#}");
+            ExitCode::from(2)
+        }
+    }
+}

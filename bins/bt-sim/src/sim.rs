@@ -3,7 +3,7 @@
 use crate::args::{BatchArgs, ModeArg, PlanArgs, RulesArg, RunArgs, TasksArgs};
 use anyhow::{Context, Result, bail};
 use bddl_sim::bddl::{Binder, Formula};
-use bddl_sim::benchmark::{Suite, Task};
+use bddl_sim::benchmark::{RuleSet, Suite, Task};
 use bddl_sim::episode::{EpisodeResult, EpisodeSetup, mapping_from_json, run_episode};
 use bddl_sim::exec::ExecMode;
 use bddl_sim::planner::{self, PlanOptions};
@@ -44,10 +44,10 @@ fn read_input(path: &Path) -> Result<String> {
 }
 
 fn rules_for(rules: RulesArg, task: &Task) -> Rules {
-    match rules {
-        RulesArg::Omnigibson => task.rules(),
-        RulesArg::Strict => Rules::strict(),
-    }
+    task.rules_for(match rules {
+        RulesArg::Omnigibson => RuleSet::Omnigibson,
+        RulesArg::Strict => RuleSet::Strict,
+    })
 }
 
 fn mode(mode: ModeArg) -> ExecMode {

@@ -48,6 +48,26 @@ impl fmt::Display for Difficulty {
     }
 }
 
+/// Which rule set a suite task runs under.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RuleSet {
+    /// The calibrated OmniGibson rules with the task's overrides ([`Task::rules`]).
+    #[default]
+    Omnigibson,
+    /// Physically plausible rules ([`Rules::strict`]).
+    Strict,
+}
+
+impl fmt::Display for RuleSet {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            RuleSet::Omnigibson => "omnigibson",
+            RuleSet::Strict => "strict",
+        })
+    }
+}
+
 /// What one prompt condition shows the model (parsed from the prompt text into `task.json`).
 #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct PromptInfo {
@@ -130,6 +150,14 @@ impl Task {
     /// The task's rule set: [`Rules::omnigibson_for_task`] of its id.
     pub fn rules(&self) -> Rules {
         Rules::omnigibson_for_task(&self.id)
+    }
+
+    /// The task's rules under a [`RuleSet`]: [`Task::rules`] or [`Rules::strict`].
+    pub fn rules_for(&self, set: RuleSet) -> Rules {
+        match set {
+            RuleSet::Omnigibson => self.rules(),
+            RuleSet::Strict => Rules::strict(),
+        }
     }
 
     /// An [`EpisodeSetup`] for this task under `rules` (its aliases, no mapping, default mode).
@@ -343,7 +371,11 @@ mod tests {
         }
         let count = |d| suite.tasks().iter().filter(|t| t.difficulty == d).count();
         assert_eq!((count(Difficulty::Low), count(Difficulty::Medium), count(Difficulty::High)), (4, 7, 4));
-        assert_eq!(suite.task("14").expect("by number").rules().step_limit, 15000);
+        let groceries = suite.task("14").expect("by number");
+        assert_eq!(groceries.rules().step_limit, 15000);
+        assert_eq!(groceries.rules_for(RuleSet::Omnigibson), groceries.rules());
+        assert_eq!(groceries.rules_for(RuleSet::Strict), Rules::strict());
+        assert_eq!(RuleSet::default().to_string(), "omnigibson");
     }
 
     #[test]

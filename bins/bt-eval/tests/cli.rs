@@ -1,0 +1,233 @@
+//! End-to-end tests of the `bt-eval` binary: `bench` with no arguments (the README's main
+//! command), `offline` and `sim` on the examples in `data/examples/eval/` (with hand-computed
+//! numbers and their bad lines), `sim` on the reference calibration runs when
+//! `../shared/data/` is present, the three output formats and the figures.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn example(name: &str) -> String {
+    root().join("data/examples/eval").join(name).to_string_lossy().into_owned()
+}
+
+fn bt_eval(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_bt-eval")).args(args).current_dir(root()).output().expect("bt-eval runs")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+fn json(out: &Output) -> Value {
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&out.stdout)))
+}
+
+/// The row of table `title` whose `column` is `value`.
+fn row<'a>(doc: &'a Value, title: &str, column: &str, value: &str) -> &'a Value {
+    let table = doc["tables"].as_array().expect("tables").iter().find(|t| t["title"] == title).expect(title);
+    table["rows"].as_array().expect("rows").iter().find(|r| r[column] == value).expect(value)
+}
+
+fn ratio(v: &Value) -> (u64, u64) {
+    (v["count"].as_u64().expect("count"), v["total"].as_u64().expect("total"))
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("bt-eval-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn bench_with_no_arguments_solves_every_task() {
+    let start = std::time::Instant::now();
+    let out = bt_eval(&["bench"]);
+    let stdout = text(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}{}", text(&out.stderr));
+    for prompting in ["cot", "zero-shot"] {
+        let line = format!(
+            "| symbolic | {prompting} | 15 | 45 | 100.0 % (45/45) | 100.0 % (15/15) | 100.0 % (15/15) | 1.000 ± 0.000 |"
+        );
+        assert!(stdout.contains(&line), "{line}\n{stdout}");
+    }
+    assert!(stdout.contains("### SR and Pass@k by difficulty class"), "{stdout}");
+    assert!(stdout.contains("| symbolic | cot | medium | 7 | 100.0 % (7/7) | 100.0 % (7/7) |"), "{stdout}");
+    assert!(stdout.contains("| 14_carrying_in_groceries | medium | ✓✓✓ | ✓✓✓ |"), "{stdout}");
+    assert!(!stdout.contains("recorded"), "{stdout}");
+    assert!(text(&out.stderr).contains("90 attempt(s) run"), "{}", text(&out.stderr));
+    // Deterministic: the same bytes again.
+    assert_eq!(bt_eval(&["bench"]).stdout, out.stdout);
+    assert!(start.elapsed().as_secs() < 30, "bench took {:?}", start.elapsed());
+}
+
+#[test]
+fn bench_formats_and_the_random_planner() {
+    let out = bt_eval(&["bench", "--format", "json", "--attempts", "1"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let doc = json(&out);
+    assert_eq!((doc["command"].as_str(), doc["scored"].as_u64()), (Some("bench"), Some(30)));
+    let main = row(&doc, "Simulation: BT-valid, SR and Pass@k per model × prompting", "prompting", "cot");
+    assert_eq!(ratio(&main["SR (first attempt)"]), (15, 15));
+    assert_eq!(main["Pass@3 (unbiased estimator)"], Value::Null); // 1 attempt < k = 3
+    assert_eq!(doc["episodes"].as_array().map(Vec::len), Some(30));
+
+    let out = bt_eval(&["bench", "--format", "csv", "-q"]);
+    let csv = text(&out.stdout);
+    assert!(csv.starts_with("# Simulation: BT-valid, SR and Pass@k per model × prompting\n"), "{csv}");
+    assert!(csv.contains("\nsymbolic,cot,15,45,1.0000,45,45,1.0000,15,15,1.0000,15,15,1.0000,0.0000,15\n"), "{csv}");
+    assert!(text(&out.stderr).is_empty(), "--quiet: {}", text(&out.stderr));
+
+    let random = |seed: &str| bt_eval(&["bench", "--planner", "random", "--seed", seed, "--format", "json", "-q"]);
+    let (a, b, c) = (random("7"), random("7"), random("8"));
+    assert_eq!(a.status.code(), Some(0), "{}", text(&a.stderr));
+    assert_eq!(a.stdout, b.stdout, "seeded: the same trees");
+    assert_ne!(json(&a)["episodes"], json(&c)["episodes"]);
+    let doc = json(&a);
+    assert_eq!(doc["planner"], "random");
+    let sr = ratio(
+        &row(&doc, "Simulation: BT-valid, SR and Pass@k per model × prompting", "prompting", "cot")["SR (first attempt)"],
+    );
+    assert!(sr.0 < 15 && sr.1 == 15, "{sr:?}");
+}
+
+#[test]
+fn offline_on_the_examples() {
+    let (pred, gold) = (example("pred.jsonl"), example("gold.jsonl"));
+    let out = bt_eval(&["offline", "--pred", &pred, "--gold", &gold]);
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    // Lines were skipped: exit 1, the tables still printed.
+    assert_eq!(out.status.code(), Some(1), "{stdout}{stderr}");
+    // By hand: 4 scored samples. ep1 (raw text, RELEASE missing: J 3/4), ep2 (PULL_OPEN: XML-valid,
+    // not BT-CPP valid), ep3 (identical: J 1), ep4 (broken XML).
+    assert!(
+        stdout.contains(
+            "| all | 4 | 75.0 % (3/4) | 50.0 % (2/4) | 75.0 % (3/4) | 100.0 % (2/2) | 0.875 ± 0.125 | 0.438 ± 0.446 | 14.19 ± 4.02 |"
+        ),
+        "{stdout}"
+    );
+    assert!(stdout.contains("| linear | 2 | 100.0 % (2/2) | 50.0 % (1/2) | 100.0 % (2/2) |"), "{stdout}");
+    assert!(stdout.contains("| decorator | 2 | 50.0 % (1/2) | 50.0 % (1/2) | 50.0 % (1/2) |"), "{stdout}");
+    for expected in [
+        "gold.jsonl:6: duplicate id `ep1_pick_cup` (first on line 1); skipped",
+        "pred.jsonl:6: duplicate id `ep3_apple_retry` (first on line 3); skipped",
+        "pred.jsonl:7: malformed JSON",
+        "pred.jsonl:5: id `ep9_not_in_gold` has no reference in",
+        "gold.jsonl:5: id `ep5_no_prediction` has no prediction in",
+        "4 sample(s) scored, 5 input line(s) skipped",
+    ] {
+        assert!(stderr.contains(expected), "{expected}\n{stderr}");
+    }
+
+    let out = bt_eval(&["offline", "--pred", &pred, "--gold", &gold, "--format", "json", "--missing", "invalid", "-q"]);
+    let doc = json(&out);
+    let all = row(&doc, "Offline structural metrics", "subset", "all");
+    assert_eq!(all["n"], 5);
+    assert_eq!(ratio(&all["BT-CPP valid"]), (2, 5));
+    let jaccard_valid = &all["action Jaccard, BT-CPP-valid outputs only"];
+    assert_eq!((jaccard_valid["mean"].as_f64(), jaccard_valid["n"].as_u64()), (Some(0.875), Some(2)));
+    let jaccard_all = &all["action Jaccard, all outputs (invalid = 0)"];
+    assert_eq!((jaccard_all["mean"].as_f64(), jaccard_all["n"].as_u64()), (Some(0.35), Some(5)));
+    assert_eq!(doc["skipped"].as_array().map(Vec::len), Some(4));
+    let samples = doc["samples"].as_array().expect("samples");
+    let ep2 = samples.iter().find(|s| s["id"] == "ep2_open_drawer").expect("ep2");
+    assert_eq!((ep2["xml_valid"].as_bool(), ep2["btcpp_valid"].as_bool()), (Some(true), Some(false)));
+    assert!(text(&out.stderr).contains("4 input line(s) skipped"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn offline_help_documents_the_formats() {
+    let out = bt_eval(&["offline", "--help"]);
+    let help = text(&out.stdout);
+    assert!(help.contains("GOLD lines") && help.contains("PRED lines") && help.contains("vlm_output"), "{help}");
+    assert!(help.contains("--tags") && help.contains("--missing"), "{help}");
+}
+
+#[test]
+fn sim_on_the_examples() {
+    let out = bt_eval(&["sim", "--pred", &example("sim.jsonl")]);
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    assert_eq!(out.status.code(), Some(1), "{stdout}{stderr}");
+    // cot: radio attempt 1 succeeds, attempt 2 (TURN_ON) does not; water (raw text) succeeds.
+    assert!(stdout.contains("| demo | cot | 2 | 3 | 66.7 % (2/3) | 100.0 % (2/2) | 100.0 % (2/2) | – |"), "{stdout}");
+    assert!(stdout.contains("| demo | zero-shot | 2 | 2 | 0.0 % (0/2) | 0.0 % (0/2) | 0.0 % (0/2) | – |"), "{stdout}");
+    assert!(stdout.contains("| 00_turning_on_radio | low | ✓✗ | ✗ |"), "{stdout}");
+    for expected in [
+        "sim.jsonl:6: attempt 1 of demo / cot / 17_bringing_water is given twice (first on line 4); skipped",
+        "sim.jsonl:7: unknown task `99_making_tea`",
+        "sim.jsonl:8: no `attempt`",
+        "sim.jsonl:9: malformed JSON",
+        "5 attempt(s) scored, 4 input line(s) skipped",
+    ] {
+        assert!(stderr.contains(expected), "{expected}\n{stderr}");
+    }
+    let out = bt_eval(&["sim", "--pred", "/nonexistent/runs.jsonl"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("reading /nonexistent/runs.jsonl"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn sim_reproduces_the_calibration_runs() {
+    let path = root().join("../shared/data/b1k_calibration.jsonl");
+    if !path.exists() {
+        eprintln!("SKIPPED: {} is absent; the calibration runs were not scored", path.display());
+        return;
+    }
+    let out = bt_eval(&["sim", "--pred", &path.to_string_lossy(), "--format", "json", "-q"]);
+    assert_eq!(out.status.code(), Some(1), "task 11 is not in the suite: 2 lines skipped");
+    let doc = json(&out);
+    assert_eq!((doc["scored"].as_u64(), doc["skipped"].as_array().map(Vec::len)), (Some(103), Some(2)));
+    let title = "mmbt beside the recorded outcomes of the same trees";
+    let expect = [
+        ("adapter", (13, 15), (13, 15), (14, 15)),
+        ("gpt5", (15, 15), (15, 15), (15, 15)),
+        ("smolvlm2", (0, 15), (0, 15), (0, 15)),
+    ];
+    for (model, sr, sr_recorded, pass) in expect {
+        let r = row(&doc, title, "model", model);
+        assert_eq!(ratio(&r["SR (mmbt)"]), sr, "{model}");
+        assert_eq!(ratio(&r["SR (recorded)"]), sr_recorded, "{model}");
+        assert_eq!(ratio(&r["Pass@3 (mmbt)"]), pass, "{model}");
+    }
+    let qwen = row(&doc, title, "model", "qwen25");
+    assert_eq!((ratio(&qwen["SR (mmbt)"]), ratio(&qwen["SR (recorded)"])), ((11, 15), (10, 15)));
+    let same: u64 = doc["tables"]
+        .as_array()
+        .and_then(|ts| ts.iter().find(|t| t["title"] == title))
+        .and_then(|t| t["rows"].as_array())
+        .map(|rows| rows.iter().map(|r| ratio(&r["same success"]).0).sum())
+        .unwrap_or(0);
+    assert_eq!(same, 101, "the two physics-noise runs of spec g.5 disagree");
+}
+
+#[test]
+fn figures_are_written() {
+    let dir = temp_dir("plots");
+    let out = bt_eval(&["bench", "--attempts", "1", "-q", "--plot", &dir.to_string_lossy()]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let off = dir.join("offline");
+    let out = bt_eval(&[
+        "offline",
+        "--pred",
+        &example("pred.jsonl"),
+        "--gold",
+        &example("gold.jsonl"),
+        "-q",
+        "--plot",
+        &off.to_string_lossy(),
+    ]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    for file in [dir.join("sr"), dir.join("tasks"), off.join("offline")] {
+        let png = std::fs::read(file.with_extension("png")).expect("png written");
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 10_000, "{}", file.display());
+        let svg = std::fs::read_to_string(file.with_extension("svg")).expect("svg written");
+        assert!(svg.starts_with("<svg") && svg.contains("<text"), "{}", file.display());
+    }
+    let svg = std::fs::read_to_string(dir.join("tasks.svg")).expect("svg");
+    assert!(svg.contains("19_outfit_a_basic_toolbox (medium)") && svg.contains("1/1"), "the heatmap has labels");
+    let _ = std::fs::remove_dir_all(&dir);
+}
