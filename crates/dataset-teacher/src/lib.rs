@@ -18,6 +18,7 @@
 pub mod augment;
 pub mod build;
 pub mod corpus;
+pub mod file_error;
 pub mod frames;
 pub mod records;
 pub mod rlds;

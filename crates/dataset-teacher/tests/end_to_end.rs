@@ -20,6 +20,22 @@ fn corpus() -> Option<Vec<CorpusRecord>> {
     Some(read_corpus(Path::new(CORPUS)).unwrap())
 }
 
+/// A temporary directory with `episodes` synthetic episodes drawn from the corpus with `seed`
+/// under `rlds/`, and the output directory `out/` to be.
+struct Setup {
+    dir: tempfile::TempDir,
+    rlds: std::path::PathBuf,
+    out: std::path::PathBuf,
+}
+
+fn setup(corpus: &[CorpusRecord], episodes: usize, seed: u64) -> Setup {
+    let dir = tempfile::tempdir().unwrap();
+    let (rlds, out) = (dir.path().join("rlds"), dir.path().join("out"));
+    write_datasets(&rlds, &corpus_episodes(corpus, episodes, seed), &SynthOptions { seed, ..SynthOptions::default() })
+        .unwrap();
+    Setup { dir, rlds, out }
+}
+
 fn options(rlds: &Path, out: &Path, url: String, resume: bool) -> BuildOptions {
     let mut config = BuildConfig { concurrency: 8, ..BuildConfig::default() };
     config.teacher.base_url = url;
@@ -59,40 +75,34 @@ fn assert_recorded(records: &[EpisodeRecord], corpus: &[CorpusRecord]) {
 #[test]
 fn records_built_through_the_mock_equal_the_recorded_teacher_outputs() {
     let Some(corpus) = corpus() else { return };
-    let dir = tempfile::tempdir().unwrap();
-    let (rlds, out) = (dir.path().join("rlds"), dir.path().join("out"));
-    write_datasets(&rlds, &corpus_episodes(&corpus, 24, 7), &SynthOptions { seed: 7, ..SynthOptions::default() })
-        .unwrap();
+    let Setup { rlds, out, .. } = &setup(&corpus, 24, 7);
     let mock = MockServer::start("127.0.0.1:0", MockTeacher::new(corpus.clone(), MockOptions::default())).unwrap();
-    let summary = build(&options(&rlds, &out, mock.base_url(), false)).unwrap();
+    let summary = build(&options(rlds, out, mock.base_url(), false)).unwrap();
     eprintln!("clean run: {summary}");
     assert_eq!((summary.planned, summary.succeeded, summary.failed), (24, 24, 0));
     assert_eq!(summary.usage.requests, 48);
-    let records: Vec<EpisodeRecord> = committed(&out, "episodes").unwrap();
+    let records: Vec<EpisodeRecord> = committed(out, "episodes").unwrap();
     assert_eq!(records.len(), 24);
     assert_recorded(&records, &corpus);
     for record in &records {
         assert!(out.join(&record.student_image).is_file() && out.join(&record.teacher_image).is_file());
     }
     // Nothing left to do on resume.
-    let again = build(&options(&rlds, &out, mock.base_url(), true)).unwrap();
+    let again = build(&options(rlds, out, mock.base_url(), true)).unwrap();
     assert_eq!((again.already_done, again.succeeded, again.usage.requests), (24, 0, 0));
 }
 
 #[test]
 fn injected_faults_are_retried_or_logged_and_resuming_completes_the_set() {
     let Some(corpus) = corpus() else { return };
-    let dir = tempfile::tempdir().unwrap();
-    let (rlds, out) = (dir.path().join("rlds"), dir.path().join("out"));
-    write_datasets(&rlds, &corpus_episodes(&corpus, 30, 11), &SynthOptions { seed: 11, ..SynthOptions::default() })
-        .unwrap();
+    let Setup { rlds, out, .. } = &setup(&corpus, 30, 11);
     let fault_options =
         MockOptions { fault_rate: 0.4, seed: 5, stall: Duration::from_millis(800), ..MockOptions::default() };
     let mock = MockServer::start("127.0.0.1:0", MockTeacher::new(corpus.clone(), fault_options)).unwrap();
     let mut runs = Vec::new();
     let mut resume = false;
     while runs.len() < 10 {
-        let summary = build(&options(&rlds, &out, mock.base_url(), resume)).unwrap();
+        let summary = build(&options(rlds, out, mock.base_url(), resume)).unwrap();
         resume = true;
         let complete = summary.already_done + summary.succeeded == summary.planned;
         runs.push(summary);
@@ -106,7 +116,7 @@ fn injected_faults_are_retried_or_logged_and_resuming_completes_the_set() {
         eprintln!("  {}", run.to_string().replace('\n', "; "));
     }
     assert!(faults.iter().all(|(_, n)| *n > 0), "every fault kind was injected: {faults:?}");
-    let records: Vec<EpisodeRecord> = committed(&out, "episodes").unwrap();
+    let records: Vec<EpisodeRecord> = committed(out, "episodes").unwrap();
     let mut keys: Vec<&str> = records.iter().map(|r| r.key.as_str()).collect();
     keys.sort_unstable();
     keys.dedup();
@@ -123,12 +133,10 @@ fn injected_faults_are_retried_or_logged_and_resuming_completes_the_set() {
 #[test]
 fn an_unreachable_teacher_fails_every_episode_with_reasons_and_a_resume_redoes_them() {
     let Some(corpus) = corpus() else { return };
-    let dir = tempfile::tempdir().unwrap();
-    let (rlds, out) = (dir.path().join("rlds"), dir.path().join("out"));
-    write_datasets(&rlds, &corpus_episodes(&corpus, 6, 3), &SynthOptions::default()).unwrap();
+    let Setup { rlds, out, .. } = &setup(&corpus, 6, 3);
     let always = MockOptions { fault_rate: 1.0, seed: 1, stall: Duration::from_millis(800), ..MockOptions::default() };
     let broken = MockServer::start("127.0.0.1:0", MockTeacher::new(corpus.clone(), always)).unwrap();
-    let mut failing = options(&rlds, &out, broken.base_url(), false);
+    let mut failing = options(rlds, out, broken.base_url(), false);
     failing.config.teacher.max_retries = 0;
     failing.config.architect_attempts = 1;
     let summary = build(&failing).unwrap();
@@ -144,32 +152,31 @@ fn an_unreachable_teacher_fails_every_episode_with_reasons_and_a_resume_redoes_t
         let known = ["HTTP 429", "HTTP 500", "timed out", "malformed response"];
         assert!(failure["stage"] == "scene_analysis" && known.iter().any(|k| reason.contains(k)), "{failure}");
     }
-    assert!(committed::<EpisodeRecord>(&out, "episodes").unwrap().is_empty());
+    assert!(committed::<EpisodeRecord>(out, "episodes").unwrap().is_empty());
 
     let healthy = MockServer::start("127.0.0.1:0", MockTeacher::new(corpus.clone(), MockOptions::default())).unwrap();
-    let summary = build(&options(&rlds, &out, healthy.base_url(), true)).unwrap();
+    let summary = build(&options(rlds, out, healthy.base_url(), true)).unwrap();
     assert_eq!((summary.succeeded, summary.failed), (6, 0));
-    assert_recorded(&committed::<EpisodeRecord>(&out, "episodes").unwrap(), &corpus);
+    assert_recorded(&committed::<EpisodeRecord>(out, "episodes").unwrap(), &corpus);
 }
 
 #[test]
 fn shards_partition_the_plan_and_merge_joins_them_in_plan_order() {
     let Some(corpus) = corpus() else { return };
-    let dir = tempfile::tempdir().unwrap();
-    let (rlds, out, merged) = (dir.path().join("rlds"), dir.path().join("out"), dir.path().join("merged"));
-    write_datasets(&rlds, &corpus_episodes(&corpus, 9, 21), &SynthOptions::default()).unwrap();
+    let Setup { dir, rlds, out } = &setup(&corpus, 9, 21);
+    let merged = dir.path().join("merged");
     let mock = MockServer::start("127.0.0.1:0", MockTeacher::new(corpus.clone(), MockOptions::default())).unwrap();
     let mut total = 0;
     for index in 0..3 {
-        let mut shard = options(&rlds, &out, mock.base_url(), true);
+        let mut shard = options(rlds, out, mock.base_url(), true);
         shard.shard = ShardSpec { index, count: 3 };
         let summary = build(&shard).unwrap();
         assert_eq!(summary.succeeded, 3);
-        let records: Vec<EpisodeRecord> = committed(&out, &format!("episodes.shard-{index}-of-3")).unwrap();
+        let records: Vec<EpisodeRecord> = committed(out, &format!("episodes.shard-{index}-of-3")).unwrap();
         total += records.len();
     }
     assert_eq!(total, 9);
-    let summary = dataset_teacher::build::merge::merge(&[out.clone()], &merged).unwrap();
+    let summary = dataset_teacher::build::merge::merge(std::slice::from_ref(out), &merged).unwrap();
     assert_eq!((summary.records, summary.files, summary.duplicates), (9, 3, 0));
     let records: Vec<EpisodeRecord> = committed(&merged, "episodes").unwrap();
     let plan: dataset_teacher::build::Plan =

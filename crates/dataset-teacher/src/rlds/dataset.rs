@@ -6,25 +6,7 @@ use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 /// Why a dataset directory could not be opened.
-#[derive(Debug, thiserror::Error)]
-pub enum DatasetError {
-    /// A metadata file could not be read.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
-    },
-    /// A metadata file is not what TFDS writes.
-    #[error("{path}: {message}")]
-    Invalid {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong.
-        message: String,
-    },
-}
+pub type DatasetError = crate::file_error::FileError;
 
 #[derive(Debug, Deserialize)]
 #[serde(rename_all = "camelCase")]
@@ -83,7 +65,7 @@ impl TfdsDataset {
     pub fn open(dir: &Path) -> Result<Self, DatasetError> {
         let info_path = dir.join("dataset_info.json");
         let info: DatasetInfo = read_json(&info_path)?;
-        let invalid = |message: String| DatasetError::Invalid { path: info_path.clone(), message };
+        let invalid = |message: String| DatasetError::invalid(&info_path, message);
         if let Some(format) = &info.file_format
             && format != "tfrecord"
         {
@@ -187,8 +169,7 @@ fn visit(dir: &Path, depth: usize, found: &mut Vec<PathBuf>) -> Result<(), Datas
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, DatasetError> {
-    let text = std::fs::read_to_string(path).map_err(|source| DatasetError::Io { path: path.to_owned(), source })?;
-    serde_json::from_str(&text).map_err(|e| DatasetError::Invalid { path: path.to_owned(), message: e.to_string() })
+    serde_json::from_str(&crate::file_error::read_text(path)?).map_err(|e| DatasetError::invalid(path, e))
 }
 
 /// Collects the `/`-joined paths of `Image` features in a TFDS feature tree.
