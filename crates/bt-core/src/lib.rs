@@ -35,6 +35,7 @@ pub mod extract;
 pub mod kind;
 pub mod library;
 pub mod manifest;
+pub mod prompt;
 pub mod registry;
 pub mod span;
 pub mod tree;

@@ -1,1 +1,18 @@
-//! SmolVLM2, Gemma-3 and Qwen2.5-VL on burn: loading, preprocessing, generation.
+//! SmolVLM2, Gemma-3 and Qwen2.5-VL on burn 0.22: Hugging Face and GGUF loading, image
+//! preprocessing, chat templates and KV-cached generation. Model code is written once against
+//! `burn::tensor::Tensor`; the backend is the tensor's device (`flex` on CPU by default, `wgpu`
+//! behind the cargo feature of that name).
+//!
+//! Entry points: [`checkpoint::ChatModel::open`] then [`checkpoint::ChatModel::chat`]; the
+//! generation loop is [`generate::generate`].
+
+pub mod checkpoint;
+pub mod config;
+pub mod error;
+pub mod generate;
+pub mod loading;
+pub mod models;
+pub mod nn;
+pub mod processing;
+
+pub use error::{Result, VlmError};

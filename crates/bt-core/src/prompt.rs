@@ -1,0 +1,78 @@
+//! The student prompt the models are fine-tuned on (the reference's `SYSTEM_PROMPT` and
+//! per-episode `prompt.md`): the training user text is the system prompt, a blank line, then
+//! `Instruction: …` and `Allowed Actions: [ID(params), …]` (and optionally
+//! `Allowed Conditions: […]`). A fine-tuned adapter expects exactly this text.
+
+use crate::library::PrimitiveLibrary;
+
+/// The fixed system prompt of every training record (1,129 characters, no trailing newline).
+pub const STUDENT_SYSTEM_PROMPT: &str = include_str!("../data/student_system_prompt.txt");
+
+/// `ID(param, …)` with the library's parameter names in order (`RELEASE()`); an ID the
+/// library does not know is written with `(obj)`, the shape of every other primitive.
+pub fn signature(library: &PrimitiveLibrary, id: &str) -> String {
+    let params = match library.primitives.get(id).or_else(|| library.conditions.get(id)) {
+        Some(spec) => spec.params.keys().cloned().collect::<Vec<_>>().join(", "),
+        None => "obj".into(),
+    };
+    format!("{id}({params})")
+}
+
+/// The per-episode prompt: `Instruction:` and `Allowed Actions:` lines (plus
+/// `Allowed Conditions:` when some are given), each newline-terminated, actions in the order given.
+pub fn episode_prompt(library: &PrimitiveLibrary, instruction: &str, actions: &[&str], conditions: &[&str]) -> String {
+    let list = |ids: &[&str]| ids.iter().map(|id| signature(library, id)).collect::<Vec<_>>().join(", ");
+    let mut text = format!("Instruction: {instruction}\nAllowed Actions: [{}]\n", list(actions));
+    if !conditions.is_empty() {
+        text.push_str(&format!("Allowed Conditions: [{}]\n", list(conditions)));
+    }
+    text
+}
+
+/// The training user text: system prompt, a blank line, the episode prompt without its final
+/// newline.
+pub fn student_user_text(episode_prompt: &str) -> String {
+    format!("{STUDENT_SYSTEM_PROMPT}\n\n{}", episode_prompt.strip_suffix('\n').unwrap_or(episode_prompt))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn system_prompt_is_the_reference_text() {
+        assert_eq!(STUDENT_SYSTEM_PROMPT.chars().count(), 1129);
+        assert!(STUDENT_SYSTEM_PROMPT.starts_with("ROLE: Embodied Planner\n"));
+        assert!(!STUDENT_SYSTEM_PROMPT.ends_with('\n'));
+    }
+
+    #[test]
+    fn episode_prompt_lists_signatures_in_the_given_order() {
+        let library = PrimitiveLibrary::pal_v1();
+        let prompt = episode_prompt(&library, "put the cup in the sink", &["NAVIGATE_TO", "RELEASE", "GRASP"], &[]);
+        assert_eq!(prompt, "Instruction: put the cup in the sink\nAllowed Actions: [NAVIGATE_TO(obj), RELEASE(), GRASP(obj)]\n");
+        let user = student_user_text(&prompt);
+        assert!(user.ends_with("CONSTRAINTS:\n1. Analysis First: You MUST output the scene_analysis block before the XML.\n2. Consistency: The XML must follow the analysis (target/destination).\n3. Schema: Output ONLY the keys shown above; do NOT add extra keys.\n4. Strict Compliance: Use ONLY actions from Allowed Actions. Never hallucinate or invent actions not in the list.\n\nInstruction: put the cup in the sink\nAllowed Actions: [NAVIGATE_TO(obj), RELEASE(), GRASP(obj)]"));
+    }
+
+    #[test]
+    fn reproduces_every_teacher_corpus_prompt() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/teacher_corpus.jsonl");
+        let Ok(text) = std::fs::read_to_string(path) else {
+            eprintln!("SKIPPED: {path} is absent");
+            return;
+        };
+        let library = PrimitiveLibrary::pal_v1();
+        let mut checked = 0;
+        for line in text.lines() {
+            let record: serde_json::Value = serde_json::from_str(line).unwrap();
+            let prompt = record["student_prompt"].as_str().unwrap();
+            let instruction = prompt.lines().next().unwrap().strip_prefix("Instruction: ").unwrap();
+            let list = prompt.lines().nth(1).unwrap().strip_prefix("Allowed Actions: [").unwrap().trim_end_matches(']');
+            let ids: Vec<&str> = list.split("), ").map(|s| s.split('(').next().unwrap()).collect();
+            assert_eq!(episode_prompt(&library, instruction, &ids, &[]), prompt);
+            checked += 1;
+        }
+        assert_eq!(checked, 1622);
+    }
+}

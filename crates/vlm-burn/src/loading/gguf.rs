@@ -1,0 +1,493 @@
+//! GGUF files (llama.cpp's format): header, metadata, tensor table, and the F32, F16, BF16,
+//! Q4_0, Q4_1 and Q8_0 block layouts. [`GgufSource`] serves a Llama-architecture file under the
+//! Hugging Face tensor names, with llama.cpp's q/k row permutation undone, so the same model code
+//! loads from safetensors and GGUF.
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use memmap2::Mmap;
+
+use super::{RawTensor, WeightSource};
+use crate::error::{Result, VlmError};
+
+/// One metadata value.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GgufValue {
+    /// Any unsigned integer type.
+    Uint(u64),
+    /// Any signed integer type.
+    Int(i64),
+    /// f32 or f64.
+    Float(f64),
+    /// A boolean.
+    Bool(bool),
+    /// A UTF-8 string.
+    Str(String),
+    /// An array of values.
+    Array(Vec<GgufValue>),
+}
+
+impl GgufValue {
+    /// The value as an unsigned integer, if it is a non-negative integer.
+    pub fn as_u64(&self) -> Option<u64> {
+        match *self {
+            GgufValue::Uint(v) => Some(v),
+            GgufValue::Int(v) => u64::try_from(v).ok(),
+            _ => None,
+        }
+    }
+    /// The value as a float, if numeric.
+    pub fn as_f64(&self) -> Option<f64> {
+        match *self {
+            GgufValue::Float(v) => Some(v),
+            GgufValue::Uint(v) => Some(v as f64),
+            GgufValue::Int(v) => Some(v as f64),
+            _ => None,
+        }
+    }
+    /// The value as a string.
+    pub fn as_str(&self) -> Option<&str> {
+        match self {
+            GgufValue::Str(s) => Some(s),
+            _ => None,
+        }
+    }
+    /// The value as an array.
+    pub fn as_array(&self) -> Option<&[GgufValue]> {
+        match self {
+            GgufValue::Array(a) => Some(a),
+            _ => None,
+        }
+    }
+}
+
+/// ggml tensor types this reader decodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GgmlType {
+    /// 32-bit float.
+    F32,
+    /// 16-bit IEEE float.
+    F16,
+    /// bfloat16.
+    Bf16,
+    /// 32 weights per 18-byte block: f16 scale, 4-bit codes, value = d·(q−8).
+    Q4_0,
+    /// 32 weights per 20-byte block: f16 scale and minimum, 4-bit codes, value = d·q + m.
+    Q4_1,
+    /// 32 weights per 34-byte block: f16 scale, int8 codes, value = d·q.
+    Q8_0,
+}
+
+impl GgmlType {
+    fn from_id(id: u32) -> Option<Self> {
+        Some(match id {
+            0 => GgmlType::F32,
+            1 => GgmlType::F16,
+            2 => GgmlType::Q4_0,
+            3 => GgmlType::Q4_1,
+            8 => GgmlType::Q8_0,
+            30 => GgmlType::Bf16,
+            _ => return None,
+        })
+    }
+
+    /// (weights per block, bytes per block).
+    fn block(self) -> (usize, usize) {
+        match self {
+            GgmlType::F32 => (1, 4),
+            GgmlType::F16 | GgmlType::Bf16 => (1, 2),
+            GgmlType::Q4_0 => (32, 18),
+            GgmlType::Q4_1 => (32, 20),
+            GgmlType::Q8_0 => (32, 34),
+        }
+    }
+}
+
+/// A tensor's entry in the file's table.
+#[derive(Debug, Clone)]
+pub struct GgufTensorInfo {
+    /// Dimensions as GGUF stores them: innermost (contiguous) first.
+    pub ne: Vec<usize>,
+    /// The element type.
+    pub ggml_type: GgmlType,
+    /// Absolute byte offset of the data in the file.
+    pub offset: usize,
+    /// Byte length of the data.
+    pub len: usize,
+}
+
+/// A parsed, memory-mapped GGUF file.
+pub struct GgufFile {
+    path: PathBuf,
+    map: Mmap,
+    /// Metadata key → value.
+    pub metadata: HashMap<String, GgufValue>,
+    /// Tensor name → table entry.
+    pub tensors: HashMap<String, GgufTensorInfo>,
+}
+
+struct Cursor<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+    path: &'a Path,
+}
+
+impl<'a> Cursor<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8]> {
+        let end = self.pos.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or_else(|| {
+            VlmError::bad_weights(self.path, format!("truncated GGUF header: needs {n} bytes at offset {}", self.pos))
+        })?;
+        let out = &self.bytes[self.pos..end];
+        self.pos = end;
+        Ok(out)
+    }
+    fn u32(&mut self) -> Result<u32> {
+        Ok(u32::from_le_bytes(self.take(4)?.try_into().expect("4 bytes")))
+    }
+    fn u64(&mut self) -> Result<u64> {
+        Ok(u64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
+    }
+    fn len(&mut self, what: &str) -> Result<usize> {
+        let n = self.u64()?;
+        // Every element takes at least one byte, so a count beyond the file is corrupt.
+        usize::try_from(n).ok().filter(|&n| n <= self.bytes.len()).ok_or_else(|| {
+            VlmError::bad_weights(self.path, format!("implausible {what} length {n} at offset {}", self.pos - 8))
+        })
+    }
+    fn string(&mut self) -> Result<String> {
+        let n = self.len("string")?;
+        let bytes = self.take(n)?;
+        String::from_utf8(bytes.to_vec())
+            .map_err(|_| VlmError::bad_weights(self.path, format!("invalid UTF-8 string at offset {}", self.pos - n)))
+    }
+    fn value(&mut self, kind: u32, depth: usize) -> Result<GgufValue> {
+        Ok(match kind {
+            0 => GgufValue::Uint(self.take(1)?[0] as u64),
+            1 => GgufValue::Int(self.take(1)?[0] as i8 as i64),
+            2 => GgufValue::Uint(u16::from_le_bytes(self.take(2)?.try_into().expect("2")) as u64),
+            3 => GgufValue::Int(i16::from_le_bytes(self.take(2)?.try_into().expect("2")) as i64),
+            4 => GgufValue::Uint(self.u32()? as u64),
+            5 => GgufValue::Int(self.u32()? as i32 as i64),
+            6 => GgufValue::Float(f32::from_bits(self.u32()?) as f64),
+            7 => GgufValue::Bool(self.take(1)?[0] != 0),
+            8 => GgufValue::Str(self.string()?),
+            9 if depth < 4 => {
+                let item = self.u32()?;
+                let n = self.len("array")?;
+                let mut items = Vec::with_capacity(n.min(1 << 20));
+                for _ in 0..n {
+                    items.push(self.value(item, depth + 1)?);
+                }
+                GgufValue::Array(items)
+            }
+            10 => GgufValue::Uint(self.u64()?),
+            11 => GgufValue::Int(self.u64()? as i64),
+            12 => GgufValue::Float(f64::from_bits(self.u64()?)),
+            other => {
+                return Err(VlmError::bad_weights(
+                    self.path,
+                    format!("unknown metadata value type {other} at offset {}", self.pos - 4),
+                ));
+            }
+        })
+    }
+}
+
+impl GgufFile {
+    /// Opens and parses `path` (the tensor data stays mapped, decoded on demand).
+    pub fn open(path: &Path) -> Result<Self> {
+        let file = File::open(path).map_err(|e| VlmError::io(path, e))?;
+        // SAFETY: read-only map of a file we do not modify while it is open (see safetensors.rs).
+        #[allow(unsafe_code)]
+        let map = unsafe { Mmap::map(&file) }.map_err(|e| VlmError::io(path, e))?;
+        let (metadata, tensors) = parse(&map, path)?;
+        Ok(GgufFile { path: path.to_path_buf(), map, metadata, tensors })
+    }
+
+    /// The file's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// A metadata value, or an error naming the key.
+    pub fn get(&self, key: &str) -> Result<&GgufValue> {
+        self.metadata.get(key).ok_or_else(|| VlmError::bad_config(&self.path, format!("metadata key `{key}` is missing")))
+    }
+
+    /// A metadata integer.
+    pub fn get_u64(&self, key: &str) -> Result<u64> {
+        self.get(key)?.as_u64().ok_or_else(|| VlmError::bad_config(&self.path, format!("`{key}` is not an integer")))
+    }
+
+    /// A metadata float.
+    pub fn get_f64(&self, key: &str) -> Result<f64> {
+        self.get(key)?.as_f64().ok_or_else(|| VlmError::bad_config(&self.path, format!("`{key}` is not a number")))
+    }
+
+    /// A metadata array of strings.
+    pub fn get_strings(&self, key: &str) -> Result<Vec<&str>> {
+        let items = self.get(key)?.as_array();
+        items
+            .and_then(|a| a.iter().map(GgufValue::as_str).collect::<Option<Vec<_>>>())
+            .ok_or_else(|| VlmError::bad_config(&self.path, format!("`{key}` is not an array of strings")))
+    }
+
+    /// Decodes the GGUF tensor `name` (its own name, not the HF one) to f32, in file order.
+    pub fn decode(&self, name: &str) -> Result<Vec<f32>> {
+        let info = self
+            .tensors
+            .get(name)
+            .ok_or_else(|| VlmError::MissingTensor { name: name.into(), path: self.path.clone() })?;
+        Ok(dequantize(&self.map[info.offset..info.offset + info.len], info.ggml_type))
+    }
+}
+
+fn parse(bytes: &[u8], path: &Path) -> Result<(HashMap<String, GgufValue>, HashMap<String, GgufTensorInfo>)> {
+    let mut c = Cursor { bytes, pos: 0, path };
+    if c.take(4).ok() != Some(b"GGUF".as_slice()) {
+        return Err(VlmError::bad_weights(path, "not a GGUF file (bad magic)"));
+    }
+    let version = c.u32()?;
+    if !(2..=3).contains(&version) {
+        return Err(VlmError::bad_weights(path, format!("unsupported GGUF version {version} (2 and 3 are read)")));
+    }
+    let n_tensors = c.len("tensor table")?;
+    let n_kv = c.len("metadata")?;
+    let mut metadata = HashMap::with_capacity(n_kv);
+    for _ in 0..n_kv {
+        let key = c.string()?;
+        let kind = c.u32()?;
+        let value = c.value(kind, 0)?;
+        metadata.insert(key, value);
+    }
+    let mut table = Vec::with_capacity(n_tensors);
+    for _ in 0..n_tensors {
+        let name = c.string()?;
+        let n_dims = c.u32()? as usize;
+        if n_dims > 4 {
+            return Err(VlmError::bad_weights(path, format!("tensor `{name}` has {n_dims} dimensions")));
+        }
+        let ne = (0..n_dims).map(|_| c.u64().map(|d| d as usize)).collect::<Result<Vec<_>>>()?;
+        let type_id = c.u32()?;
+        let offset = c.u64()? as usize;
+        let ggml_type = GgmlType::from_id(type_id).ok_or_else(|| VlmError::UnsupportedDtype {
+            name: name.clone(),
+            path: path.to_path_buf(),
+            dtype: format!("ggml type {type_id}"),
+        })?;
+        table.push((name, ne, ggml_type, offset));
+    }
+    let alignment = metadata.get("general.alignment").and_then(GgufValue::as_u64).unwrap_or(32).max(1) as usize;
+    let data_start = c.pos.div_ceil(alignment) * alignment;
+    let mut tensors = HashMap::with_capacity(n_tensors);
+    for (name, ne, ggml_type, offset) in table {
+        let count = ne.iter().try_fold(1usize, |acc, &d| acc.checked_mul(d));
+        let (per_block, block_bytes) = ggml_type.block();
+        let len = count.filter(|n| n % per_block == 0).map(|n| n / per_block * block_bytes);
+        let start = data_start.checked_add(offset);
+        match (len, start) {
+            (Some(len), Some(start)) if start.checked_add(len).is_some_and(|end| end <= bytes.len()) => {
+                tensors.insert(name, GgufTensorInfo { ne, ggml_type, offset: start, len });
+            }
+            _ => {
+                return Err(VlmError::bad_weights(
+                    path,
+                    format!("tensor `{name}` ({ne:?}, {ggml_type:?}) lies beyond the end of the file (truncated?)"),
+                ));
+            }
+        }
+    }
+    Ok((metadata, tensors))
+}
+
+fn f16_at(b: &[u8], i: usize) -> f32 {
+    half::f16::from_le_bytes([b[i], b[i + 1]]).to_f32()
+}
+
+/// Decodes `bytes` of `kind` to f32.
+pub fn dequantize(bytes: &[u8], kind: GgmlType) -> Vec<f32> {
+    match kind {
+        GgmlType::F32 => bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect(),
+        GgmlType::F16 => bytes.chunks_exact(2).map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32()).collect(),
+        GgmlType::Bf16 => bytes.chunks_exact(2).map(|c| half::bf16::from_le_bytes([c[0], c[1]]).to_f32()).collect(),
+        GgmlType::Q4_0 | GgmlType::Q4_1 => {
+            let (per_block, block_bytes) = kind.block();
+            let mut out = vec![0f32; bytes.len() / block_bytes * per_block];
+            for (block, dst) in bytes.chunks_exact(block_bytes).zip(out.chunks_exact_mut(32)) {
+                let d = f16_at(block, 0);
+                let (m, qs) = if kind == GgmlType::Q4_1 { (f16_at(block, 2), &block[4..]) } else { (-8.0 * d, &block[2..]) };
+                for (j, &q) in qs.iter().enumerate() {
+                    dst[j] = d * (q & 0x0F) as f32 + m;
+                    dst[j + 16] = d * (q >> 4) as f32 + m;
+                }
+            }
+            out
+        }
+        GgmlType::Q8_0 => {
+            let mut out = Vec::with_capacity(bytes.len() / 34 * 32);
+            for block in bytes.chunks_exact(34) {
+                let d = f16_at(block, 0);
+                out.extend(block[2..].iter().map(|&q| d * q as i8 as f32));
+            }
+            out
+        }
+    }
+}
+
+/// A Llama-architecture GGUF file served under Hugging Face tensor names.
+pub struct GgufSource {
+    file: GgufFile,
+    /// HF name → GGUF name.
+    names: HashMap<String, String>,
+    heads: usize,
+    kv_heads: usize,
+}
+
+impl GgufSource {
+    /// Wraps a parsed file; fails unless `general.architecture` is `llama`.
+    pub fn new(file: GgufFile) -> Result<Self> {
+        let arch = file.get("general.architecture")?.as_str().unwrap_or_default().to_string();
+        if arch != "llama" {
+            return Err(VlmError::bad_config(
+                file.path(),
+                format!("GGUF architecture `{arch}` is not supported (only `llama`)"),
+            ));
+        }
+        let heads = file.get_u64("llama.attention.head_count")? as usize;
+        let kv_heads = file.get_u64("llama.attention.head_count_kv").map(|v| v as usize).unwrap_or(heads);
+        let names = file.tensors.keys().filter_map(|g| hf_name(g).map(|h| (h, g.clone()))).collect();
+        Ok(GgufSource { file, names, heads, kv_heads })
+    }
+
+    /// The parsed file (metadata, tokenizer).
+    pub fn file(&self) -> &GgufFile {
+        &self.file
+    }
+}
+
+/// llama.cpp tensor name → Hugging Face Llama name.
+fn hf_name(gguf: &str) -> Option<String> {
+    Some(match gguf {
+        "token_embd.weight" => "model.embed_tokens.weight".into(),
+        "output_norm.weight" => "model.norm.weight".into(),
+        "output.weight" => "lm_head.weight".into(),
+        _ => {
+            let rest = gguf.strip_prefix("blk.")?;
+            let (layer, suffix) = rest.split_once('.')?;
+            let hf = match suffix {
+                "attn_norm.weight" => "input_layernorm.weight",
+                "ffn_norm.weight" => "post_attention_layernorm.weight",
+                "attn_q.weight" => "self_attn.q_proj.weight",
+                "attn_k.weight" => "self_attn.k_proj.weight",
+                "attn_v.weight" => "self_attn.v_proj.weight",
+                "attn_output.weight" => "self_attn.o_proj.weight",
+                "ffn_gate.weight" => "mlp.gate_proj.weight",
+                "ffn_up.weight" => "mlp.up_proj.weight",
+                "ffn_down.weight" => "mlp.down_proj.weight",
+                _ => return None,
+            };
+            format!("model.layers.{layer}.{hf}")
+        }
+    })
+}
+
+/// Undoes llama.cpp's q/k row order: GGUF row `2j + k` of a head is HF row `k·d/2 + j`.
+fn unpermute_rows(data: &[f32], heads: usize, row_len: usize) -> Vec<f32> {
+    let rows = data.len() / row_len;
+    let d = rows / heads;
+    let mut out = vec![0f32; data.len()];
+    for h in 0..heads {
+        for j in 0..d / 2 {
+            for k in 0..2 {
+                let src = (h * d + 2 * j + k) * row_len;
+                let dst = (h * d + k * d / 2 + j) * row_len;
+                out[dst..dst + row_len].copy_from_slice(&data[src..src + row_len]);
+            }
+        }
+    }
+    out
+}
+
+impl WeightSource for GgufSource {
+    fn origin(&self) -> &Path {
+        self.file.path()
+    }
+
+    fn shape(&self, name: &str) -> Option<Vec<usize>> {
+        let info = &self.file.tensors[self.names.get(name)?];
+        Some(info.ne.iter().rev().copied().collect())
+    }
+
+    fn read(&self, name: &str) -> Result<RawTensor> {
+        let gguf = self
+            .names
+            .get(name)
+            .ok_or_else(|| VlmError::MissingTensor { name: name.into(), path: self.file.path().to_path_buf() })?;
+        let shape = self.shape(name).expect("name is mapped");
+        let mut data = self.file.decode(gguf)?;
+        let row_len = *shape.last().unwrap_or(&1);
+        if name.ends_with("q_proj.weight") {
+            data = unpermute_rows(&data, self.heads, row_len);
+        } else if name.ends_with("k_proj.weight") {
+            data = unpermute_rows(&data, self.kv_heads, row_len);
+        }
+        Ok(RawTensor { shape, data })
+    }
+
+    fn names(&self) -> Vec<String> {
+        let mut names: Vec<String> = self.names.keys().cloned().collect();
+        names.sort();
+        names
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn q4_1_block_decodes_low_nibbles_first() {
+        let mut block = Vec::new();
+        block.extend(half::f16::from_f32(0.5).to_le_bytes());
+        block.extend(half::f16::from_f32(-1.0).to_le_bytes());
+        block.extend((0..16u8).map(|j| j | ((15 - j) << 4)));
+        let out = dequantize(&block, GgmlType::Q4_1);
+        assert_eq!(out.len(), 32);
+        assert_eq!(out[0], -1.0); // q = 0
+        assert_eq!(out[3], 0.5); // q = 3: 0.5·3 − 1
+        assert_eq!(out[16], 6.5); // high nibble of byte 0 is 15
+        assert_eq!(out[31], -1.0);
+    }
+
+    #[test]
+    fn q8_0_block_is_scaled_int8() {
+        let mut block = Vec::new();
+        block.extend(half::f16::from_f32(0.25).to_le_bytes());
+        block.extend((0..32i8).map(|q| (q - 16) as u8));
+        let out = dequantize(&block, GgmlType::Q8_0);
+        assert_eq!(out[0], -4.0);
+        assert_eq!(out[16], 0.0);
+        assert_eq!(out[31], 3.75);
+    }
+
+    #[test]
+    fn unpermute_restores_half_split_order() {
+        // One head of dim 4, rows of length 1: GGUF order [a0, b0, a1, b1] → HF [a0, a1, b0, b1].
+        let gguf = [0.0, 10.0, 1.0, 11.0];
+        assert_eq!(unpermute_rows(&gguf, 1, 1), vec![0.0, 1.0, 10.0, 11.0]);
+    }
+
+    #[test]
+    fn truncated_file_is_an_error_not_a_panic() {
+        let dir = std::env::temp_dir().join(format!("vlm-burn-gguf-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("short.gguf");
+        std::fs::write(&path, b"GGUF\x03\x00\x00\x00\x01").unwrap();
+        let err = GgufFile::open(&path).err().expect("must fail").to_string();
+        assert!(err.contains("truncated GGUF header"), "{err}");
+        std::fs::write(&path, b"NOPE").unwrap();
+        assert!(GgufFile::open(&path).err().unwrap().to_string().contains("bad magic"));
+    }
+}

@@ -1,0 +1,98 @@
+//! Reading weights from Hugging Face safetensors and GGUF files into burn tensors.
+//!
+//! A [`WeightSource`] knows names, shapes and how to decode one tensor to f32; [`Weights`] wraps
+//! one with a device and turns names into checked tensors, so that every model file asks for
+//! `weights.tensor::<2>("model.norm.weight", [hidden])` and gets an error naming the tensor and
+//! the file when it is missing or has another shape.
+
+pub mod gguf;
+pub mod safetensors;
+
+use std::path::Path;
+
+use burn::tensor::{Device, Tensor, TensorData};
+
+use crate::error::{Result, VlmError};
+
+/// A tensor decoded to f32, row-major.
+#[derive(Debug, Clone)]
+pub struct RawTensor {
+    /// Dimensions, outermost first (PyTorch order).
+    pub shape: Vec<usize>,
+    /// The values.
+    pub data: Vec<f32>,
+}
+
+/// A file (or set of shards) of named tensors.
+pub trait WeightSource: Send + Sync {
+    /// The file or directory, for error messages.
+    fn origin(&self) -> &Path;
+    /// The shape of `name`, outermost first, if present.
+    fn shape(&self, name: &str) -> Option<Vec<usize>>;
+    /// Decodes `name` to f32.
+    fn read(&self, name: &str) -> Result<RawTensor>;
+    /// All tensor names.
+    fn names(&self) -> Vec<String>;
+}
+
+/// Named tensors on a device, with shape checks.
+pub struct Weights {
+    source: Box<dyn WeightSource>,
+    device: Device,
+}
+
+impl Weights {
+    /// Wraps a source; tensors are created on `device`.
+    pub fn new(source: Box<dyn WeightSource>, device: Device) -> Self {
+        Weights { source, device }
+    }
+
+    /// The device tensors are created on.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// The underlying source.
+    pub fn source(&self) -> &dyn WeightSource {
+        self.source.as_ref()
+    }
+
+    /// Whether `name` is present.
+    pub fn contains(&self, name: &str) -> bool {
+        self.source.shape(name).is_some()
+    }
+
+    /// The first of `names` that is present, or a missing-tensor error naming the first.
+    pub fn first_present<'a>(&self, names: &[&'a str]) -> Result<&'a str> {
+        names.iter().copied().find(|n| self.contains(n)).ok_or_else(|| self.missing(names[0]))
+    }
+
+    /// Reads `name` as f32 values, checking its shape.
+    pub fn raw(&self, name: &str, expected: &[usize]) -> Result<RawTensor> {
+        let found = self.source.shape(name).ok_or_else(|| self.missing(name))?;
+        if found != expected {
+            return Err(VlmError::ShapeMismatch {
+                name: name.to_string(),
+                path: self.source.origin().to_path_buf(),
+                found,
+                expected: expected.to_vec(),
+            });
+        }
+        self.source.read(name)
+    }
+
+    /// Reads `name` as a rank-`D` tensor of the given shape.
+    pub fn tensor<const D: usize>(&self, name: &str, shape: [usize; D]) -> Result<Tensor<D>> {
+        let raw = self.raw(name, &shape)?;
+        Ok(Tensor::from_data(TensorData::new(raw.data, shape), &self.device))
+    }
+
+    /// Reads `name` if present.
+    pub fn optional<const D: usize>(&self, name: &str, shape: [usize; D]) -> Result<Option<Tensor<D>>> {
+        if self.contains(name) { self.tensor(name, shape).map(Some) } else { Ok(None) }
+    }
+
+    fn missing(&self, name: &str) -> VlmError {
+        VlmError::MissingTensor { name: name.to_string(), path: self.source.origin().to_path_buf() }
+    }
+}

@@ -1,0 +1,125 @@
+//! Hugging Face safetensors checkpoints: one `model.safetensors` or shards listed by
+//! `model.safetensors.index.json`; f32, f16 and bf16 tensors decode to f32.
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use memmap2::Mmap;
+use safetensors::tensor::{Dtype, TensorInfo};
+use safetensors::SafeTensors;
+
+use super::{RawTensor, WeightSource};
+use crate::error::{Result, VlmError};
+
+struct Shard {
+    path: PathBuf,
+    map: Mmap,
+    /// Offset of the data section in the file.
+    data_start: usize,
+    tensors: HashMap<String, TensorInfo>,
+}
+
+/// The tensors of a checkpoint directory or file, memory-mapped.
+pub struct SafetensorsSource {
+    origin: PathBuf,
+    shards: Vec<Shard>,
+    /// Tensor name → shard index.
+    index: HashMap<String, usize>,
+}
+
+impl SafetensorsSource {
+    /// Opens `path`: a `.safetensors` file, or a directory holding `model.safetensors` or
+    /// `model.safetensors.index.json` and its shards.
+    pub fn open(path: &Path) -> Result<Self> {
+        let files = if path.is_dir() { shard_files(path)? } else { vec![path.to_path_buf()] };
+        let mut shards = Vec::with_capacity(files.len());
+        let mut index = HashMap::new();
+        for (i, file) in files.into_iter().enumerate() {
+            let shard = open_shard(file)?;
+            for name in shard.tensors.keys() {
+                index.insert(name.clone(), i);
+            }
+            shards.push(shard);
+        }
+        Ok(SafetensorsSource { origin: path.to_path_buf(), shards, index })
+    }
+
+    fn info(&self, name: &str) -> Option<(&Shard, &TensorInfo)> {
+        let shard = &self.shards[*self.index.get(name)?];
+        Some((shard, shard.tensors.get(name)?))
+    }
+}
+
+fn shard_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let single = dir.join("model.safetensors");
+    if single.is_file() {
+        return Ok(vec![single]);
+    }
+    let index_path = dir.join("model.safetensors.index.json");
+    let text = std::fs::read_to_string(&index_path).map_err(|e| {
+        VlmError::bad_weights(dir, format!("no model.safetensors or model.safetensors.index.json ({e})"))
+    })?;
+    let index: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| VlmError::bad_weights(&index_path, e.to_string()))?;
+    let map = index
+        .get("weight_map")
+        .and_then(|m| m.as_object())
+        .ok_or_else(|| VlmError::bad_weights(&index_path, "no `weight_map` object"))?;
+    let mut files: Vec<PathBuf> = map.values().filter_map(|v| v.as_str()).map(|f| dir.join(f)).collect();
+    files.sort();
+    files.dedup();
+    Ok(files)
+}
+
+fn open_shard(path: PathBuf) -> Result<Shard> {
+    let file = File::open(&path).map_err(|e| VlmError::io(&path, e))?;
+    // SAFETY: the map is read-only and the file is not modified while the model is loaded; a
+    // concurrent writer could change the bytes we decode, never memory safety of our own data.
+    #[allow(unsafe_code)]
+    let map = unsafe { Mmap::map(&file) }.map_err(|e| VlmError::io(&path, e))?;
+    let (header_len, metadata) = SafeTensors::read_metadata(&map)
+        .map_err(|e| VlmError::bad_weights(&path, format!("not a valid safetensors file: {e}")))?;
+    let tensors = metadata.tensors().into_iter().map(|(k, v)| (k, v.clone())).collect();
+    Ok(Shard { path, map, data_start: 8 + header_len, tensors })
+}
+
+impl WeightSource for SafetensorsSource {
+    fn origin(&self) -> &Path {
+        &self.origin
+    }
+
+    fn shape(&self, name: &str) -> Option<Vec<usize>> {
+        self.info(name).map(|(_, info)| info.shape.clone())
+    }
+
+    fn read(&self, name: &str) -> Result<RawTensor> {
+        let (shard, info) = self
+            .info(name)
+            .ok_or_else(|| VlmError::MissingTensor { name: name.into(), path: self.origin.clone() })?;
+        let (start, end) = info.data_offsets;
+        let bytes = &shard.map[shard.data_start + start..shard.data_start + end];
+        let data = decode_floats(bytes, info.dtype).ok_or_else(|| VlmError::UnsupportedDtype {
+            name: name.into(),
+            path: shard.path.clone(),
+            dtype: format!("{:?}", info.dtype),
+        })?;
+        Ok(RawTensor { shape: info.shape.clone(), data })
+    }
+
+    fn names(&self) -> Vec<String> {
+        let mut names: Vec<String> = self.index.keys().cloned().collect();
+        names.sort();
+        names
+    }
+}
+
+/// Decodes little-endian floats of `dtype` to f32, or `None` for a non-float dtype.
+pub fn decode_floats(bytes: &[u8], dtype: Dtype) -> Option<Vec<f32>> {
+    Some(match dtype {
+        Dtype::F32 => bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect(),
+        Dtype::F16 => bytes.chunks_exact(2).map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32()).collect(),
+        Dtype::BF16 => bytes.chunks_exact(2).map(|c| half::bf16::from_le_bytes([c[0], c[1]]).to_f32()).collect(),
+        _ => return None,
+    })
+}

@@ -1,0 +1,255 @@
+//! The Llama decoder (transformers `models/llama/modeling_llama.py`): SmolVLM2's text model and
+//! SmolLM2. RMSNorm → GQA attention with rotate-half RoPE → residual, RMSNorm → SiLU-gated MLP →
+//! residual; final RMSNorm; `lm_head` (or the tied embedding).
+
+use burn::tensor::{Int, Tensor, TensorData};
+
+use crate::config::{rope_settings, ConfigObject};
+use crate::error::Result;
+use crate::loading::gguf::GgufFile;
+use crate::loading::Weights;
+use crate::nn::rope::inverse_frequencies;
+use crate::nn::{attend, Activation, AttentionMask, GatedMlp, KvCache, LayerCache, Linear, RmsNorm, RmsNormKind, RopeAngles};
+
+/// Hyper-parameters of a Llama decoder.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LlamaConfig {
+    /// Vocabulary size.
+    pub vocab_size: usize,
+    /// Model width.
+    pub hidden_size: usize,
+    /// MLP inner width.
+    pub intermediate_size: usize,
+    /// Decoder layers.
+    pub num_layers: usize,
+    /// Query heads.
+    pub num_heads: usize,
+    /// Key/value heads.
+    pub num_kv_heads: usize,
+    /// Per-head width.
+    pub head_dim: usize,
+    /// RMSNorm epsilon.
+    pub rms_norm_eps: f64,
+    /// RoPE base.
+    pub rope_theta: f64,
+    /// Linear RoPE scaling factor (1 = none).
+    pub rope_factor: f64,
+    /// Biases on q/k/v/o.
+    pub attention_bias: bool,
+    /// Biases in the MLP.
+    pub mlp_bias: bool,
+    /// MLP activation.
+    pub activation: Activation,
+    /// Whether `lm_head` is the embedding matrix.
+    pub tie_word_embeddings: bool,
+    /// Context length the model was trained for.
+    pub max_position_embeddings: usize,
+}
+
+impl LlamaConfig {
+    /// From a Hugging Face `text_config` (or a flat Llama `config.json`).
+    pub fn from_hf(cfg: &ConfigObject<'_>, tie_default: bool) -> Result<Self> {
+        let hidden_size = cfg.usize("hidden_size")?;
+        let num_heads = cfg.usize("num_attention_heads")?;
+        let (rope_theta, rope_factor) = rope_settings(cfg, None, 10_000.0)?;
+        Ok(LlamaConfig {
+            vocab_size: cfg.usize("vocab_size")?,
+            hidden_size,
+            intermediate_size: cfg.usize("intermediate_size")?,
+            num_layers: cfg.usize("num_hidden_layers")?,
+            num_heads,
+            num_kv_heads: cfg.opt_usize("num_key_value_heads")?.unwrap_or(num_heads),
+            head_dim: cfg.opt_usize("head_dim")?.unwrap_or(hidden_size / num_heads),
+            rms_norm_eps: cfg.f64_or("rms_norm_eps", 1e-6)?,
+            rope_theta,
+            rope_factor,
+            attention_bias: cfg.bool_or("attention_bias", false)?,
+            mlp_bias: cfg.bool_or("mlp_bias", false)?,
+            activation: Activation::parse(cfg.opt_str("hidden_act")?.unwrap_or("silu"))?,
+            tie_word_embeddings: cfg.bool_or("tie_word_embeddings", tie_default)?,
+            max_position_embeddings: cfg.opt_usize("max_position_embeddings")?.unwrap_or(2048),
+        })
+    }
+
+    /// From the `llama.*` metadata of a GGUF file.
+    pub fn from_gguf(file: &GgufFile) -> Result<Self> {
+        let hidden_size = file.get_u64("llama.embedding_length")? as usize;
+        let num_heads = file.get_u64("llama.attention.head_count")? as usize;
+        let vocab_size = match file.get_u64("llama.vocab_size") {
+            Ok(v) => v as usize,
+            Err(_) => file.get_strings("tokenizer.ggml.tokens")?.len(),
+        };
+        Ok(LlamaConfig {
+            vocab_size,
+            hidden_size,
+            intermediate_size: file.get_u64("llama.feed_forward_length")? as usize,
+            num_layers: file.get_u64("llama.block_count")? as usize,
+            num_heads,
+            num_kv_heads: file.get_u64("llama.attention.head_count_kv").map(|v| v as usize).unwrap_or(num_heads),
+            head_dim: file.get_u64("llama.rope.dimension_count").map(|v| v as usize).unwrap_or(hidden_size / num_heads),
+            rms_norm_eps: file.get_f64("llama.attention.layer_norm_rms_epsilon").unwrap_or(1e-5),
+            rope_theta: file.get_f64("llama.rope.freq_base").unwrap_or(10_000.0),
+            rope_factor: 1.0,
+            attention_bias: false,
+            mlp_bias: false,
+            activation: Activation::Silu,
+            tie_word_embeddings: !file.tensors.contains_key("output.weight"),
+            max_position_embeddings: file.get_u64("llama.context_length").map(|v| v as usize).unwrap_or(2048),
+        })
+    }
+}
+
+struct Layer {
+    input_norm: RmsNorm,
+    q: Linear,
+    k: Linear,
+    v: Linear,
+    o: Linear,
+    post_norm: RmsNorm,
+    mlp: GatedMlp,
+}
+
+/// A loaded Llama decoder.
+pub struct Llama {
+    /// The hyper-parameters it was built with.
+    pub config: LlamaConfig,
+    embed: Tensor<2>,
+    layers: Vec<Layer>,
+    norm: RmsNorm,
+    lm_head: Linear,
+    inv_freq: Vec<f64>,
+    device: burn::tensor::Device,
+}
+
+impl Llama {
+    /// Loads the decoder whose tensors start with `prefix` (`model.` for a plain Llama,
+    /// `model.text_model.` in SmolVLM); `lm_head.weight` is looked up at the top level.
+    pub fn load(w: &Weights, prefix: &str, config: LlamaConfig) -> Result<Self> {
+        let c = &config;
+        let embed = w.tensor::<2>(&format!("{prefix}embed_tokens.weight"), [c.vocab_size, c.hidden_size])?;
+        let mut layers = Vec::with_capacity(c.num_layers);
+        let (q_dim, kv_dim) = (c.num_heads * c.head_dim, c.num_kv_heads * c.head_dim);
+        for i in 0..c.num_layers {
+            let p = format!("{prefix}layers.{i}");
+            layers.push(Layer {
+                input_norm: RmsNorm::load(w, &format!("{p}.input_layernorm"), c.hidden_size, c.rms_norm_eps, RmsNormKind::Scale)?,
+                q: Linear::load(w, &format!("{p}.self_attn.q_proj"), c.hidden_size, q_dim, c.attention_bias)?,
+                k: Linear::load(w, &format!("{p}.self_attn.k_proj"), c.hidden_size, kv_dim, c.attention_bias)?,
+                v: Linear::load(w, &format!("{p}.self_attn.v_proj"), c.hidden_size, kv_dim, c.attention_bias)?,
+                o: Linear::load(w, &format!("{p}.self_attn.o_proj"), q_dim, c.hidden_size, c.attention_bias)?,
+                post_norm: RmsNorm::load(w, &format!("{p}.post_attention_layernorm"), c.hidden_size, c.rms_norm_eps, RmsNormKind::Scale)?,
+                mlp: GatedMlp::load(w, &format!("{p}.mlp"), c.hidden_size, c.intermediate_size, c.mlp_bias, c.activation)?,
+            });
+        }
+        let norm = RmsNorm::load(w, &format!("{prefix}norm"), c.hidden_size, c.rms_norm_eps, RmsNormKind::Scale)?;
+        let lm_head = if w.contains("lm_head.weight") {
+            Linear::load(w, "lm_head", c.hidden_size, c.vocab_size, false)?
+        } else {
+            Linear::from_weight(embed.clone(), None)
+        };
+        let inv_freq = inverse_frequencies(c.head_dim, c.rope_theta, c.rope_factor);
+        Ok(Llama { config, embed, layers, norm, lm_head, inv_freq, device: w.device().clone() })
+    }
+
+    /// The device the weights live on.
+    pub fn device(&self) -> &burn::tensor::Device {
+        &self.device
+    }
+
+    /// A fresh cache for one generation.
+    pub fn new_cache(&self) -> KvCache {
+        KvCache::new(self.layers.len())
+    }
+
+    /// Token embeddings `[1, len, hidden]`.
+    pub fn embed(&self, ids: &[u32]) -> Tensor<3> {
+        let device = &self.device;
+        let idx = Tensor::<1, Int>::from_data(TensorData::new(ids.iter().map(|&i| i as i64).collect(), [ids.len()]), device);
+        self.embed.clone().select(0, idx).unsqueeze()
+    }
+
+    /// Runs the decoder on `[1, len, hidden]` embeddings that continue `cache`, returning the
+    /// final-normed hidden states.
+    pub fn forward_hidden(&self, mut x: Tensor<3>, cache: &mut KvCache) -> Tensor<3> {
+        let start = cache.len();
+        let len = x.dims()[1];
+        let rope = RopeAngles::for_positions(&self.inv_freq, start, len, &x.device());
+        for (layer, layer_cache) in self.layers.iter().zip(cache.layers.iter_mut()) {
+            x = layer.forward(x, &rope, layer_cache, &self.config);
+        }
+        self.norm.forward(x)
+    }
+
+    /// Feeds one token; returns the next-token logits.
+    pub fn step(&self, token: u32, cache: &mut KvCache) -> Result<Vec<f32>> {
+        let hidden = self.forward_hidden(self.embed(&[token]), cache);
+        last_logits(self, hidden)
+    }
+
+    /// Logits `[rows, vocab]` of `[1, rows, hidden]` hidden states.
+    pub fn logits(&self, hidden: Tensor<3>) -> Tensor<2> {
+        let [_, rows, d] = hidden.dims();
+        self.lm_head.forward_2d(hidden.reshape([rows, d]))
+    }
+}
+
+/// Splits `[1, len, heads·d]` into `[1, heads, len, d]`.
+pub(crate) fn split_heads(x: Tensor<3>, heads: usize, head_dim: usize) -> Tensor<4> {
+    let [b, l, _] = x.dims();
+    x.reshape([b, l, heads, head_dim]).swap_dims(1, 2)
+}
+
+/// Joins `[1, heads, len, d]` into `[1, len, heads·d]`.
+pub(crate) fn merge_heads(x: Tensor<4>) -> Tensor<3> {
+    let [b, h, l, d] = x.dims();
+    x.swap_dims(1, 2).reshape([b, l, h * d])
+}
+
+impl Layer {
+    fn forward(&self, x: Tensor<3>, rope: &RopeAngles, cache: &mut LayerCache, c: &LlamaConfig) -> Tensor<3> {
+        let h = self.input_norm.forward(x.clone());
+        let q = rope.apply(split_heads(self.q.forward(h.clone()), c.num_heads, c.head_dim));
+        let k = rope.apply(split_heads(self.k.forward(h.clone()), c.num_kv_heads, c.head_dim));
+        let v = split_heads(self.v.forward(h), c.num_kv_heads, c.head_dim);
+        let (k, v) = cache.append(k, v);
+        let attn = attend(q, k, v, &AttentionMask::Causal, (c.head_dim as f64).powf(-0.5));
+        let x = x + self.o.forward(merge_heads(attn));
+        let mlp = self.mlp.forward(self.post_norm.forward(x.clone()));
+        x + mlp
+    }
+}
+
+/// Logits of the last row of `[1, len, hidden]` hidden states, as a vector.
+pub(crate) fn last_logits(model: &Llama, hidden: Tensor<3>) -> Result<Vec<f32>> {
+    let len = hidden.dims()[1];
+    let last = hidden.narrow(1, len - 1, 1);
+    to_vec(model.logits(last))
+}
+
+/// Copies a float tensor to the host.
+pub(crate) fn to_vec<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>> {
+    t.into_data().try_into_vec::<f32>().map_err(|e| crate::VlmError::Backend(format!("{e:?}")))
+}
+
+impl crate::generate::CausalModel for Llama {
+    type Input = Vec<u32>;
+    type State = KvCache;
+
+    fn prefill(&self, ids: &Vec<u32>) -> Result<(KvCache, Vec<f32>)> {
+        let mut cache = self.new_cache();
+        let hidden = self.forward_hidden(self.embed(ids), &mut cache);
+        Ok((cache, last_logits(self, hidden)?))
+    }
+
+    fn step(&self, token: u32, cache: &mut KvCache) -> Result<Vec<f32>> {
+        Llama::step(self, token, cache)
+    }
+
+    fn prompt_len(&self, ids: &Vec<u32>) -> usize {
+        ids.len()
+    }
+
+    fn context_len(&self) -> usize {
+        self.config.max_position_embeddings
+    }
+}

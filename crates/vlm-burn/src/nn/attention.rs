@@ -1,0 +1,77 @@
+//! Scaled dot-product attention with grouped key/value heads and the masks the families need.
+
+use burn::tensor::module::attention;
+use burn::tensor::ops::AttentionModuleOptions;
+use burn::tensor::{Bool, Device, Tensor, TensorData};
+
+/// Which keys each query may see. Query `i` of a call sits at absolute position `offset + i`;
+/// keys are the absolute positions `0..offset + len` (cache plus the new ones).
+#[derive(Debug, Clone)]
+pub enum AttentionMask {
+    /// Every query sees every key (vision encoders, one decode step without a window).
+    Full,
+    /// Query at `p` sees keys `≤ p`.
+    Causal,
+    /// Query at `p` sees keys `k` with `p − window < k ≤ p`.
+    SlidingCausal {
+        /// Window length in tokens.
+        window: usize,
+    },
+    /// An explicit mask `[1, 1, len_q, len_k]`, `true` = hidden.
+    Explicit(Tensor<4, Bool>),
+}
+
+impl AttentionMask {
+    /// Builds a `[1, 1, len_q, len_k]` hidden-mask from a visibility rule on absolute positions.
+    pub fn from_rule(
+        offset: usize,
+        len_q: usize,
+        len_k: usize,
+        device: &Device,
+        visible: impl Fn(usize, usize) -> bool,
+    ) -> Tensor<4, Bool> {
+        let data: Vec<bool> =
+            (0..len_q).flat_map(|i| (0..len_k).map(move |k| (i, k))).map(|(i, k)| !visible(offset + i, k)).collect();
+        Tensor::from_data(TensorData::new(data, [1, 1, len_q, len_k]), device)
+    }
+
+    fn tensor(&self, offset: usize, len_q: usize, len_k: usize, device: &Device) -> Option<Tensor<4, Bool>> {
+        match self {
+            AttentionMask::Full => None,
+            AttentionMask::Causal if len_q == 1 => None,
+            AttentionMask::Causal => Some(Self::from_rule(offset, len_q, len_k, device, |q, k| k <= q)),
+            AttentionMask::SlidingCausal { window } => {
+                let w = *window;
+                if len_q == 1 && len_k <= w {
+                    None
+                } else {
+                    Some(Self::from_rule(offset, len_q, len_k, device, move |q, k| k <= q && k + w > q))
+                }
+            }
+            AttentionMask::Explicit(m) => Some(m.clone()),
+        }
+    }
+}
+
+/// Repeats `[b, kv_heads, s, d]` to `[b, kv_heads·groups, s, d]` (head `h` uses kv head `h / groups`).
+pub fn repeat_kv(x: Tensor<4>, groups: usize) -> Tensor<4> {
+    if groups == 1 {
+        return x;
+    }
+    let [b, kv, s, d] = x.dims();
+    x.unsqueeze_dim::<5>(2).expand([b, kv, groups, s, d]).reshape([b, kv * groups, s, d])
+}
+
+/// `softmax(q kᵀ · scale + mask) v` for `q [b, heads, len_q, d]`, `k, v [b, kv_heads, len_k, d]`.
+pub fn attend(q: Tensor<4>, k: Tensor<4>, v: Tensor<4>, mask: &AttentionMask, scale: f64) -> Tensor<4> {
+    let [_, heads, len_q, _] = q.dims();
+    let [_, kv_heads, len_k, _] = k.dims();
+    let groups = heads / kv_heads;
+    let offset = len_k - len_q;
+    let mask = mask.tensor(offset, len_q, len_k, &q.device()).map(|m| {
+        let [_, _, a, b] = m.dims();
+        m.expand([q.dims()[0], heads, a, b])
+    });
+    let options = AttentionModuleOptions { scale: Some(scale), softcap: None, is_causal: false };
+    attention(q, repeat_kv(k, groups), repeat_kv(v, groups), mask, None, options)
+}

@@ -1,0 +1,71 @@
+//! RMSNorm (Llama/Qwen `w·x̂` and Gemma `(1+w)·x̂`) and LayerNorm, all computed in f32.
+
+use burn::tensor::Tensor;
+
+use crate::error::Result;
+use crate::loading::Weights;
+
+/// Which RMSNorm convention a checkpoint uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RmsNormKind {
+    /// `w · x / rms(x)` (Llama, Qwen).
+    Scale,
+    /// `(1 + w) · x / rms(x)`; checkpoints store `w` centred on 0 (Gemma).
+    OnePlusScale,
+}
+
+/// Root-mean-square normalisation over the last dimension.
+#[derive(Debug, Clone)]
+pub struct RmsNorm {
+    scale: Tensor<1>,
+    eps: f64,
+}
+
+impl RmsNorm {
+    /// Loads `{prefix}.weight` of length `dim`.
+    pub fn load(w: &Weights, prefix: &str, dim: usize, eps: f64, kind: RmsNormKind) -> Result<Self> {
+        let weight = w.tensor::<1>(&format!("{prefix}.weight"), [dim])?;
+        let scale = match kind {
+            RmsNormKind::Scale => weight,
+            RmsNormKind::OnePlusScale => weight.add_scalar(1.0),
+        };
+        Ok(RmsNorm { scale, eps })
+    }
+
+    /// Normalises the last dimension.
+    pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
+        let inv_rms = x.clone().powi_scalar(2).mean_dim(D - 1).add_scalar(self.eps).sqrt().recip();
+        let mut shape = [1usize; D];
+        shape[D - 1] = self.scale.dims()[0];
+        x * inv_rms * self.scale.clone().reshape(shape)
+    }
+}
+
+/// Layer normalisation (biased variance) over the last dimension.
+#[derive(Debug, Clone)]
+pub struct LayerNorm {
+    weight: Tensor<1>,
+    bias: Tensor<1>,
+    eps: f64,
+}
+
+impl LayerNorm {
+    /// Loads `{prefix}.weight` and `{prefix}.bias` of length `dim`.
+    pub fn load(w: &Weights, prefix: &str, dim: usize, eps: f64) -> Result<Self> {
+        Ok(LayerNorm {
+            weight: w.tensor::<1>(&format!("{prefix}.weight"), [dim])?,
+            bias: w.tensor::<1>(&format!("{prefix}.bias"), [dim])?,
+            eps,
+        })
+    }
+
+    /// Normalises the last dimension of `[batch, len, dim]`.
+    pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
+        let mean = x.clone().mean_dim(2);
+        let centred = x - mean;
+        let var = centred.clone().powi_scalar(2).mean_dim(2);
+        let dim = self.weight.dims()[0];
+        centred / var.add_scalar(self.eps).sqrt() * self.weight.clone().reshape([1, 1, dim])
+            + self.bias.clone().reshape([1, 1, dim])
+    }
+}
