@@ -32,14 +32,14 @@ impl KeyFrames {
             return Err(EpisodeError::NoFrames("the episode has no steps".into()));
         }
         let decode = |index: usize| episode.frame(index).map(|frame| jpeg_round_trip(&frame));
-        let indices = if candidates.len() <= select::K {
-            candidates
-        } else {
+        if candidates.len() <= select::K {
             let frames = candidates.iter().map(|&i| decode(i)).collect::<Result<Vec<_>, _>>()?;
-            let picked = select::kcenter_greedy(&embedder.embed(&frames), select::K);
-            picked.into_iter().map(|p| candidates[p]).collect()
-        };
-        let frames = indices.iter().map(|&i| decode(i)).collect::<Result<Vec<_>, _>>()?;
+            return Ok(Self { indices: candidates, frames });
+        }
+        let mut decoded = candidates.iter().map(|&i| decode(i)).collect::<Result<Vec<_>, _>>()?;
+        let picked = select::kcenter_greedy(&embedder.embed(&decoded), select::K);
+        let indices = picked.iter().map(|&p| candidates[p]).collect();
+        let frames = picked.iter().map(|&p| std::mem::take(&mut decoded[p])).collect();
         Ok(Self { indices, frames })
     }
 
