@@ -1,6 +1,6 @@
 //! Constraint overhead per decoded token: mask computation, logit masking and commit, replaying
-//! a real answer (the first teacher-corpus record when ../shared/data is present, else a
-//! built-in one) under each tokenizer found:
+//! an answer (the first teacher-corpus record when ../shared/data is present, else a PAL
+//! sample text) under each tokenizer found:
 //! * `$BT_CONSTRAIN_TOKENIZER` (any tokenizer.json),
 //! * `data/fixtures/smollm2/tokenizer.json` (SmolLM2, 49,152 tokens),
 //! * `data/fixtures/tiny_vlms/smolvlm2_tiny/tokenizer.json` (the tiny test model),
@@ -14,29 +14,28 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use std::path::{Path, PathBuf};
 use tokenizers::Tokenizer;
 
-const BUILT_IN: (&str, &str) = (
-    "scene_analysis:\n  target: \"green_bottle\"\n  destination: \"\"\n  expanded_instruction: \"Pick up the green bottle from the table in front of the robot\"\n  scene_context: \"Robot not holding anything; green bottle on table near front-center; table clear of obstacles.\"\n  expected_sequence: \"Move to the green bottle, grasp it securely, and lift it off the table.\"\nPlan:\n<root main_tree_to_execute=\"MainTree\">\n  <BehaviorTree ID=\"MainTree\">\n    <Sequence>\n      <!-- Navigate to green_bottle -->\n      <Action ID=\"NAVIGATE_TO\" obj=\"green_bottle\"/>\n      <!-- Grasp green_bottle -->\n      <Action ID=\"GRASP\" obj=\"green_bottle\"/>\n    </Sequence>\n  </BehaviorTree>\n</root>",
-    "NAVIGATE_TO GRASP",
-);
+#[path = "../tests/common/mod.rs"]
+mod common;
 
-/// The teacher corpus' answers with their allowed actions (the built-in one without the data);
-/// the first is replayed.
+/// The teacher corpus' answers with their allowed actions, or the PAL sample texts (with
+/// NAVIGATE_TO, GRASP and RELEASE allowed) without the data; the first is replayed.
 fn answers() -> Vec<(String, Vec<String>)> {
-    let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/teacher_corpus.jsonl");
-    let text = std::fs::read_to_string(corpus).unwrap_or_default();
-    let records = text.lines().filter_map(|line| {
-        let record: serde_json::Value = serde_json::from_str(line).ok()?;
-        let analysis = record["scene_analysis"].as_str()?.trim();
-        let xml = record["conformance_xml"].as_str()?.trim();
-        let actions = record["student_prompt"].as_str()?.split("Allowed Actions: [").nth(1)?.split(']').next()?;
-        let ids = actions.split(", ").map(|a| a.split('(').next().unwrap_or(a).to_owned()).collect();
-        Some((format!("{analysis}\nPlan:\n{xml}"), ids))
-    });
-    let mut found: Vec<_> = records.collect();
-    if found.is_empty() {
-        found.push((BUILT_IN.0.to_owned(), BUILT_IN.1.split(' ').map(String::from).collect()));
+    match common::teacher_corpus() {
+        Some(records) => records
+            .iter()
+            .map(|r| {
+                (common::assistant_text(r), common::allowed_actions(r["student_prompt"].as_str().unwrap_or_default()))
+            })
+            .collect(),
+        None => {
+            let actions = ["NAVIGATE_TO", "GRASP", "RELEASE"].map(String::from).to_vec();
+            common::sample_texts()
+                .into_iter()
+                .filter(|t| t.contains("\"NAVIGATE_TO\""))
+                .map(|t| (t, actions.clone()))
+                .collect()
+        }
     }
-    found
 }
 
 fn tokenizers() -> Vec<(String, PathBuf)> {
@@ -56,24 +55,14 @@ fn tokenizers() -> Vec<(String, PathBuf)> {
 /// SmolLM2's vocabulary size.
 const SMOLLM2_VOCAB: usize = 49_152;
 
-/// A byte-level tokenizer of exactly [`SMOLLM2_VOCAB`] tokens: BPE merges learnt from `texts`,
-/// then `Ġword`, `word` and `Ġ<number>` tokens until the size is reached.
+/// A byte-level tokenizer of exactly [`SMOLLM2_VOCAB`] tokens: BPE merges learnt from every
+/// eighth of `texts` (training on all takes minutes), then `Ġword`, `word` and `Ġ<number>`
+/// tokens until the size is reached.
 fn synthetic_tokenizer(texts: &[String]) -> Tokenizer {
-    use tokenizers::models::bpe::{BPE, BpeTrainerBuilder};
-    use tokenizers::pre_tokenizers::byte_level::ByteLevel;
-    let mut tokenizer = Tokenizer::new(BPE::default());
-    tokenizer.with_pre_tokenizer(Some(ByteLevel::new(false, true, true)));
-    tokenizer.with_decoder(Some(ByteLevel::default()));
-    let mut trainer: tokenizers::models::TrainerWrapper = BpeTrainerBuilder::new()
-        .vocab_size(SMOLLM2_VOCAB)
-        .show_progress(false)
-        .initial_alphabet(ByteLevel::alphabet().into_iter().collect())
-        .special_tokens(vec![tokenizers::AddedToken::from("<|endoftext|>", true)])
-        .build()
-        .into();
-    tokenizer.train(&mut trainer, texts.iter()).expect("training works");
+    let sample: Vec<String> = texts.iter().step_by(8).cloned().collect();
+    let trained = common::byte_level_tokenizer(&sample, SMOLLM2_VOCAB);
     let mut json: serde_json::Value =
-        serde_json::from_str(&tokenizer.to_string(false).expect("serialises")).expect("JSON");
+        serde_json::from_str(&trained.to_string(false).expect("serialises")).expect("JSON");
     let vocab = json["model"]["vocab"].as_object_mut().expect("a BPE vocabulary");
     let words =
         texts.iter().flat_map(|t| t.split(|c: char| !c.is_ascii_alphanumeric() && c != '_')).filter(|w| !w.is_empty());

@@ -28,13 +28,7 @@ fn adapter_answers_pass_exactly_when_their_objects_are_available() {
             prompt.lines().find_map(|l| l.strip_prefix("Available Objects: ")).unwrap().split(", ").collect();
         let mut spec = ConstraintSpec::new(common::allowed_actions(prompt));
         spec.objects = Some(ObjectList::new(objects.iter().copied(), true));
-        let listed = answer.split("obj=\"").skip(1).all(|rest| {
-            let used = &rest[..rest.find('"').unwrap()];
-            objects.iter().any(|o| {
-                used == *o
-                    || used.strip_prefix(o).and_then(|s| s.strip_prefix('_')).is_some_and(|n| n.parse::<u8>().is_ok())
-            })
-        });
+        let listed = common::objects_used(answer).iter().all(|o| common::is_listed(o, &objects));
         let mut constraint = factory.constraint(&spec).unwrap();
         let tokens = factory.vocabulary().tokenize(answer.trim_end());
         let ok = tokens.iter().all(|&t| constraint.commit(t).is_ok()) && constraint.is_accepting();

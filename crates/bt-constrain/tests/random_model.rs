@@ -63,21 +63,6 @@ fn generate(vocabulary: &Vocabulary, mut constraint: Option<TokenConstraint>, se
     (vocabulary.decode(&tokens), ended)
 }
 
-/// The obj values of `text`'s tree.
-fn objects_used(text: &str) -> Vec<&str> {
-    text.split("obj=\"").skip(1).map(|rest| &rest[..rest.find('"').unwrap()]).collect()
-}
-
-/// Listed, or a numbered instance of a listed name that is not numbered itself.
-fn listed(object: &str) -> bool {
-    let number = |s: &str| s.parse::<u8>().is_ok();
-    OBJECTS.iter().any(|listed| {
-        let numbered = listed.rsplit_once('_').is_some_and(|(_, n)| number(n));
-        object == *listed
-            || !numbered && object.strip_prefix(listed).and_then(|s| s.strip_prefix('_')).is_some_and(number)
-    })
-}
-
 #[test]
 fn masked_random_generations_are_all_valid_and_unmasked_ones_are_not() {
     let tokenizer = common::byte_level_tokenizer(&common::sample_texts(), 700);
@@ -112,7 +97,10 @@ fn masked_random_generations_are_all_valid_and_unmasked_ones_are_not() {
             report.diagnostics
         );
         assert!(bt_core::extract::extract_scene_analysis(&text).is_ok(), "seed {seed}: scene analysis\n{text}");
-        assert!(objects_used(&text).iter().all(|o| listed(o)), "seed {seed}: unlisted object\n{text}");
+        assert!(
+            common::objects_used(&text).iter().all(|o| common::is_listed(o, &OBJECTS)),
+            "seed {seed}: unlisted object\n{text}"
+        );
         valid_masked += 1;
         valid_unmasked += usize::from(judge(&generate(&vocabulary, None, seed).0));
     }

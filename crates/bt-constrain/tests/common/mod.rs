@@ -107,3 +107,19 @@ pub fn fixture_tokenizer() -> Option<Tokenizer> {
     }
     found
 }
+
+/// Whether `object` is one of `objects`, or a numbered instance (`name_N`, N < 256) of a listed
+/// name that is not numbered itself: the rule of [`bt_constrain::ObjectList`].
+pub fn is_listed(object: &str, objects: &[&str]) -> bool {
+    let number = |s: &str| s.parse::<u8>().is_ok();
+    objects.iter().any(|listed| {
+        let numbered = listed.rsplit_once('_').is_some_and(|(_, n)| number(n));
+        object == *listed
+            || !numbered && object.strip_prefix(listed).and_then(|s| s.strip_prefix('_')).is_some_and(number)
+    })
+}
+
+/// The `obj` values of a tree's text, in order.
+pub fn objects_used(text: &str) -> Vec<&str> {
+    text.split("obj=\"").skip(1).map(|rest| &rest[..rest.find('"').unwrap_or(rest.len())]).collect()
+}
