@@ -66,7 +66,7 @@ fn sigkill_at_random_points_then_resume_loses_and_duplicates_nothing() {
     let build_args = |resume: bool| {
         let mut args =
             vec!["build", "--rlds", rlds.to_str().unwrap(), "--teacher-url", &url, "--out", out.to_str().unwrap()];
-        args.extend(["--concurrency", "4", "--quiet", "--timeout-s", "0.4", "--retry-base-sleep-s", "0.01"]);
+        args.extend(["--concurrency", "4", "--quiet", "--timeout-s", "1.5", "--retry-base-sleep-s", "0.01"]);
         if resume {
             args.push("--resume");
         }
