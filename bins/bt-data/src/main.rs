@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use dataset_teacher::augment::lexical::LexicalConfig;
-use dataset_teacher::augment::run::{self, lexical_pass, structural_pass};
+use dataset_teacher::augment::run::{self, LexicalLog, lexical_pass, structural_pass};
 use dataset_teacher::augment::structural::StructuralConfig;
 use dataset_teacher::build::{BuildConfig, BuildOptions, ShardSpec};
 use dataset_teacher::rlds::synth;
@@ -43,6 +43,10 @@ enum Command {
         /// Run the structural pass first (needs the teacher).
         #[arg(long)]
         structural: bool,
+        /// Replay the lexical changes of a recorded log (the reference's augmentation_log.json)
+        /// instead of drawing them.
+        #[arg(long)]
+        replay_lexical: Option<PathBuf>,
         /// Teacher base URL, up to /v1 (structural pass).
         #[arg(long)]
         teacher_url: Option<String>,
@@ -162,7 +166,12 @@ fn load_config(path: Option<&PathBuf>, url: Option<String>, model: Option<String
     Ok(config)
 }
 
-fn augment(out: PathBuf, seed: u64, structural: Option<BuildConfig>) -> Result<String, String> {
+fn augment(
+    out: PathBuf,
+    seed: u64,
+    structural: Option<BuildConfig>,
+    replay: Option<PathBuf>,
+) -> Result<String, String> {
     let mut report = Vec::new();
     if let Some(config) = structural {
         let client = ChatClient::new(config.teacher).map_err(|e| e.to_string())?;
@@ -176,13 +185,34 @@ fn augment(out: PathBuf, seed: u64, structural: Option<BuildConfig>) -> Result<S
         ));
     }
     let lexical = LexicalConfig::embedded();
+    let log = match &replay {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            Some(serde_json::from_str::<LexicalLog>(&text).map_err(|e| format!("{}: {e}", path.display()))?)
+        }
+        None => None,
+    };
     for (input, output) in
         [(dataset_teacher::build::run::EPISODES, run::EPISODES_LEXICAL), (AUGMENTED, AUGMENTED_LEXICAL)]
     {
         if input == AUGMENTED && !out.join(format!("{AUGMENTED}.manifest.jsonl")).exists() {
             continue;
         }
-        let summary = lexical_pass(&out, input, output, seed, &lexical).map_err(|e| e.to_string())?;
+        let summary = match &log {
+            Some(log) => {
+                // The log keeps the base and the augmented runs apart by `source`.
+                let augmented = input == AUGMENTED;
+                let episodes = log
+                    .episodes
+                    .iter()
+                    .filter(|e| (e.source.as_deref() == Some("augmented")) == augmented)
+                    .cloned()
+                    .collect();
+                run::lexical_replay(&out, input, output, &LexicalLog { episodes }, &lexical)
+            }
+            None => lexical_pass(&out, input, output, seed, &lexical),
+        }
+        .map_err(|e| e.to_string())?;
         report.push(format!(
             "lexical {output}: {} records, {} transformed, {} changed; changes by type: {:?}",
             summary.records, summary.transformed, summary.changed, summary.by_type
@@ -223,10 +253,10 @@ fn run(command: Command) -> Result<String, String> {
         Command::Stats { dir } => {
             dataset_teacher::stats::Stats::of_dir(&dir).map(|s| s.to_string()).map_err(|e| e.to_string())
         }
-        Command::Augment { out, seed, structural, teacher_url, teacher_model, config } => {
+        Command::Augment { out, seed, structural, replay_lexical, teacher_url, teacher_model, config } => {
             let structural =
                 if structural { Some(load_config(config.as_ref(), teacher_url, teacher_model)?) } else { None };
-            augment(out, seed, structural)
+            augment(out, seed, structural, replay_lexical)
         }
         Command::Split { out, lexical } => {
             let variant = if lexical { Variant::Lexical } else { Variant::Plain };

@@ -363,6 +363,52 @@ mod tests {
     }
 
     #[test]
+    fn a_recorded_log_replays_onto_the_built_records() {
+        use crate::augment::run::{LexicalLog, lexical_replay};
+        use crate::build::store::{Store, committed};
+        let dir = tempfile::tempdir().unwrap();
+        let dataset = "asu_table_top_converted_externally_to_rlds_0.1.0";
+        let mut store = Store::open(dir.path(), "episodes", false).unwrap();
+        for episode in ["episode_010", "episode_011", "episode_012"] {
+            let record = crate::records::EpisodeRecord {
+                key: format!("{dataset}/{episode}"),
+                dataset: dataset.into(),
+                episode: episode.into(),
+                split: "train".into(),
+                source: crate::records::Source::Base,
+                instruction: "put down glass bottle".into(),
+                student_prompt: "Instruction: put down glass bottle\nAllowed Actions: [PLACE_ON_TOP(obj), GRASP(obj), NAVIGATE_TO(obj)]\n".into(),
+                scene_analysis: "scene_analysis:".into(),
+                architect_xml: BASE.into(),
+                conformance_xml: BASE.into(),
+                student_image: String::new(),
+                teacher_image: String::new(),
+                frame_indices: vec![],
+                rejected: vec![],
+                usage: Default::default(),
+                augmentation: None,
+            };
+            store.append(&record.key.clone(), &record).unwrap();
+        }
+        let log: LexicalLog = serde_json::from_value(serde_json::json!({
+            "metadata": {"source_dataset": "dataset_agentic", "mode": "full", "seed": 42},
+            "episodes": [
+                {"dataset_id": dataset, "episode_id": "episode_010", "source": "base", "preserved": false,
+                 "transformations": serde_json::to_value(logged_changes()).unwrap()},
+                {"dataset_id": dataset, "episode_id": "episode_011", "source": "base", "preserved": true, "transformations": []},
+            ],
+        }))
+        .unwrap();
+        let summary =
+            lexical_replay(dir.path(), "episodes", "episodes_lexical", &log, &LexicalConfig::embedded()).unwrap();
+        assert_eq!((summary.records, summary.transformed, summary.changed), (3, 1, 1));
+        let records: Vec<crate::records::EpisodeRecord> = committed(dir.path(), "episodes_lexical").unwrap();
+        assert_eq!(records[0].conformance_xml, LEXICAL);
+        assert!(records[0].student_prompt.contains("PLACE_ON_TOP(obj, surface)"));
+        assert_eq!((records[1].conformance_xml.as_str(), records[2].conformance_xml.as_str()), (BASE, BASE));
+    }
+
+    #[test]
     fn changes_that_do_not_fit_the_tree_are_errors() {
         let config = LexicalConfig::embedded();
         let mut wrong = logged_changes();

@@ -2,8 +2,8 @@
 //! lexical.
 
 use super::lexical::{
-    LexicalConfig, LexicalError, TransformType, allowed_actions, apply, draw_changes, rebuild_prompt, rng_for,
-    transformed_episodes,
+    LexicalChange, LexicalConfig, LexicalError, TransformType, allowed_actions, apply, draw_changes, rebuild_prompt,
+    rng_for, transformed_episodes,
 };
 use super::structural::{StructuralConfig, TextTeacher, actions_of, augment_record, select_decorator, select_episodes};
 use crate::build::run::{EPISODES, FailureRecord};
@@ -12,7 +12,8 @@ use crate::records::EpisodeRecord;
 use crate::split::AUGMENTED;
 use crate::teacher::Usage;
 use rand::SeedableRng;
-use std::collections::BTreeMap;
+use serde::Deserialize;
+use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 /// File stem of the lexical variant of the base records.
@@ -69,15 +70,6 @@ pub fn lexical_pass(
     config: &LexicalConfig,
 ) -> Result<LexicalSummary, AugmentError> {
     let records: Vec<EpisodeRecord> = committed(out, input)?;
-    for suffix in ["jsonl", "manifest.jsonl"] {
-        let path = out.join(format!("{output}.{suffix}"));
-        if let Err(source) = std::fs::remove_file(&path)
-            && source.kind() != std::io::ErrorKind::NotFound
-        {
-            return Err(AugmentError::Io { path: path.display().to_string(), source });
-        }
-    }
-    let mut store = Store::open(out, output, false)?;
     let mut per_dataset: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
     for (i, record) in records.iter().enumerate() {
         per_dataset.entry(&record.dataset).or_default().push(i);
@@ -89,14 +81,80 @@ pub fn lexical_pass(
             transformed[position] = flag;
         }
     }
+    write_lexical(out, &records, output, config, |index, record| {
+        if !transformed[index] {
+            return Ok(None);
+        }
+        draw_changes(&record.conformance_xml, config, &mut rng_for(seed, &record.key)).map(Some)
+    })
+}
+
+/// The reference's `augmentation_log.json`: per episode, its logged transformations.
+#[derive(Debug, Clone, Deserialize)]
+pub struct LexicalLog {
+    /// The logged episodes.
+    pub episodes: Vec<LoggedEpisode>,
+}
+
+/// One episode of the log.
+#[derive(Debug, Clone, Deserialize)]
+pub struct LoggedEpisode {
+    /// Dataset id.
+    pub dataset_id: String,
+    /// Episode id.
+    pub episode_id: String,
+    /// `base` or `augmented`.
+    #[serde(default)]
+    pub source: Option<String>,
+    /// Whether the episode was left alone.
+    #[serde(default)]
+    pub preserved: bool,
+    /// The changes.
+    #[serde(default)]
+    pub transformations: Vec<LexicalChange>,
+}
+
+/// Like [`lexical_pass`], but the changes are those a recorded log gives for each record
+/// (records it does not name, or names as preserved, stay unchanged).
+pub fn lexical_replay(
+    out: &Path,
+    input: &str,
+    output: &str,
+    log: &LexicalLog,
+    config: &LexicalConfig,
+) -> Result<LexicalSummary, AugmentError> {
+    let records: Vec<EpisodeRecord> = committed(out, input)?;
+    let by_key: HashMap<String, &LoggedEpisode> =
+        log.episodes.iter().map(|e| (format!("{}/{}", e.dataset_id, e.episode_id), e)).collect();
+    write_lexical(out, &records, output, config, |_, record| {
+        Ok(by_key.get(&record.key).filter(|e| !e.preserved).map(|e| e.transformations.clone()))
+    })
+}
+
+/// Writes every record to a fresh `<out>/<output>.jsonl`, applying the changes `changes_of`
+/// gives (`None`: not transformed).
+fn write_lexical(
+    out: &Path,
+    records: &[EpisodeRecord],
+    output: &str,
+    config: &LexicalConfig,
+    mut changes_of: impl FnMut(usize, &EpisodeRecord) -> Result<Option<Vec<LexicalChange>>, LexicalError>,
+) -> Result<LexicalSummary, AugmentError> {
+    for suffix in ["jsonl", "manifest.jsonl"] {
+        let path = out.join(format!("{output}.{suffix}"));
+        if let Err(source) = std::fs::remove_file(&path)
+            && source.kind() != std::io::ErrorKind::NotFound
+        {
+            return Err(AugmentError::Io { path: path.display().to_string(), source });
+        }
+    }
+    let mut store = Store::open(out, output, false)?;
     let mut summary = LexicalSummary { records: records.len(), ..LexicalSummary::default() };
-    for (record, transform) in records.iter().zip(transformed) {
+    for (index, record) in records.iter().enumerate() {
+        let error = |source| AugmentError::Lexical { key: record.key.clone(), source };
         let mut out_record = record.clone();
-        if transform {
+        if let Some(changes) = changes_of(index, record).map_err(error)? {
             summary.transformed += 1;
-            let error = |source| AugmentError::Lexical { key: record.key.clone(), source };
-            let changes =
-                draw_changes(&record.conformance_xml, config, &mut rng_for(seed, &record.key)).map_err(error)?;
             if !changes.is_empty() {
                 summary.changed += 1;
                 for change in &changes {
