@@ -17,22 +17,23 @@ use tokenizers::Tokenizer;
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-/// The teacher corpus' answers with their allowed actions, or the PAL sample texts (with
-/// NAVIGATE_TO, GRASP and RELEASE allowed) without the data; the first is replayed.
-fn answers() -> Vec<(String, Vec<String>)> {
+/// The teacher corpus' answers with their specs, or the PAL sample texts (with NAVIGATE_TO,
+/// GRASP and RELEASE allowed) without the data; the first is replayed.
+fn answers() -> Vec<(String, ConstraintSpec)> {
     match common::teacher_corpus() {
         Some(records) => records
             .iter()
             .map(|r| {
-                (common::assistant_text(r), common::allowed_actions(r["student_prompt"].as_str().unwrap_or_default()))
+                let spec = ConstraintSpec::from_prompt(r["student_prompt"].as_str().unwrap_or_default());
+                (common::assistant_text(r), spec.expect("corpus prompts list their actions"))
             })
             .collect(),
         None => {
-            let actions = ["NAVIGATE_TO", "GRASP", "RELEASE"].map(String::from).to_vec();
+            let spec = ConstraintSpec::new(["NAVIGATE_TO", "GRASP", "RELEASE"]);
             common::sample_texts()
                 .into_iter()
                 .filter(|t| t.contains("\"NAVIGATE_TO\""))
-                .map(|t| (t, actions.clone()))
+                .map(|t| (t, spec.clone()))
                 .collect()
         }
     }
@@ -82,8 +83,7 @@ fn synthetic_tokenizer(texts: &[String]) -> Tokenizer {
 fn per_token(c: &mut Criterion) {
     let answers = answers();
     let texts: Vec<String> = answers.iter().map(|(text, _)| text.clone()).collect();
-    let (text, actions) = answers.into_iter().next().expect("at least the built-in answer");
-    let spec = ConstraintSpec::new(actions);
+    let (text, spec) = answers.into_iter().next().expect("at least one answer");
     let synthetic = synthetic_tokenizer(&texts);
     let loaded = tokenizers()
         .into_iter()

@@ -33,6 +33,7 @@
 mod constraint;
 mod error;
 pub mod grammar;
+mod prompt;
 mod spec;
 mod vocab;
 

@@ -3,7 +3,7 @@
 
 mod common;
 
-use bt_constrain::{ConstraintFactory, ConstraintSpec, ObjectList, Vocabulary};
+use bt_constrain::{ConstraintFactory, ConstraintSpec, Vocabulary};
 use bt_core::Registry;
 
 #[test]
@@ -24,10 +24,10 @@ fn adapter_answers_pass_exactly_when_their_objects_are_available() {
     let factory = ConstraintFactory::new(Vocabulary::new(&tokenizer, &[0], None).unwrap(), Registry::pal_v1()).unwrap();
     let (mut accepted, mut refused) = (0, 0);
     for (prompt, answer) in &answers {
-        let objects: Vec<&str> =
-            prompt.lines().find_map(|l| l.strip_prefix("Available Objects: ")).unwrap().split(", ").collect();
-        let mut spec = ConstraintSpec::new(common::allowed_actions(prompt));
-        spec.objects = Some(ObjectList::new(objects.iter().copied(), true));
+        let spec = ConstraintSpec::from_prompt(prompt).unwrap();
+        let available = spec.objects.as_ref().expect("benchmark prompts list objects");
+        assert!(available.numbered_instances, "the prompts ask for numbered suffixes");
+        let objects: Vec<&str> = available.names.iter().map(String::as_str).collect();
         let listed = common::objects_used(answer).iter().all(|o| common::is_listed(o, &objects));
         let mut constraint = factory.constraint(&spec).unwrap();
         let tokens = factory.vocabulary().tokenize(answer.trim_end());

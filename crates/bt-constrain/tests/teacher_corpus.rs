@@ -37,7 +37,7 @@ fn check_corpus(records: &[serde_json::Value], tokenizer: &Tokenizer, every: usi
     let mut failures = Vec::new();
     let mut checked = 0;
     for (i, record) in records.iter().enumerate().filter(|(i, _)| i % every == 0) {
-        let spec = ConstraintSpec::new(common::allowed_actions(record["student_prompt"].as_str().unwrap()));
+        let spec = ConstraintSpec::from_prompt(record["student_prompt"].as_str().unwrap()).unwrap();
         let mut constraint = factory.constraint(&spec).expect("a valid spec");
         if let Err(e) = accept(&mut constraint, factory.vocabulary(), &common::assistant_text(record)) {
             failures.push(format!("record {i} ({}): {e}", record["episode"]));

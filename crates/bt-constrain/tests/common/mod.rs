@@ -35,12 +35,6 @@ pub fn assistant_text(record: &Value) -> String {
     format!("{analysis}\nPlan:\n{xml}")
 }
 
-/// The IDs of a prompt's `Allowed Actions: [A(obj), B()]` line.
-pub fn allowed_actions(prompt: &str) -> Vec<String> {
-    let line = prompt.lines().find_map(|l| l.strip_prefix("Allowed Actions: [")).expect("an Allowed Actions line");
-    line.trim_end_matches(']').split("), ").map(|item| item.split('(').next().unwrap().trim().to_owned()).collect()
-}
-
 /// Texts in the output format naming every PAL v1 primitive, to train test tokenizers on.
 pub fn sample_texts() -> Vec<String> {
     let pal = PrimitiveLibrary::pal_v1();
