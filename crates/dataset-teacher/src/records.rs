@@ -74,16 +74,19 @@ pub fn signature(library: &PrimitiveLibrary, id: &str) -> String {
     format!("{id}({params})")
 }
 
+/// Every Action ID occurrence of a tree (`<Action ID="…"`), in document order.
+pub fn action_occurrences(xml: &str) -> Vec<String> {
+    xml.match_indices("<Action ")
+        .filter_map(|(i, _)| xml[i..].split("ID=\"").nth(1).and_then(|v| v.split('"').next()).map(str::to_owned))
+        .collect()
+}
+
 /// The distinct Action IDs of a tree in document order.
 pub fn action_ids(xml: &str) -> Vec<String> {
     let mut ids: Vec<String> = Vec::new();
-    let mut rest = xml;
-    while let Some(i) = rest.find("<Action ") {
-        rest = &rest[i + 8..];
-        if let Some(id) = rest.split("ID=\"").nth(1).and_then(|v| v.split('"').next())
-            && !ids.iter().any(|x| x == id)
-        {
-            ids.push(id.to_owned());
+    for id in action_occurrences(xml) {
+        if !ids.contains(&id) {
+            ids.push(id);
         }
     }
     ids

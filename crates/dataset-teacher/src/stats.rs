@@ -4,7 +4,7 @@
 use crate::augment::run::EPISODES_LEXICAL;
 use crate::build::run::{EPISODES, FAILURES, FailureRecord};
 use crate::build::store::{StoreError, committed};
-use crate::records::{EpisodeRecord, action_ids};
+use crate::records::{EpisodeRecord, action_ids, action_occurrences};
 use crate::split::AUGMENTED;
 use crate::teacher::Usage;
 use std::collections::BTreeMap;
@@ -43,13 +43,6 @@ pub struct Stats {
     pub architect_rejections: usize,
     /// Teacher usage over the records.
     pub usage: Usage,
-}
-
-/// Every Action ID occurrence of a tree, in document order.
-fn action_occurrences(xml: &str) -> Vec<String> {
-    xml.match_indices("<Action ")
-        .filter_map(|(i, _)| xml[i..].split("ID=\"").nth(1).and_then(|v| v.split('"').next()).map(str::to_owned))
-        .collect()
 }
 
 impl Stats {
