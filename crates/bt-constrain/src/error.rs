@@ -39,6 +39,14 @@ pub enum ConstrainError {
         /// Why not.
         reason: String,
     },
+    /// A subtree name cannot be used.
+    #[error("subtree name {name:?} is invalid: {reason}")]
+    InvalidSubtree {
+        /// The name as given.
+        name: String,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
     /// A structural limit is zero.
     #[error("structure limit '{0}' must be at least 1")]
     ZeroLimit(&'static str),

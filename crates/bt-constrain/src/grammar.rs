@@ -96,65 +96,85 @@ fn root_opens(format: TreeFormat) -> Vec<String> {
 
 fn tree(g: &mut String, spec: &ConstraintSpec, registry: &Registry) {
     let opens: Vec<String> = root_opens(spec.tree_format).iter().map(|o| quote(o)).collect();
-    g.push_str("tree: ROOT_OPEN gap? main_tree gap? ROOT_CLOSE\n");
+    let subtrees = &spec.structure.subtrees;
+    let definitions: String = (0..subtrees.len()).map(|i| format!(" gap? subtree_{i}")).collect();
+    writeln!(g, "tree: ROOT_OPEN gap? main_tree{definitions} gap? ROOT_CLOSE").unwrap();
     writeln!(g, "ROOT_OPEN: {}", opens.join(" | ")).unwrap();
     g.push_str("ROOT_CLOSE: /<\\/root>\\n?/\n");
-    writeln!(
-        g,
-        "main_tree: {} gap? control_1 gap? \"</BehaviorTree>\"",
-        quote(&format!("<BehaviorTree ID=\"{MAIN_TREE}\">"))
-    )
-    .unwrap();
+    let main = quote(&format!("<BehaviorTree ID=\"{MAIN_TREE}\">"));
+    writeln!(g, "main_tree: {main} gap? control_1 gap? \"</BehaviorTree>\"").unwrap();
     g.push_str("gap: WS | WS? COMMENT WS? | WS? COMMENT WS? COMMENT WS?\n");
     g.push_str("WS: /[ \\t\\r\\n]{1,48}/\n");
     writeln!(g, "COMMENT: /<!--(?:{COMMENT_CHAR}|-{COMMENT_CHAR}){{0,{MAX_COMMENT}}}-->/").unwrap();
-    nodes(g, spec, registry);
+    if subtrees.is_empty() {
+        nodes(g, spec, "", "leaf");
+    } else {
+        // The main tree may reference every listed subtree; their definitions may not, so no
+        // tree can recurse.
+        nodes(g, spec, "", "leaf | SUBTREE");
+        nodes(g, spec, "_def", "leaf");
+        let refs: Vec<String> = subtrees.iter().map(|id| quote(&format!("<SubTree ID=\"{id}\""))).collect();
+        writeln!(g, "SUBTREE: ({}) SELF_CLOSE", refs.join(" | ")).unwrap();
+        for (i, id) in subtrees.iter().enumerate() {
+            let open = quote(&format!("<BehaviorTree ID=\"{id}\">"));
+            writeln!(g, "subtree_{i}: {open} gap? control_1_def gap? \"</BehaviorTree>\"").unwrap();
+        }
+    }
+    decorator_terminals(g, spec, registry);
     leaves(g, spec, registry);
 }
 
-/// Rules by nesting level: `control_c` is a control at depth `c`; `node_l` is a child of a
-/// depth `l - 1` control, `deco_l_k` the `k`-th decorator around such a child.
-fn nodes(g: &mut String, spec: &ConstraintSpec, registry: &Registry) {
+/// Rules by nesting level, named with `family`: `control_c` is a control at depth `c`;
+/// `node_l` is a child of a depth `l - 1` control, `deco_l_k` the `k`-th decorator around such a
+/// child; `leaf` is what a node may be besides those.
+fn nodes(g: &mut String, spec: &ConstraintSpec, family: &str, leaf: &str) {
     let structure = &spec.structure;
     let depth = structure.max_depth;
     for c in 1..=depth {
         let tags: Vec<String> = structure
             .controls
             .iter()
-            .map(|id| format!("{} children_{c} {}", quote(&format!("<{id}>")), quote(&format!("</{id}>"))))
+            .map(|id| format!("{} children_{c}{family} {}", quote(&format!("<{id}>")), quote(&format!("</{id}>"))))
             .collect();
-        writeln!(g, "control_{c}: {}", tags.join(" | ")).unwrap();
+        writeln!(g, "control_{c}{family}: {}", tags.join(" | ")).unwrap();
         let max = if c == 1 { structure.max_children } else { structure.max_nested_children };
-        writeln!(g, "children_{c}: child_{c}{{1,{max}}} gap?").unwrap();
-        writeln!(g, "child_{c}: gap? node_{}", c + 1).unwrap();
+        writeln!(g, "children_{c}{family}: child_{c}{family}{{1,{max}}} gap?").unwrap();
+        writeln!(g, "child_{c}{family}: gap? node_{}{family}", c + 1).unwrap();
     }
-    let decorated = !structure.decorators.is_empty() && structure.max_decorators > 0;
     for l in 2..=depth + 1 {
-        let item = if l <= depth { format!("leaf | control_{l}") } else { "leaf".into() };
-        writeln!(g, "item_{l}: {item}").unwrap();
-        if !decorated {
-            writeln!(g, "node_{l}: item_{l}").unwrap();
+        let item = if l <= depth { format!("{leaf} | control_{l}{family}") } else { leaf.to_owned() };
+        writeln!(g, "item_{l}{family}: {item}").unwrap();
+        if !decorated(spec) {
+            writeln!(g, "node_{l}{family}: item_{l}{family}").unwrap();
             continue;
         }
-        writeln!(g, "node_{l}: item_{l} | deco_{l}_1").unwrap();
+        writeln!(g, "node_{l}{family}: item_{l}{family} | deco_{l}_1{family}").unwrap();
         for k in 1..=structure.max_decorators {
             let inner = if k < structure.max_decorators {
-                format!("(item_{l} | deco_{l}_{})", k + 1)
+                format!("(item_{l}{family} | deco_{l}_{}{family})", k + 1)
             } else {
-                format!("item_{l}")
+                format!("item_{l}{family}")
             };
             let wraps: Vec<String> = (0..structure.decorators.len())
                 .map(|i| format!("DECORATOR_{i}_OPEN gap? {inner} gap? DECORATOR_{i}_CLOSE"))
                 .collect();
-            writeln!(g, "deco_{l}_{k}: {}", wraps.join(" | ")).unwrap();
+            writeln!(g, "deco_{l}_{k}{family}: {}", wraps.join(" | ")).unwrap();
         }
     }
-    if decorated {
-        for (i, id) in structure.decorators.iter().enumerate() {
-            let manifest = registry.get(id).expect("checked: the decorator is registered");
-            writeln!(g, "DECORATOR_{i}_OPEN: {} {}\">\"", quote(&format!("<{id}")), attributes(manifest)).unwrap();
-            writeln!(g, "DECORATOR_{i}_CLOSE: {}", quote(&format!("</{id}>"))).unwrap();
-        }
+}
+
+fn decorated(spec: &ConstraintSpec) -> bool {
+    !spec.structure.decorators.is_empty() && spec.structure.max_decorators > 0
+}
+
+fn decorator_terminals(g: &mut String, spec: &ConstraintSpec, registry: &Registry) {
+    if !decorated(spec) {
+        return;
+    }
+    for (i, id) in spec.structure.decorators.iter().enumerate() {
+        let manifest = registry.get(id).expect("checked: the decorator is registered");
+        writeln!(g, "DECORATOR_{i}_OPEN: {} {}\">\"", quote(&format!("<{id}")), attributes(manifest)).unwrap();
+        writeln!(g, "DECORATOR_{i}_CLOSE: {}", quote(&format!("</{id}>"))).unwrap();
     }
 }
 

@@ -63,6 +63,10 @@ pub struct Structure {
     pub max_nested_children: usize,
     /// Decorators wrapped around one node.
     pub max_decorators: usize,
+    /// Names of subtrees: the main tree may use `<SubTree ID="name"/>` for each, and every one
+    /// is defined, in this order, after it (a grammar cannot match a reference to a free
+    /// name, so the names are the caller's). Empty: no subtrees.
+    pub subtrees: Vec<String>,
 }
 
 impl Structure {
@@ -83,6 +87,7 @@ impl Default for Structure {
             max_children: 32,
             max_nested_children: 6,
             max_decorators: 3,
+            subtrees: Vec::new(),
         }
     }
 }
@@ -184,6 +189,25 @@ impl Structure {
         for id in &self.decorators {
             check_builtin(registry, id, NodeKind::Decorator)?;
         }
+        for (i, name) in self.subtrees.iter().enumerate() {
+            check_subtree_name(registry, name, &self.subtrees[..i])?;
+        }
+        Ok(())
+    }
+}
+
+/// A subtree name is an identifier that no node type and no earlier subtree has.
+fn check_subtree_name(registry: &Registry, name: &str, earlier: &[String]) -> Result<()> {
+    let invalid = |reason| Err(ConstrainError::InvalidSubtree { name: name.to_owned(), reason });
+    let identifier = name.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    if !identifier {
+        invalid("a subtree name is a letter followed by letters, digits and '_'")
+    } else if name == "MainTree" || earlier.iter().any(|e| e == name) {
+        invalid("the name is already a tree of the document")
+    } else if registry.contains(name) {
+        invalid("the name is a registered node type")
+    } else {
         Ok(())
     }
 }

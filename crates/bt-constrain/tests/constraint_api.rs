@@ -186,3 +186,33 @@ fn generations_can_run_on_other_threads_than_the_factory() {
     });
     assert!(handle.join().unwrap());
 }
+
+#[test]
+fn listed_subtrees_are_referenced_from_the_main_tree_and_defined_after_it() {
+    let mut spec = spec();
+    spec.structure.subtrees = vec!["ApproachTable".into()];
+    assert!(feed(&mut start(&spec), &format!("{ANALYSIS}{ROOT}<SubTree ID=\"Other\"")).is_err());
+    let main_end = END.trim_end_matches("\n</root>");
+    let main = format!(
+        "{ANALYSIS}{ROOT}<!-- Execute subtree ApproachTable -->\n      <SubTree ID=\"ApproachTable\" />{main_end}"
+    );
+    let mut c = start(&spec);
+    feed(&mut c, &main).unwrap();
+    assert!(feed(&mut start(&spec), &format!("{main}\n</root>")).is_err(), "the listed subtree must be defined");
+    let definition =
+        "\n  <BehaviorTree ID=\"ApproachTable\">\n    <Sequence>\n      <Action ID=\"NAVIGATE_TO\" obj=\"table\" />";
+    feed(&mut c, definition).unwrap();
+    assert!(
+        feed(&mut start(&spec), &format!("{main}{definition}<SubTree")).is_err(),
+        "definitions reference no subtree"
+    );
+    let tail = factory().vocabulary().decode(&c.finish().unwrap());
+    let text = format!("{main}{definition}{tail}");
+    let report = Validator::new(Registry::pal_v1(), Options::default()).validate_model_output(&text);
+    assert!(report.xml_valid && report.btcpp_valid && report.conformant, "{text}\n{:?}", report.diagnostics);
+    for name in ["MainTree", "Sequence", "2nd", "approach table"] {
+        spec.structure.subtrees = vec![name.into()];
+        let err = spec.check(&Registry::pal_v1()).unwrap_err();
+        assert!(matches!(err, ConstrainError::InvalidSubtree { .. }), "{name}: {err}");
+    }
+}

@@ -79,6 +79,9 @@ fn masked_random_generations_are_all_valid_and_unmasked_ones_are_not() {
         let mut spec = ConstraintSpec::new(actions.iter().cloned());
         spec.allowed_conditions = conditions.iter().cloned().collect();
         spec.objects = Some(ObjectList::new(OBJECTS, true));
+        if seed % 3 == 0 {
+            spec.structure.subtrees = vec!["ApproachTable".into()];
+        }
         let validator = Validator::new(
             Registry::pal_v1(),
             Options { allowed_actions: Some(actions.clone()), allowed_conditions: Some(conditions.clone()) },
