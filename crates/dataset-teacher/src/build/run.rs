@@ -185,7 +185,7 @@ struct Shared {
 
 enum Outcome {
     Done { rejected: usize, usage: Usage },
-    Failed { rejected: usize, usage: Usage },
+    Failed { rejected: usize, usage: Usage, failure: FailureRecord },
 }
 
 async fn process(shared: Arc<Shared>, episode: PlannedEpisode) -> Result<Outcome, BuildError> {
@@ -201,8 +201,8 @@ async fn process(shared: Arc<Shared>, episode: PlannedEpisode) -> Result<Outcome
     let (sheet, frame_indices) = match prepared {
         Ok(prepared) => prepared,
         Err(reason) => {
-            log_failure(&shared, FailureRecord { key, stage: "read".into(), reasons: vec![reason] })?;
-            return Ok(Outcome::Failed { rejected: 0, usage: Usage::default() });
+            let failure = log_failure(&shared, FailureRecord { key, stage: "read".into(), reasons: vec![reason] })?;
+            return Ok(Outcome::Failed { rejected: 0, usage: Usage::default(), failure });
         }
     };
     match shared.teacher.annotate(&episode.instruction, &sheet).await {
@@ -243,19 +243,22 @@ async fn process(shared: Arc<Shared>, episode: PlannedEpisode) -> Result<Outcome
                 Stage::Architect => "architect",
             };
             let rejected = if failure.stage == Stage::Architect { failure.reasons.len() } else { 0 };
-            log_failure(&shared, FailureRecord { key, stage: stage.into(), reasons: failure.reasons })?;
-            Ok(Outcome::Failed { rejected, usage: failure.usage })
+            let usage = failure.usage;
+            let failure = log_failure(&shared, FailureRecord { key, stage: stage.into(), reasons: failure.reasons })?;
+            Ok(Outcome::Failed { rejected, usage, failure })
         }
     }
 }
 
-fn log_failure(shared: &Shared, failure: FailureRecord) -> Result<(), BuildError> {
+/// Appends `failure` to the failure log and hands it back.
+fn log_failure(shared: &Shared, failure: FailureRecord) -> Result<FailureRecord, BuildError> {
     use std::io::Write;
     tracing::warn!(key = failure.key, stage = failure.stage, "episode failed: {}", failure.reasons.join("; "));
     let mut line = serde_json::to_string(&failure).expect("failures serialize");
     line.push('\n');
     let mut file = shared.failures.lock().expect("failure log lock");
-    file.write_all(line.as_bytes()).map_err(|e| file_error(&shared.out.join("failures.jsonl"), e))
+    file.write_all(line.as_bytes()).map_err(|e| file_error(&shared.out.join("failures.jsonl"), e))?;
+    Ok(failure)
 }
 
 /// Runs a build with the default (weights-free) frame embedding.
@@ -333,8 +336,10 @@ fn tally(summary: &mut BuildSummary, outcome: Outcome, bar: &indicatif::Progress
             summary.succeeded += 1;
             (rejected, usage)
         }
-        Outcome::Failed { rejected, usage } => {
+        Outcome::Failed { rejected, usage, failure } => {
             summary.failed += 1;
+            let last = failure.reasons.last().map_or("", String::as_str);
+            bar.println(format!("failed {} ({}): {last}", failure.key, failure.stage));
             (rejected, usage)
         }
     };
