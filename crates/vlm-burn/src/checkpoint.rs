@@ -14,10 +14,14 @@ use crate::generate::{generate, CausalModel, Generation, GenerationConfig, Logit
 use crate::loading::gguf::{GgufFile, GgufSource};
 use crate::loading::safetensors::SafetensorsSource;
 use crate::loading::Weights;
+use crate::models::gemma3::{Gemma3, Gemma3Config};
 use crate::models::llama::{Llama, LlamaConfig};
+use crate::models::qwen2_5_vl::{QwenPixels, QwenVl, QwenVlConfig, QwenVlInput};
 use crate::models::smolvlm::{SmolVlm, SmolVlmConfig};
 use crate::models::VlmInput;
+use crate::processing::gemma3_image::Gemma3ImageProcessor;
 use crate::processing::image::pixel_tensor;
+use crate::processing::qwen_image::QwenImageProcessor;
 use crate::processing::smolvlm_image::SmolVlmImageProcessor;
 use crate::processing::{ChatMessage, ChatTemplate, ContentPart, ContentStyle, TextTokenizer};
 
@@ -27,6 +31,10 @@ pub enum Network {
     Llama(Llama),
     /// SmolVLM2 / Idefics3 and its image processor.
     SmolVlm(SmolVlm, SmolVlmImageProcessor),
+    /// Gemma-3 with vision and its image processor.
+    Gemma3(Box<Gemma3>, Gemma3ImageProcessor),
+    /// Qwen2.5-VL and its image processor.
+    QwenVl(Box<QwenVl>, QwenImageProcessor),
 }
 
 /// A checkpoint ready to chat.
@@ -44,7 +52,7 @@ pub struct ChatModel {
 }
 
 /// Model types a `config.json` may name.
-pub const SUPPORTED_MODEL_TYPES: [&str; 3] = ["smolvlm", "idefics3", "llama"];
+pub const SUPPORTED_MODEL_TYPES: [&str; 5] = ["smolvlm", "idefics3", "gemma3", "qwen2_5_vl", "llama"];
 
 /// Per-generation settings of [`ChatModel::chat`].
 #[derive(Debug, Clone)]
@@ -91,6 +99,15 @@ impl ChatModel {
                 let processor = SmolVlmImageProcessor::from_dir(path, cfg.tokens_per_tile())?;
                 Network::SmolVlm(SmolVlm::load(&weights, cfg)?, processor)
             }
+            "gemma3" => {
+                let cfg = Gemma3Config::from_file(&config)?;
+                let processor = Gemma3ImageProcessor::from_dir(path, cfg.mm_tokens_per_image)?;
+                Network::Gemma3(Box::new(Gemma3::load(&weights, cfg)?), processor)
+            }
+            "qwen2_5_vl" => {
+                let cfg = QwenVlConfig::from_file(&config)?;
+                Network::QwenVl(Box::new(QwenVl::load(&weights, cfg)?), QwenImageProcessor::from_dir(path)?)
+            }
             "llama" => {
                 let cfg = LlamaConfig::from_hf(&config.root(), false)?;
                 Network::Llama(Llama::load(&weights, "model.", cfg)?)
@@ -133,7 +150,7 @@ impl ChatModel {
 
     /// Whether the network takes images.
     pub fn takes_images(&self) -> bool {
-        matches!(self.network, Network::SmolVlm(..))
+        !matches!(self.network, Network::Llama(..))
     }
 
     /// Renders the conversation, tokenises it (expanding the image), and generates.
@@ -143,10 +160,10 @@ impl ChatModel {
         filter: Option<&mut dyn LogitsFilter>,
         on_token: impl FnMut(u32) -> ControlFlow<()>,
     ) -> Result<ChatOutput> {
-        let images = request.messages.iter().flat_map(|m| &m.content).filter(|p| **p == ContentPart::Image).count();
-        if images > 1 || (images == 1) != request.image.is_some() {
+        let parts = request.messages.iter().flat_map(|m| &m.content).filter(|p| **p == ContentPart::Image).count();
+        if parts > 1 || (parts == 1) != request.image.is_some() {
             return Err(VlmError::Prompt(format!(
-                "the messages have {images} image parts and {} image was given (one image per prompt is supported)",
+                "the messages have {parts} image parts and {} image was given (one image per prompt is supported)",
                 if request.image.is_some() { "an" } else { "no" }
             )));
         }
@@ -156,29 +173,40 @@ impl ChatModel {
             stop_tokens: self.stop_tokens.clone(),
             min_new_tokens: 0,
         };
-        let (prompt, prompt_ids, generation) = match &self.network {
+        let images: Vec<RgbImage> = request.image.iter().cloned().collect();
+        let style = if self.takes_images() { ContentStyle::Parts } else { ContentStyle::String };
+        let prompt = self.template.render(&request.messages, true, style)?;
+        let (prompt_ids, generation) = match &self.network {
             Network::Llama(model) => {
-                if images > 0 {
+                if !images.is_empty() {
                     return Err(VlmError::Prompt(format!("{} is a text-only model: it takes no image", self.kind)));
                 }
-                let prompt = self.template.render(&request.messages, true, ContentStyle::String)?;
                 let ids = self.tokenizer.encode(&prompt, false)?;
-                let generation = generate(model, &ids, &config, filter, on_token)?;
-                (prompt, ids, generation)
+                (ids.clone(), generate(model, &ids, &config, filter, on_token)?)
             }
             Network::SmolVlm(model, processor) => {
-                let prompt = self.template.render(&request.messages, true, ContentStyle::Parts)?;
-                let mut pixels = None;
                 let mut expanded = prompt.clone();
-                if let Some(image) = &request.image {
+                let mut pixels = None;
+                if let Some(image) = images.first() {
                     let pre = processor.preprocess(image);
                     expanded = prompt.replacen("<image>", &processor.expand_placeholder(&pre), 1);
                     pixels = Some(pixel_tensor(pre.pixels, pre.tiles, pre.size, pre.size, model.device()));
                 }
-                let ids = self.tokenizer.encode(&expanded, false)?;
-                let input = VlmInput { ids: ids.clone(), pixels };
-                let generation = generate(model, &input, &config, filter, on_token)?;
-                (prompt, ids, generation)
+                let input = VlmInput { ids: self.tokenizer.encode(&expanded, false)?, pixels };
+                (input.ids.clone(), generate(model, &input, &config, filter, on_token)?)
+            }
+            Network::Gemma3(model, processor) => {
+                let expanded = processor.expand_prompt(&prompt, images.len())?;
+                let pixels = (!images.is_empty()).then(|| processor.pixels(&images, model.device()));
+                let input = VlmInput { ids: self.tokenizer.encode(&expanded, false)?, pixels };
+                (input.ids.clone(), generate(model.as_ref(), &input, &config, filter, on_token)?)
+            }
+            Network::QwenVl(model, processor) => {
+                let pre = images.iter().map(|i| processor.preprocess(i)).collect::<Result<Vec<_>>>()?;
+                let expanded = processor.expand_prompt(&prompt, &pre)?;
+                let pixels = if pre.is_empty() { None } else { Some(QwenPixels::from_images(&pre, &model.device())?) };
+                let input = QwenVlInput { ids: self.tokenizer.encode(&expanded, false)?, images: pixels };
+                (input.ids.clone(), generate(model.as_ref(), &input, &config, filter, on_token)?)
             }
         };
         let text = self.tokenizer.decode(&generation.tokens, true)?;
@@ -190,6 +218,8 @@ impl ChatModel {
         match &self.network {
             Network::Llama(m) => m.context_len(),
             Network::SmolVlm(m, _) => m.context_len(),
+            Network::Gemma3(m, _) => m.context_len(),
+            Network::QwenVl(m, _) => m.context_len(),
         }
     }
 }
@@ -208,12 +238,21 @@ fn generation_eos(dir: &Path) -> Result<Vec<u32>> {
     })
 }
 
+impl Network {
+    /// Rows of the output layer (the logits' length).
+    pub fn vocab_size(&self) -> usize {
+        match self {
+            Network::Llama(m) => m.config.vocab_size,
+            Network::SmolVlm(m, _) => m.config.text.vocab_size,
+            Network::Gemma3(m, _) => m.config.text.vocab_size,
+            Network::QwenVl(m, _) => m.config.text.vocab_size,
+        }
+    }
+}
+
 /// A tokenizer whose ids exceed the embedding table belongs to another model.
 fn check_vocab(network: &Network, tokenizer: &TextTokenizer) -> Result<()> {
-    let vocab = match network {
-        Network::Llama(m) => m.config.vocab_size,
-        Network::SmolVlm(m, _) => m.config.text.vocab_size,
-    };
+    let vocab = network.vocab_size();
     if tokenizer.vocab_size() > vocab {
         return Err(VlmError::Tokenizer(format!(
             "the tokenizer has {} tokens but the model's embedding has {vocab} rows: they do not belong together",

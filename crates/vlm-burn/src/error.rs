@@ -71,6 +71,9 @@ pub enum VlmError {
     /// The prompt does not fit the request (too long, wrong image count, ...).
     #[error("prompt: {0}")]
     Prompt(String),
+    /// A logits filter (grammar constraint) refused to continue.
+    #[error("logits filter: {0}")]
+    Filter(String),
     /// A model, layer or setting the crate does not implement.
     #[error("unsupported: {0}")]
     Unsupported(String),

@@ -572,6 +572,11 @@ impl QwenText {
         Ok(QwenText { config, embed, layers, norm, lm_head, inv_freq, section })
     }
 
+    /// The device the weights live on.
+    pub fn device(&self) -> Device {
+        self.embed.device()
+    }
+
     /// Token embeddings `[1, len, hidden]`; ids outside the vocabulary are an error.
     pub fn embed(&self, ids: &[u32]) -> Result<Tensor<3>> {
         let vocab = self.config.vocab_size;
@@ -695,6 +700,11 @@ impl QwenVl {
             )));
         }
         Ok(QwenVl { config, vision, text })
+    }
+
+    /// The device the weights live on.
+    pub fn device(&self) -> Device {
+        self.text.device()
     }
 
     /// Image features `[Σ tokens, hidden]` in prompt order.

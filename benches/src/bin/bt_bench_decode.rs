@@ -1,0 +1,66 @@
+//! `bt-bench-decode`: prefill and greedy-decode speed of a model on flex, and the process's peak
+//! memory, as one JSON object. Run it in release mode on a quiet machine:
+//! `cargo run --release -p mmbt-benches --bin bt-bench-decode -- --model FILE.gguf`.
+//! Compare with `python/vlm_reference/time_transformers.py` on the same file in the same sitting.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use burn::tensor::Device;
+use clap::Parser;
+use vlm_burn::checkpoint::{ChatModel, Network};
+use vlm_burn::generate::{generate, GenerationConfig};
+use vlm_burn::processing::{ChatMessage, ContentStyle};
+
+/// Time prefill and decode of a text-only model.
+#[derive(Debug, Parser)]
+struct Args {
+    /// The model (a .gguf file or a Llama model directory).
+    #[arg(long, env = "MMBT_SMOLLM2_GGUF")]
+    model: PathBuf,
+    /// Tokens to decode per run (EOS is suppressed so every run decodes exactly this many).
+    #[arg(long, default_value_t = 64)]
+    tokens: usize,
+    /// Timed runs after one warm-up run.
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
+    /// The user message.
+    #[arg(long, default_value = "What is the capital of France? Answer in one sentence.")]
+    prompt: String,
+}
+
+fn peak_rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    let model = ChatModel::open(&args.model, Device::flex()).with_context(|| format!("loading {}", args.model.display()))?;
+    let Network::Llama(llama) = &model.network else { anyhow::bail!("bt-bench-decode times text-only models") };
+    let text = model.template.render(&[ChatMessage::text("user", &args.prompt)], true, ContentStyle::String)?;
+    let ids = model.tokenizer.encode(&text, false)?;
+    let config = GenerationConfig { min_new_tokens: args.tokens, ..GenerationConfig::greedy(args.tokens, model.stop_tokens.clone()) };
+    let mut prefill = Vec::new();
+    let mut decode = Vec::new();
+    for run in 0..=args.runs {
+        let out = generate(llama, &ids, &config, None, |_| std::ops::ControlFlow::Continue(()))?;
+        if run > 0 {
+            prefill.push(out.prefill_time.as_secs_f64());
+            decode.push(out.decode_tokens_per_s());
+        }
+    }
+    let value = serde_json::json!({
+        "model": args.model.display().to_string(),
+        "prefill_tokens": ids.len(),
+        "prefill_s": prefill,
+        "prefill_tokens_per_s": prefill.iter().map(|s| ids.len() as f64 / s).collect::<Vec<_>>(),
+        "decode_tokens": args.tokens,
+        "decode_tokens_per_s": decode,
+        "peak_rss_mb": peak_rss_mb(),
+    });
+    println!("{value}");
+    Ok(())
+}
