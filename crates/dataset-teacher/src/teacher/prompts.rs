@@ -7,8 +7,8 @@ use std::path::Path;
 pub const SCENE_ANALYSIS: &str = include_str!("../../../../data/dataset/prompts/scene_analysis.md");
 /// The Architect template (`{instruction}`, `{scene_analysis}`).
 pub const ARCHITECT: &str = include_str!("../../../../data/dataset/prompts/architect.md");
-/// The fixed system prompt of every training record.
-pub const STUDENT_SYSTEM_PROMPT: &str = include_str!("../../../../data/dataset/prompts/student_system_prompt.txt");
+/// The fixed system prompt of every training record (bt-core owns it: bt-gen builds the same prompt).
+pub use bt_core::prompt::STUDENT_SYSTEM_PROMPT;
 
 /// The two teacher templates.
 #[derive(Debug, Clone, PartialEq, Eq)]
