@@ -8,9 +8,17 @@ use crate::library::PrimitiveLibrary;
 /// The fixed system prompt of every training record (1,129 characters, no trailing newline).
 pub const STUDENT_SYSTEM_PROMPT: &str = include_str!("../data/student_system_prompt.txt");
 
+/// Primitives the reference's prompts list without parameters although their trees give `obj`
+/// (a stale PAL signature in all 50 base and 15 augmented prompts that use them): a fine-tuned
+/// adapter has only ever seen `FOLD()` and `UNFOLD()`.
+pub const PARAMETERLESS_IN_PROMPTS: [&str; 2] = ["FOLD", "UNFOLD"];
+
 /// `ID(param, …)` with the library's parameter names in order (`RELEASE()`); an ID the
 /// library does not know is written with `(obj)`, the shape of every other primitive.
 pub fn signature(library: &PrimitiveLibrary, id: &str) -> String {
+    if PARAMETERLESS_IN_PROMPTS.contains(&id) {
+        return format!("{id}()");
+    }
     let params = match library.primitives.get(id).or_else(|| library.conditions.get(id)) {
         Some(spec) => spec.params.keys().cloned().collect::<Vec<_>>().join(", "),
         None => "obj".into(),
