@@ -101,9 +101,8 @@ impl LlamaConfig {
 
 struct Layer {
     input_norm: RmsNorm,
-    q: Linear,
-    k: Linear,
-    v: Linear,
+    /// `[q | k | v]` in one matrix.
+    qkv: Linear,
     o: Linear,
     post_norm: RmsNorm,
     mlp: GatedMlp,
@@ -133,9 +132,11 @@ impl Llama {
             let p = format!("{prefix}layers.{i}");
             layers.push(Layer {
                 input_norm: RmsNorm::load(w, &format!("{p}.input_layernorm"), c.hidden_size, c.rms_norm_eps, RmsNormKind::Scale)?,
-                q: Linear::load(w, &format!("{p}.self_attn.q_proj"), c.hidden_size, q_dim, c.attention_bias)?,
-                k: Linear::load(w, &format!("{p}.self_attn.k_proj"), c.hidden_size, kv_dim, c.attention_bias)?,
-                v: Linear::load(w, &format!("{p}.self_attn.v_proj"), c.hidden_size, kv_dim, c.attention_bias)?,
+                qkv: Linear::concat(vec![
+                    Linear::load(w, &format!("{p}.self_attn.q_proj"), c.hidden_size, q_dim, c.attention_bias)?,
+                    Linear::load(w, &format!("{p}.self_attn.k_proj"), c.hidden_size, kv_dim, c.attention_bias)?,
+                    Linear::load(w, &format!("{p}.self_attn.v_proj"), c.hidden_size, kv_dim, c.attention_bias)?,
+                ]),
                 o: Linear::load(w, &format!("{p}.self_attn.o_proj"), q_dim, c.hidden_size, c.attention_bias)?,
                 post_norm: RmsNorm::load(w, &format!("{p}.post_attention_layernorm"), c.hidden_size, c.rms_norm_eps, RmsNormKind::Scale)?,
                 mlp: GatedMlp::load(w, &format!("{p}.mlp"), c.hidden_size, c.intermediate_size, c.mlp_bias, c.activation)?,
@@ -207,10 +208,11 @@ pub(crate) fn merge_heads(x: Tensor<4>) -> Tensor<3> {
 
 impl Layer {
     fn forward(&self, x: Tensor<3>, rope: &RopeAngles, cache: &mut LayerCache, c: &LlamaConfig) -> Tensor<3> {
-        let h = self.input_norm.forward(x.clone());
-        let q = rope.apply(split_heads(self.q.forward(h.clone()), c.num_heads, c.head_dim));
-        let k = rope.apply(split_heads(self.k.forward(h.clone()), c.num_kv_heads, c.head_dim));
-        let v = split_heads(self.v.forward(h), c.num_kv_heads, c.head_dim);
+        let qkv = self.qkv.forward(self.input_norm.forward(x.clone()));
+        let (q_dim, kv_dim) = (c.num_heads * c.head_dim, c.num_kv_heads * c.head_dim);
+        let q = rope.apply(split_heads(qkv.clone().narrow(2, 0, q_dim), c.num_heads, c.head_dim));
+        let k = rope.apply(split_heads(qkv.clone().narrow(2, q_dim, kv_dim), c.num_kv_heads, c.head_dim));
+        let v = split_heads(qkv.narrow(2, q_dim + kv_dim, kv_dim), c.num_kv_heads, c.head_dim);
         let (k, v) = cache.append(k, v);
         let attn = attend(q, k, v, &AttentionMask::Causal, (c.head_dim as f64).powf(-0.5));
         let x = x + self.o.forward(merge_heads(attn));

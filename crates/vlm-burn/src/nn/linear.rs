@@ -27,6 +27,18 @@ impl Linear {
         Linear { weight_t: weight.transpose(), bias }
     }
 
+    /// One layer computing several layers' outputs side by side (`[a | b | …]` along the last
+    /// dimension): one matrix-vector product instead of several in decode.
+    pub fn concat(parts: Vec<Linear>) -> Self {
+        let biases: Option<Vec<Tensor<1>>> = if parts.iter().all(|p| p.bias.is_some()) {
+            Some(parts.iter().map(|p| p.bias.clone().expect("checked")).collect())
+        } else {
+            None
+        };
+        let weight_t = Tensor::cat(parts.into_iter().map(|p| p.weight_t).collect(), 1);
+        Linear { weight_t, bias: biases.map(|b| Tensor::cat(b, 0)) }
+    }
+
     /// Output features.
     pub fn d_out(&self) -> usize {
         self.weight_t.dims()[1]

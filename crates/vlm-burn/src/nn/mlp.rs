@@ -42,8 +42,9 @@ impl Activation {
 /// `down(act(gate(x)) · up(x))`.
 #[derive(Debug, Clone)]
 pub struct GatedMlp {
-    gate: Linear,
-    up: Linear,
+    /// `[gate | up]` in one matrix.
+    gate_up: Linear,
+    inner: usize,
     down: Linear,
     act: Activation,
 }
@@ -51,9 +52,11 @@ pub struct GatedMlp {
 impl GatedMlp {
     /// Loads `{prefix}.{gate,up,down}_proj`.
     pub fn load(w: &Weights, prefix: &str, hidden: usize, inner: usize, bias: bool, act: Activation) -> Result<Self> {
+        let gate = Linear::load(w, &format!("{prefix}.gate_proj"), hidden, inner, bias)?;
+        let up = Linear::load(w, &format!("{prefix}.up_proj"), hidden, inner, bias)?;
         Ok(GatedMlp {
-            gate: Linear::load(w, &format!("{prefix}.gate_proj"), hidden, inner, bias)?,
-            up: Linear::load(w, &format!("{prefix}.up_proj"), hidden, inner, bias)?,
+            gate_up: Linear::concat(vec![gate, up]),
+            inner,
             down: Linear::load(w, &format!("{prefix}.down_proj"), inner, hidden, bias)?,
             act,
         })
@@ -61,7 +64,10 @@ impl GatedMlp {
 
     /// Applies the block to `[batch, len, hidden]`.
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
-        self.down.forward(self.act.apply(self.gate.forward(x.clone())) * self.up.forward(x))
+        let gate_up = self.gate_up.forward(x);
+        let gate = gate_up.clone().narrow(2, 0, self.inner);
+        let up = gate_up.narrow(2, self.inner, self.inner);
+        self.down.forward(self.act.apply(gate) * up)
     }
 }
 
