@@ -35,8 +35,10 @@ impl Linear {
         } else {
             None
         };
-        let weight_t = Tensor::cat(parts.into_iter().map(|p| p.weight_t).collect(), 1);
-        Linear { weight_t, bias: biases.map(|b| Tensor::cat(b, 0)) }
+        // Stack the `[out, in]` matrices and view the result transposed, so the product keeps the
+        // `x·Wᵀ` layout that flex multiplies fastest.
+        let weight = Tensor::cat(parts.into_iter().map(|p| p.weight_t.transpose()).collect(), 0);
+        Linear { weight_t: weight.transpose(), bias: biases.map(|b| Tensor::cat(b, 0)) }
     }
 
     /// Output features.
