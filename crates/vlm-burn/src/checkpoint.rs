@@ -3,9 +3,9 @@
 //! behind a single chat-level entry point for text-only and image+text prompts.
 
 use std::ops::ControlFlow;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use burn::tensor::Device;
+use burn::tensor::{Device, Tensor};
 use image::RgbImage;
 
 use crate::config::JsonFile;
@@ -14,6 +14,7 @@ use crate::generate::{generate, CausalModel, Generation, GenerationConfig, Logit
 use crate::loading::gguf::{GgufFile, GgufSource};
 use crate::loading::safetensors::SafetensorsSource;
 use crate::loading::Weights;
+use crate::lora::{LoraAdapter, LoraConfig, LoraPlan, LoraSet, LoraSource, PeftRoots};
 use crate::models::gemma3::{Gemma3, Gemma3Config};
 use crate::models::llama::{Llama, LlamaConfig};
 use crate::models::qwen2_5_vl::{QwenPixels, QwenVl, QwenVlConfig, QwenVlInput};
@@ -24,6 +25,28 @@ use crate::processing::image::pixel_tensor;
 use crate::processing::qwen_image::QwenImageProcessor;
 use crate::processing::smolvlm_image::SmolVlmImageProcessor;
 use crate::processing::{ChatMessage, ChatTemplate, ContentPart, ContentStyle, TextTokenizer};
+
+/// A tokenised prompt in the input type of the network it was prepared for.
+#[derive(Debug, Clone)]
+pub enum PreparedInput {
+    /// Token ids of a text-only model.
+    Text(Vec<u32>),
+    /// SmolVLM2 and Gemma-3 prompts.
+    Vlm(VlmInput),
+    /// Qwen2.5-VL prompts.
+    Qwen(QwenVlInput),
+}
+
+impl PreparedInput {
+    /// The token ids (image placeholders expanded).
+    pub fn ids(&self) -> &[u32] {
+        match self {
+            PreparedInput::Text(ids) => ids,
+            PreparedInput::Vlm(input) => &input.ids,
+            PreparedInput::Qwen(input) => &input.ids,
+        }
+    }
+}
 
 /// The network of a loaded checkpoint.
 pub enum Network {
@@ -49,6 +72,30 @@ pub struct ChatModel {
     pub stop_tokens: Vec<u32>,
     /// A short description (`smolvlm`, `llama (GGUF)`).
     pub kind: String,
+    /// The LoRA adapters applied beside the base weights (none, or merged ones, otherwise).
+    pub lora: Option<LoraSet>,
+}
+
+/// How [`ChatModel::open_with`] loads the weights.
+#[derive(Debug, Clone, Default)]
+pub struct LoadOptions {
+    /// A PEFT adapter directory to apply.
+    pub adapter: Option<PathBuf>,
+    /// Fold the adapter into the base weights instead of applying it beside them.
+    pub merge_adapter: bool,
+    /// New adapters to train (with their initialisation seed), when no `adapter` is given.
+    pub new_adapter: Option<(LoraConfig, u64)>,
+}
+
+impl LoadOptions {
+    fn lora_plan(&self, model_type: &str) -> Result<Option<LoraPlan>> {
+        let source = match (&self.adapter, &self.new_adapter) {
+            (Some(dir), _) => LoraSource::Adapter(LoraAdapter::read(dir)?),
+            (None, Some((config, seed))) => LoraSource::Fresh { config: config.clone(), seed: *seed },
+            (None, None) => return Ok(None),
+        };
+        Ok(Some(LoraPlan { source, merge: self.merge_adapter, roots: PeftRoots::for_model_type(model_type) }))
+    }
 }
 
 /// Model types a `config.json` may name.
@@ -84,15 +131,23 @@ impl ChatModel {
     /// Opens a model directory (`config.json`, safetensors, `tokenizer.json`, a chat template,
     /// processor settings) or a `.gguf` file, on `device`.
     pub fn open(path: &Path, device: Device) -> Result<Self> {
+        Self::open_with(path, device, &LoadOptions::default())
+    }
+
+    /// [`ChatModel::open`] with adapters (and, later, quantisation) as `options` say.
+    pub fn open_with(path: &Path, device: Device, options: &LoadOptions) -> Result<Self> {
         if path.is_file() {
-            return Self::open_gguf(path, device);
+            return Self::open_gguf(path, device, options);
         }
         let config_path = path.join("config.json");
         let config = JsonFile::read(&config_path)?;
         let model_type = config.root().opt_str("model_type")?.unwrap_or_default().to_string();
         let tokenizer = TextTokenizer::from_file(&path.join("tokenizer.json"))?;
         let template = ChatTemplate::from_model_dir(path)?;
-        let weights = Weights::new(Box::new(SafetensorsSource::open(path)?), device);
+        let mut weights = Weights::new(Box::new(SafetensorsSource::open(path)?), device);
+        if let Some(plan) = options.lora_plan(&model_type)? {
+            weights = weights.with_lora(plan);
+        }
         let network = match model_type.as_str() {
             "smolvlm" | "idefics3" => {
                 let cfg = SmolVlmConfig::from_file(&config)?;
@@ -128,10 +183,11 @@ impl ChatModel {
             }
         }
         check_vocab(&network, &tokenizer)?;
-        Ok(ChatModel { network, tokenizer, template, stop_tokens, kind: model_type })
+        let lora = weights.finish_lora()?;
+        Ok(ChatModel { network, tokenizer, template, stop_tokens, kind: model_type, lora })
     }
 
-    fn open_gguf(path: &Path, device: Device) -> Result<Self> {
+    fn open_gguf(path: &Path, device: Device, options: &LoadOptions) -> Result<Self> {
         let file = GgufFile::open(path)?;
         let tokenizer = TextTokenizer::from_gguf(&file)?;
         let template = file
@@ -142,10 +198,14 @@ impl ChatModel {
             .ok_or_else(|| VlmError::Template(format!("{}: no `tokenizer.chat_template`", path.display())))?;
         let eos = file.get_u64("tokenizer.ggml.eos_token_id")? as u32;
         let config = LlamaConfig::from_gguf(&file)?;
-        let weights = Weights::new(Box::new(GgufSource::new(file)?), device);
+        let mut weights = Weights::new(Box::new(GgufSource::new(file)?), device);
+        if let Some(plan) = options.lora_plan("llama")? {
+            weights = weights.with_lora(plan);
+        }
         let network = Network::Llama(Llama::load(&weights, "model.", config)?);
         check_vocab(&network, &tokenizer)?;
-        Ok(ChatModel { network, tokenizer, template, stop_tokens: vec![eos], kind: "llama (GGUF)".into() })
+        let lora = weights.finish_lora()?;
+        Ok(ChatModel { network, tokenizer, template, stop_tokens: vec![eos], kind: "llama (GGUF)".into(), lora })
     }
 
     /// Whether the network takes images.
@@ -173,44 +233,70 @@ impl ChatModel {
             stop_tokens: self.stop_tokens.clone(),
             min_new_tokens: 0,
         };
-        let images: Vec<RgbImage> = request.image.iter().cloned().collect();
         let style = if self.takes_images() { ContentStyle::Parts } else { ContentStyle::String };
         let prompt = self.template.render(&request.messages, true, style)?;
-        let (prompt_ids, generation) = match &self.network {
-            Network::Llama(model) => {
-                if !images.is_empty() {
-                    return Err(VlmError::Prompt(format!("{} is a text-only model: it takes no image", self.kind)));
-                }
-                let ids = self.tokenizer.encode(&prompt, false)?;
-                (ids.clone(), generate(model, &ids, &config, filter, on_token)?)
+        let input = self.prepare(&prompt, request.image.as_ref())?;
+        let prompt_ids = input.ids().to_vec();
+        let generation = match (&self.network, &input) {
+            (Network::Llama(model), PreparedInput::Text(ids)) => generate(model, ids, &config, filter, on_token)?,
+            (Network::SmolVlm(model, _), PreparedInput::Vlm(input)) => generate(model, input, &config, filter, on_token)?,
+            (Network::Gemma3(model, _), PreparedInput::Vlm(input)) => {
+                generate(model.as_ref(), input, &config, filter, on_token)?
             }
-            Network::SmolVlm(model, processor) => {
-                let mut expanded = prompt.clone();
-                let mut pixels = None;
-                if let Some(image) = images.first() {
-                    let pre = processor.preprocess(image);
-                    expanded = prompt.replacen("<image>", &processor.expand_placeholder(&pre), 1);
-                    pixels = Some(pixel_tensor(pre.pixels, pre.tiles, pre.size, pre.size, model.device()));
-                }
-                let input = VlmInput { ids: self.tokenizer.encode(&expanded, false)?, pixels };
-                (input.ids.clone(), generate(model, &input, &config, filter, on_token)?)
+            (Network::QwenVl(model, _), PreparedInput::Qwen(input)) => {
+                generate(model.as_ref(), input, &config, filter, on_token)?
             }
-            Network::Gemma3(model, processor) => {
-                let expanded = processor.expand_prompt(&prompt, images.len())?;
-                let pixels = (!images.is_empty()).then(|| processor.pixels(&images, model.device()));
-                let input = VlmInput { ids: self.tokenizer.encode(&expanded, false)?, pixels };
-                (input.ids.clone(), generate(model.as_ref(), &input, &config, filter, on_token)?)
-            }
-            Network::QwenVl(model, processor) => {
-                let pre = images.iter().map(|i| processor.preprocess(i)).collect::<Result<Vec<_>>>()?;
-                let expanded = processor.expand_prompt(&prompt, &pre)?;
-                let pixels = if pre.is_empty() { None } else { Some(QwenPixels::from_images(&pre, &model.device())?) };
-                let input = QwenVlInput { ids: self.tokenizer.encode(&expanded, false)?, images: pixels };
-                (input.ids.clone(), generate(model.as_ref(), &input, &config, filter, on_token)?)
-            }
+            _ => return Err(VlmError::Prompt(format!("the input was not prepared for this {} model", self.kind))),
         };
         let text = self.tokenizer.decode(&generation.tokens, true)?;
         Ok(ChatOutput { prompt, prompt_ids, text, generation })
+    }
+
+    /// Tokenises rendered chat text for this network, expanding its image placeholder with the
+    /// family's image processor (`image` must be given exactly when the text has a placeholder).
+    pub fn prepare(&self, text: &str, image: Option<&RgbImage>) -> Result<PreparedInput> {
+        Ok(match &self.network {
+            Network::Llama(_) => {
+                if image.is_some() {
+                    return Err(VlmError::Prompt(format!("{} is a text-only model: it takes no image", self.kind)));
+                }
+                PreparedInput::Text(self.tokenizer.encode(text, false)?)
+            }
+            Network::SmolVlm(model, processor) => {
+                let mut expanded = text.to_string();
+                let mut pixels = None;
+                if let Some(image) = image {
+                    let pre = processor.preprocess(image);
+                    expanded = text.replacen("<image>", &processor.expand_placeholder(&pre), 1);
+                    pixels = Some(pixel_tensor(pre.pixels, pre.tiles, pre.size, pre.size, model.device()));
+                }
+                PreparedInput::Vlm(VlmInput { ids: self.tokenizer.encode(&expanded, false)?, pixels })
+            }
+            Network::Gemma3(model, processor) => {
+                let images: Vec<RgbImage> = image.into_iter().cloned().collect();
+                let expanded = processor.expand_prompt(text, images.len())?;
+                let pixels = (!images.is_empty()).then(|| processor.pixels(&images, model.device()));
+                PreparedInput::Vlm(VlmInput { ids: self.tokenizer.encode(&expanded, false)?, pixels })
+            }
+            Network::QwenVl(model, processor) => {
+                let pre = image.iter().map(|i| processor.preprocess(i)).collect::<Result<Vec<_>>>()?;
+                let expanded = processor.expand_prompt(text, &pre)?;
+                let images = if pre.is_empty() { None } else { Some(QwenPixels::from_images(&pre, &model.device())?) };
+                PreparedInput::Qwen(QwenVlInput { ids: self.tokenizer.encode(&expanded, false)?, images })
+            }
+        })
+    }
+
+    /// The logits of every position of a prepared input, `[len, vocab]`, in one differentiable
+    /// forward.
+    pub fn sequence_logits(&self, input: &PreparedInput) -> Result<Tensor<2>> {
+        match (&self.network, input) {
+            (Network::Llama(model), PreparedInput::Text(ids)) => model.sequence_logits(ids),
+            (Network::SmolVlm(model, _), PreparedInput::Vlm(input)) => model.sequence_logits(input),
+            (Network::Gemma3(model, _), PreparedInput::Vlm(input)) => model.sequence_logits(input),
+            (Network::QwenVl(model, _), PreparedInput::Qwen(input)) => model.sequence_logits(input),
+            _ => Err(VlmError::Prompt(format!("the input was not prepared for this {} model", self.kind))),
+        }
     }
 
     /// The model's context length in tokens.

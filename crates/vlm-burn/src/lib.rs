@@ -11,6 +11,7 @@ pub mod config;
 pub mod error;
 pub mod generate;
 pub mod loading;
+pub mod lora;
 pub mod models;
 pub mod nn;
 pub mod processing;

@@ -22,6 +22,9 @@ pub trait CausalModel {
     fn prefill(&self, input: &Self::Input) -> Result<(Self::State, Vec<f32>)>;
     /// Feeds one token; returns the logits of the next position.
     fn step(&self, token: u32, state: &mut Self::State) -> Result<Vec<f32>>;
+    /// The logits of every prompt position, `[len, vocab]`, as one differentiable forward
+    /// (teacher forcing, for losses and training).
+    fn sequence_logits(&self, input: &Self::Input) -> Result<burn::tensor::Tensor<2>>;
     /// Tokens the prompt occupies (for the context check).
     fn prompt_len(&self, input: &Self::Input) -> usize;
     /// The longest sequence the model supports.

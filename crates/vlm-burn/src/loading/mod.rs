@@ -13,6 +13,7 @@ use std::path::Path;
 use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::error::{Result, VlmError};
+use crate::lora::{LayerLora, LoraInjector, LoraPlan, LoraSet};
 
 /// A tensor decoded to f32, row-major.
 #[derive(Debug, Clone)]
@@ -39,12 +40,36 @@ pub trait WeightSource: Send + Sync {
 pub struct Weights {
     source: Box<dyn WeightSource>,
     device: Device,
+    lora: Option<LoraInjector>,
 }
 
 impl Weights {
     /// Wraps a source; tensors are created on `device`.
     pub fn new(source: Box<dyn WeightSource>, device: Device) -> Self {
-        Weights { source, device }
+        Weights { source, device, lora: None }
+    }
+
+    /// Gives the linear layers loaded from here their adapters as `plan` says.
+    pub fn with_lora(mut self, plan: LoraPlan) -> Self {
+        self.lora = Some(LoraInjector::new(plan, self.device.clone()));
+        self
+    }
+
+    /// The adapter of the layer stored as `prefix`, `[out, in]`.
+    pub(crate) fn lora_for(&self, prefix: &str, d_in: usize, d_out: usize) -> Result<LayerLora> {
+        match &self.lora {
+            Some(injector) => injector.for_layer(prefix, d_in, d_out),
+            None => Ok(LayerLora::None),
+        }
+    }
+
+    /// Ends loading: the adapters applied at run time, after checking that a loaded adapter
+    /// fitted this model.
+    pub fn finish_lora(&mut self) -> Result<Option<LoraSet>> {
+        match self.lora.take() {
+            Some(injector) => injector.finish(),
+            None => Ok(None),
+        }
     }
 
     /// The device tensors are created on.
@@ -95,4 +120,13 @@ impl Weights {
     fn missing(&self, name: &str) -> VlmError {
         VlmError::MissingTensor { name: name.to_string(), path: self.source.origin().to_path_buf() }
     }
+}
+
+/// Writes `bytes` to a temporary file beside `path`, syncs it and renames it over `path`.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    use std::io::Write;
+    let tmp = path.with_extension("partial");
+    let mut file = std::fs::File::create(&tmp).map_err(|e| VlmError::io(&tmp, e))?;
+    file.write_all(bytes).and_then(|()| file.sync_all()).map_err(|e| VlmError::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| VlmError::io(path, e))
 }

@@ -123,3 +123,36 @@ pub fn decode_floats(bytes: &[u8], dtype: Dtype) -> Option<Vec<f32>> {
         _ => return None,
     })
 }
+
+/// One tensor to write: name, dtype, shape (outermost first) and little-endian bytes.
+pub type TensorEntry = (String, Dtype, Vec<usize>, Vec<u8>);
+
+/// Writes `entries` as a safetensors file. The bytes go to a temporary file beside `path`,
+/// which is synced and then renamed over it, so an interrupted write never leaves a truncated
+/// file where a good one was.
+pub fn write_file(path: &Path, entries: &[TensorEntry], metadata: Option<HashMap<String, String>>) -> Result<()> {
+    let views = entries
+        .iter()
+        .map(|(name, dtype, shape, bytes)| {
+            safetensors::tensor::TensorView::new(*dtype, shape.clone(), bytes)
+                .map(|v| (name.clone(), v))
+                .map_err(|e| VlmError::bad_weights(path, format!("tensor `{name}`: {e}")))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let bytes = safetensors::serialize(views, metadata).map_err(|e| VlmError::bad_weights(path, e.to_string()))?;
+    crate::loading::write_atomically(path, &bytes)
+}
+
+/// `values` as an F32 entry.
+pub fn f32_entry(name: impl Into<String>, shape: Vec<usize>, values: &[f32]) -> TensorEntry {
+    (name.into(), Dtype::F32, shape, values.iter().flat_map(|v| v.to_le_bytes()).collect())
+}
+
+impl SafetensorsSource {
+    /// The stored dtype and bytes of `name`, undecoded (for packed quantised weights).
+    pub fn bytes(&self, name: &str) -> Option<(Dtype, &[u8])> {
+        let (shard, info) = self.info(name)?;
+        let (start, end) = info.data_offsets;
+        Some((info.dtype, &shard.map[shard.data_start + start..shard.data_start + end]))
+    }
+}

@@ -590,6 +590,10 @@ impl CausalModel for Gemma3 {
         self.text.step(token, cache)
     }
 
+    fn sequence_logits(&self, input: &VlmInput) -> Result<Tensor<2>> {
+        self.prompt_logits(input)
+    }
+
     fn prompt_len(&self, input: &VlmInput) -> usize {
         input.ids.len()
     }

@@ -247,6 +247,10 @@ impl crate::generate::CausalModel for Llama {
         Llama::step(self, token, cache)
     }
 
+    fn sequence_logits(&self, ids: &Vec<u32>) -> Result<Tensor<2>> {
+        Ok(self.logits(self.forward_hidden(self.embed(ids), &mut self.new_cache())))
+    }
+
     fn prompt_len(&self, ids: &Vec<u32>) -> usize {
         ids.len()
     }

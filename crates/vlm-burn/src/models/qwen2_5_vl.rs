@@ -747,6 +747,10 @@ impl CausalModel for QwenVl {
         Ok((out.state, self.text.last_logits(out.hidden)?))
     }
 
+    fn sequence_logits(&self, input: &QwenVlInput) -> Result<Tensor<2>> {
+        Ok(self.text.logits(self.run_prompt(input, false)?.hidden))
+    }
+
     fn step(&self, token: u32, state: &mut QwenVlState) -> Result<Vec<f32>> {
         let position = state.cache.len() as i64 + state.rope_delta;
         let (hidden, _) =

@@ -117,6 +117,11 @@ impl CausalModel for SmolVlm {
         self.text.step(token, cache)
     }
 
+    fn sequence_logits(&self, input: &VlmInput) -> Result<Tensor<2>> {
+        let mut cache = self.text.new_cache();
+        Ok(self.text.logits(self.text.forward_hidden(self.input_embeds(input)?, &mut cache)))
+    }
+
     fn prompt_len(&self, input: &VlmInput) -> usize {
         input.ids.len()
     }

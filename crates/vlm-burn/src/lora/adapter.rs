@@ -1,0 +1,125 @@
+//! PEFT adapter directories: `adapter_config.json` + `adapter_model.safetensors`.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use super::config::LoraConfig;
+use super::module_path::ModulePath;
+use crate::error::{Result, VlmError};
+use crate::loading::safetensors::{f32_entry, write_file, SafetensorsSource};
+use crate::loading::WeightSource;
+
+/// The key prefix PEFT puts before every module path.
+pub const PEFT_PREFIX: &str = "base_model.model.";
+
+/// One adapted module's matrices, f32, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AdapterModule {
+    /// The module path as PEFT names it (without [`PEFT_PREFIX`]).
+    pub peft_path: String,
+    /// `A`, shape `[r, in]`.
+    pub a: Vec<f32>,
+    /// `B`, shape `[out, r]`.
+    pub b: Vec<f32>,
+    /// Rank.
+    pub rank: usize,
+    /// Input features.
+    pub d_in: usize,
+    /// Output features.
+    pub d_out: usize,
+}
+
+/// A LoRA adapter read from (or to be written to) a PEFT directory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoraAdapter {
+    /// Its hyper-parameters.
+    pub config: LoraConfig,
+    /// The adapted modules, by their naming-independent path.
+    pub modules: BTreeMap<ModulePath, AdapterModule>,
+}
+
+impl LoraAdapter {
+    /// Reads a PEFT adapter directory; every tensor must be a `lora_A`/`lora_B` weight and
+    /// every module must have both, with consistent ranks.
+    pub fn read(dir: &Path) -> Result<Self> {
+        let config = LoraConfig::read(&dir.join("adapter_config.json"))?;
+        let file = dir.join("adapter_model.safetensors");
+        if !file.is_file() {
+            return Err(VlmError::MissingTensor { name: "adapter_model.safetensors".into(), path: dir.to_path_buf() });
+        }
+        let source = SafetensorsSource::open(&file)?;
+        let mut halves: BTreeMap<String, [Option<(Vec<usize>, Vec<f32>)>; 2]> = BTreeMap::new();
+        for name in source.names() {
+            let (path, half) = split_key(&name).ok_or_else(|| {
+                VlmError::bad_weights(&file, format!("`{name}` is not a LoRA A/B weight (only plain LoRA is supported)"))
+            })?;
+            let raw = source.read(&name)?;
+            if raw.shape.len() != 2 {
+                return Err(VlmError::bad_weights(&file, format!("`{name}` has rank {}, expected 2", raw.shape.len())));
+            }
+            halves.entry(path.to_string()).or_default()[half] = Some((raw.shape, raw.data));
+        }
+        let mut modules = BTreeMap::new();
+        for (peft_path, [a, b]) in halves {
+            let missing = if a.is_none() { "lora_A" } else { "lora_B" };
+            let (Some((a_shape, a)), Some((b_shape, b))) = (a, b) else {
+                return Err(VlmError::bad_weights(&file, format!("`{peft_path}` has no {missing} weight")));
+            };
+            if a_shape[0] != b_shape[1] {
+                return Err(VlmError::bad_weights(
+                    &file,
+                    format!("`{peft_path}`: lora_A has rank {} but lora_B has rank {}", a_shape[0], b_shape[1]),
+                ));
+            }
+            let module = AdapterModule { peft_path: peft_path.clone(), a, b, rank: a_shape[0], d_in: a_shape[1], d_out: b_shape[0] };
+            if modules.insert(ModulePath::of(&peft_path), module).is_some() {
+                return Err(VlmError::bad_weights(&file, format!("`{peft_path}` names a module twice")));
+            }
+        }
+        if modules.is_empty() {
+            return Err(VlmError::bad_weights(&file, "the adapter holds no LoRA weights"));
+        }
+        Ok(LoraAdapter { config, modules })
+    }
+
+    /// Writes `adapter_config.json` and `adapter_model.safetensors` into `dir` (created if
+    /// needed), each replaced atomically.
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        std::fs::create_dir_all(dir).map_err(|e| VlmError::io(dir, e))?;
+        let mut entries = Vec::with_capacity(2 * self.modules.len());
+        for m in self.modules.values() {
+            entries.push(f32_entry(format!("{PEFT_PREFIX}{}.lora_A.weight", m.peft_path), vec![m.rank, m.d_in], &m.a));
+            entries.push(f32_entry(format!("{PEFT_PREFIX}{}.lora_B.weight", m.peft_path), vec![m.d_out, m.rank], &m.b));
+        }
+        entries.sort_by(|x, y| x.0.cmp(&y.0));
+        let metadata = [("format".to_string(), "pt".to_string())].into_iter().collect();
+        write_file(&dir.join("adapter_model.safetensors"), &entries, Some(metadata))?;
+        crate::loading::write_atomically(&dir.join("adapter_config.json"), self.config.to_json().as_bytes())
+    }
+}
+
+/// `base_model.model.<path>.lora_A.weight` → (`<path>`, 0); `lora_B` → 1. PEFT's in-memory
+/// `.default` adapter level is accepted too.
+fn split_key(name: &str) -> Option<(&str, usize)> {
+    let rest = name.strip_prefix(PEFT_PREFIX).unwrap_or(name);
+    let rest = rest.strip_suffix(".weight")?;
+    let rest = rest.strip_suffix(".default").unwrap_or(rest);
+    if let Some(path) = rest.strip_suffix(".lora_A") {
+        Some((path, 0))
+    } else {
+        rest.strip_suffix(".lora_B").map(|path| (path, 1))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::split_key;
+
+    #[test]
+    fn keys_of_both_generations_split() {
+        assert_eq!(split_key("base_model.model.model.layers.0.mlp.up_proj.lora_A.weight"), Some(("model.layers.0.mlp.up_proj", 0)));
+        assert_eq!(split_key("base_model.model.visual.merger.mlp.0.lora_B.default.weight"), Some(("visual.merger.mlp.0", 1)));
+        assert_eq!(split_key("base_model.model.model.layers.0.mlp.up_proj.lora_magnitude_vector"), None);
+        assert_eq!(split_key("base_model.model.lm_head.weight"), None);
+    }
+}
