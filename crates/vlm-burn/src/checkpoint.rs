@@ -237,19 +237,26 @@ impl ChatModel {
         let prompt = self.template.render(&request.messages, true, style)?;
         let input = self.prepare(&prompt, request.image.as_ref())?;
         let prompt_ids = input.ids().to_vec();
-        let generation = match (&self.network, &input) {
-            (Network::Llama(model), PreparedInput::Text(ids)) => generate(model, ids, &config, filter, on_token)?,
-            (Network::SmolVlm(model, _), PreparedInput::Vlm(input)) => generate(model, input, &config, filter, on_token)?,
-            (Network::Gemma3(model, _), PreparedInput::Vlm(input)) => {
-                generate(model.as_ref(), input, &config, filter, on_token)?
-            }
-            (Network::QwenVl(model, _), PreparedInput::Qwen(input)) => {
-                generate(model.as_ref(), input, &config, filter, on_token)?
-            }
-            _ => return Err(VlmError::Prompt(format!("the input was not prepared for this {} model", self.kind))),
-        };
+        let generation = self.generate_prepared(&input, &config, filter, on_token)?;
         let text = self.tokenizer.decode(&generation.tokens, true)?;
         Ok(ChatOutput { prompt, prompt_ids, text, generation })
+    }
+
+    /// Generates from a prepared prompt.
+    pub fn generate_prepared(
+        &self,
+        input: &PreparedInput,
+        config: &GenerationConfig,
+        filter: Option<&mut dyn LogitsFilter>,
+        on_token: impl FnMut(u32) -> ControlFlow<()>,
+    ) -> Result<Generation> {
+        match (&self.network, input) {
+            (Network::Llama(model), PreparedInput::Text(ids)) => generate(model, ids, config, filter, on_token),
+            (Network::SmolVlm(model, _), PreparedInput::Vlm(input)) => generate(model, input, config, filter, on_token),
+            (Network::Gemma3(model, _), PreparedInput::Vlm(input)) => generate(model.as_ref(), input, config, filter, on_token),
+            (Network::QwenVl(model, _), PreparedInput::Qwen(input)) => generate(model.as_ref(), input, config, filter, on_token),
+            _ => Err(VlmError::Prompt(format!("the input was not prepared for this {} model", self.kind))),
+        }
     }
 
     /// Tokenises rendered chat text for this network, expanding its image placeholder with the
@@ -296,6 +303,16 @@ impl ChatModel {
             (Network::Gemma3(model, _), PreparedInput::Vlm(input)) => model.sequence_logits(input),
             (Network::QwenVl(model, _), PreparedInput::Qwen(input)) => model.sequence_logits(input),
             _ => Err(VlmError::Prompt(format!("the input was not prepared for this {} model", self.kind))),
+        }
+    }
+
+    /// The device the weights live on.
+    pub fn device(&self) -> Device {
+        match &self.network {
+            Network::Llama(m) => m.device().clone(),
+            Network::SmolVlm(m, _) => m.device().clone(),
+            Network::Gemma3(m, _) => m.device().clone(),
+            Network::QwenVl(m, _) => m.device().clone(),
         }
     }
 

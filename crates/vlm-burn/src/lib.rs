@@ -15,5 +15,6 @@ pub mod lora;
 pub mod models;
 pub mod nn;
 pub mod processing;
+pub mod train;
 
 pub use error::{Result, VlmError};
