@@ -80,6 +80,10 @@ pub enum VlmError {
     /// A tensor operation failed at run time.
     #[error("tensor backend: {0}")]
     Backend(String),
+    /// NF4 quantisation or a bitsandbytes 4-bit tensor set is unusable (non-finite weight,
+    /// inconsistent sizes, foreign code book, ...).
+    #[error("nf4: {0}")]
+    Quant(String),
 }
 
 /// Shorthand for results of this crate.

@@ -14,5 +14,6 @@ pub mod loading;
 pub mod models;
 pub mod nn;
 pub mod processing;
+pub mod quant;
 
 pub use error::{Result, VlmError};

@@ -1,0 +1,474 @@
+//! CPU matmul kernels on packed NF4 weights (bnb layout, see [`super::nf4`]), on borrowed data.
+//!
+//! * [`nf4_matmul`]: `out[m×rows] = x[m×cols] · Wᵀ`. For `m < 8` (decode) a GEMV walks each weight
+//!   row once, decoding 8 codes at a time and feeding up to 4 rows of `x`; block scales are applied
+//!   once per block. For larger `m` a GEMM dequantises 4 weight rows at a time into a small buffer
+//!   and reuses it for every row of `x` (4 weight rows × 2 rows of `x` per register tile).
+//! * [`nf4_matmul_grad_input`]: `out[m×cols] = g[m×rows] · W`, the input gradient of a frozen layer.
+//!
+//! Both split the work over rayon's pool. The AVX2+FMA path (chosen at run time with
+//! `is_x86_feature_detected!`) decodes with two `permutevar8x32` look-ups and a blend per 8 codes;
+//! it takes the fast route when every row holds whole blocks (`cols % blocksize == 0`,
+//! `blocksize % 16 == 0`) and decodes rows element by element otherwise (blocks straddling rows,
+//! rows starting on a low nibble). [`nf4_matmul_portable`] is the plain-Rust reference of the same
+//! contract, used on other CPUs and by the tests.
+
+use rayon::prelude::*;
+
+use super::nf4::NF4_CODEBOOK;
+use crate::error::{Result, VlmError};
+
+/// A borrowed NF4 matrix: packed codes plus the decoded (float32) absmax of every block.
+#[derive(Clone, Copy, Debug)]
+pub struct Nf4View<'a> {
+    /// `(rows * cols + 1) / 2` bytes, element `2k` in the high nibble of byte `k`.
+    pub packed: &'a [u8],
+    /// One absmax per block of `blocksize` consecutive elements of the flattened matrix.
+    pub absmax: &'a [f32],
+    /// Output features.
+    pub rows: usize,
+    /// Input features.
+    pub cols: usize,
+    /// Elements per absmax block.
+    pub blocksize: usize,
+}
+
+impl<'a> Nf4View<'a> {
+    /// A view whose sizes are checked (the kernels panic on inconsistent views).
+    pub fn new(packed: &'a [u8], absmax: &'a [f32], rows: usize, cols: usize, blocksize: usize) -> Result<Self> {
+        let view = Nf4View { packed, absmax, rows, cols, blocksize };
+        view.check().map_err(VlmError::Quant)?;
+        Ok(view)
+    }
+
+    fn check(&self) -> std::result::Result<(), String> {
+        let n = self.rows.checked_mul(self.cols).ok_or("shape overflows")?;
+        if self.blocksize == 0 {
+            return Err("block size 0".into());
+        }
+        if self.packed.len() < n.div_ceil(2) {
+            return Err(format!("{} packed bytes for {n} weights", self.packed.len()));
+        }
+        if self.absmax.len() < n.div_ceil(self.blocksize) {
+            return Err(format!("{} absmax values for {} blocks", self.absmax.len(), n.div_ceil(self.blocksize)));
+        }
+        Ok(())
+    }
+
+    /// Whether every row holds whole blocks of a multiple of 16 codes (the fast AVX2 layout).
+    fn rows_are_blocks(&self) -> bool {
+        self.blocksize % 16 == 0 && self.cols % self.blocksize == 0
+    }
+}
+
+fn check_args(w: &Nf4View, a: &[f32], a_cols: usize, m: usize, out: &[f32], out_cols: usize) {
+    if let Err(e) = w.check() {
+        panic!("inconsistent Nf4View: {e}");
+    }
+    assert_eq!(a.len(), m * a_cols, "input must be [m, {a_cols}] with m = {m}");
+    assert_eq!(out.len(), m * out_cols, "output must be [m, {out_cols}] with m = {m}");
+}
+
+/// Which implementation [`nf4_matmul`] runs on this CPU: `"avx2+fma"` or `"portable"`.
+pub fn kernel_name() -> &'static str {
+    if has_avx2() { "avx2+fma" } else { "portable" }
+}
+
+#[cfg(target_arch = "x86_64")]
+fn has_avx2() -> bool {
+    is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn has_avx2() -> bool {
+    false
+}
+
+/// Decodes elements `start..start + out.len()` of the flattened matrix (any alignment).
+fn decode_range(w: &Nf4View, start: usize, out: &mut [f32]) {
+    let end = start + out.len();
+    let mut i = start;
+    let mut k = 0;
+    while i < end {
+        let block = i / w.blocksize;
+        let seg_end = ((block + 1) * w.blocksize).min(end);
+        let scale = w.absmax[block];
+        for e in i..seg_end {
+            let byte = w.packed[e >> 1];
+            let code = if e & 1 == 0 { byte >> 4 } else { byte & 0x0F };
+            out[k] = NF4_CODEBOOK[usize::from(code)] * scale;
+            k += 1;
+        }
+        i = seg_end;
+    }
+}
+
+/// Rows of weight per rayon task: enough tasks to balance, a multiple of the 4-row tile.
+fn rows_per_task(rows: usize) -> usize {
+    let tasks = 8 * rayon::current_num_threads().max(1);
+    rows.div_ceil(tasks).div_ceil(4).max(1) * 4
+}
+
+/// Runs `kernel(r0, r1, tile)` over row ranges in parallel, where `tile` is `[(r1 - r0), m]`
+/// (row-major, one column per row of `x`), and scatters the tiles into `out[m × rows]`.
+fn drive_rows(rows: usize, m: usize, out: &mut [f32], kernel: impl Fn(usize, usize, &mut [f32]) + Sync) {
+    let chunk = rows_per_task(rows);
+    if m == 1 {
+        out.par_chunks_mut(chunk).enumerate().for_each(|(c, tile)| {
+            let r0 = c * chunk;
+            kernel(r0, r0 + tile.len(), tile);
+        });
+        return;
+    }
+    let mut tmp = vec![0.0f32; rows * m];
+    tmp.par_chunks_mut(chunk * m).enumerate().for_each(|(c, tile)| {
+        let r0 = c * chunk;
+        kernel(r0, r0 + tile.len() / m, tile);
+    });
+    for (r, vals) in tmp.chunks_exact(m).enumerate() {
+        for (j, &v) in vals.iter().enumerate() {
+            out[j * rows + r] = v;
+        }
+    }
+}
+
+/// f32 dot product with 8 lanes (vectorisable, same order everywhere).
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 8];
+    let mut ca = a.chunks_exact(8);
+    let mut cb = b.chunks_exact(8);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        for l in 0..8 {
+            lanes[l] += x[l] * y[l];
+        }
+    }
+    let mut s: f32 = lanes.iter().sum();
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        s += x * y;
+    }
+    s
+}
+
+/// `out[m×rows] = x[m×cols] · Wᵀ` in plain Rust (no SIMD intrinsics): each weight row is
+/// dequantised once and dotted with every row of `x`.
+///
+/// # Panics
+/// If the view is inconsistent or `x`/`out` are not `[m, cols]`/`[m, rows]`.
+pub fn nf4_matmul_portable(w: Nf4View, x: &[f32], m: usize, out: &mut [f32]) {
+    check_args(&w, x, w.cols, m, out, w.rows);
+    if m == 0 || w.rows == 0 {
+        return;
+    }
+    drive_rows(w.rows, m, out, |r0, r1, tile| {
+        let mut buf = vec![0.0f32; w.cols];
+        for r in r0..r1 {
+            decode_range(&w, r * w.cols, &mut buf);
+            for j in 0..m {
+                tile[(r - r0) * m + j] = dot(&x[j * w.cols..(j + 1) * w.cols], &buf);
+            }
+        }
+    });
+}
+
+/// `out[m×rows] = x[m×cols] · Wᵀ`: GEMV path for `m < 8`, row-blocked GEMM otherwise, rayon
+/// over output rows in both; AVX2+FMA where the CPU has it, [`nf4_matmul_portable`] elsewhere.
+///
+/// # Panics
+/// If the view is inconsistent or `x`/`out` are not `[m, cols]`/`[m, rows]`.
+pub fn nf4_matmul(w: Nf4View, x: &[f32], m: usize, out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        check_args(&w, x, w.cols, m, out, w.rows);
+        if m == 0 || w.rows == 0 {
+            return;
+        }
+        if m < 8 && w.rows_are_blocks() {
+            drive_rows(w.rows, m, out, |r0, r1, tile| avx2::gemv_rows(&w, x, m, r0, r1, tile));
+        } else {
+            drive_rows(w.rows, m, out, |r0, r1, tile| avx2::gemm_rows(&w, x, m, r0, r1, tile));
+        }
+        return;
+    }
+    nf4_matmul_portable(w, x, m, out);
+}
+
+/// `out[m×cols] = g[m×rows] · W` (the input gradient of the frozen layer `x · Wᵀ`). Splits the
+/// columns over rayon's pool; each task decodes its slice of every weight row once.
+///
+/// # Panics
+/// If the view is inconsistent or `g`/`out` are not `[m, rows]`/`[m, cols]`.
+pub fn nf4_matmul_grad_input(w: Nf4View, g: &[f32], m: usize, out: &mut [f32]) {
+    check_args(&w, g, w.rows, m, out, w.cols);
+    if m == 0 || w.cols == 0 {
+        return;
+    }
+    let tasks = 4 * rayon::current_num_threads().max(1);
+    let width = w.cols.div_ceil(tasks).div_ceil(64).max(1) * 64;
+    let ranges: Vec<(usize, usize)> =
+        (0..w.cols.div_ceil(width)).map(|t| (t * width, ((t + 1) * width).min(w.cols))).collect();
+    let parts: Vec<Vec<f32>> = ranges
+        .par_iter()
+        .map(|&(c0, c1)| {
+            let len = c1 - c0;
+            let mut local = vec![0.0f32; m * len];
+            let mut buf = vec![0.0f32; len];
+            for r in 0..w.rows {
+                decode_range(&w, r * w.cols + c0, &mut buf);
+                for j in 0..m {
+                    let s = g[j * w.rows + r];
+                    if s != 0.0 {
+                        for (o, &v) in local[j * len..(j + 1) * len].iter_mut().zip(&buf) {
+                            *o += s * v;
+                        }
+                    }
+                }
+            }
+            local
+        })
+        .collect();
+    for (&(c0, c1), local) in ranges.iter().zip(&parts) {
+        let len = c1 - c0;
+        for j in 0..m {
+            out[j * w.cols + c0..j * w.cols + c1].copy_from_slice(&local[j * len..(j + 1) * len]);
+        }
+    }
+}
+
+/// Same contract as [`nf4_matmul_grad_input`]; kept beside [`nf4_matmul_portable`] so callers can
+/// pin the portable code (the gradient has no intrinsics to begin with).
+pub fn nf4_matmul_grad_input_portable(w: Nf4View, g: &[f32], m: usize, out: &mut [f32]) {
+    nf4_matmul_grad_input(w, g, m, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+mod avx2 {
+    //! The AVX2+FMA kernels. Every entry point is only reached after `has_avx2()` returned true,
+    //! which is what makes calling the `#[target_feature]` functions sound.
+
+    use std::arch::x86_64::*;
+
+    use super::{decode_range, Nf4View, NF4_CODEBOOK};
+
+    /// Look-up tables and shift pattern for decoding 8 codes (4 bytes, high nibble first).
+    #[derive(Clone, Copy)]
+    struct Decoder {
+        lo: __m256,
+        hi: __m256,
+        shifts: __m256i,
+        mask: __m256i,
+    }
+
+    impl Decoder {
+        #[target_feature(enable = "avx2,fma")]
+        fn new() -> Self {
+            // SAFETY: NF4_CODEBOOK has 16 f32s; both unaligned loads read 8 of them in bounds.
+            let (lo, hi) = unsafe {
+                (_mm256_loadu_ps(NF4_CODEBOOK.as_ptr()), _mm256_loadu_ps(NF4_CODEBOOK.as_ptr().add(8)))
+            };
+            Decoder {
+                lo,
+                hi,
+                // byte k holds elements 2k (bits 4..8) and 2k + 1 (bits 0..4).
+                shifts: _mm256_setr_epi32(4, 0, 12, 8, 20, 16, 28, 24),
+                mask: _mm256_set1_epi32(0x0F),
+            }
+        }
+
+        /// The code-book values of the 8 codes in `word` (4 packed bytes, little endian).
+        #[target_feature(enable = "avx2,fma")]
+        fn decode(&self, word: u32) -> __m256 {
+            let idx = _mm256_and_si256(_mm256_srlv_epi32(_mm256_set1_epi32(word as i32), self.shifts), self.mask);
+            let lo = _mm256_permutevar8x32_ps(self.lo, idx);
+            let hi = _mm256_permutevar8x32_ps(self.hi, idx);
+            // bit 3 of the code selects the upper half: move it to the sign bit for blendv.
+            _mm256_blendv_ps(lo, hi, _mm256_castsi256_ps(_mm256_slli_epi32(idx, 28)))
+        }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    fn hsum(v: __m256) -> f32 {
+        let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+        let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
+        let s = _mm_add_ss(s, _mm_shuffle_ps(s, s, 1));
+        _mm_cvtss_f32(s)
+    }
+
+    fn word(bytes: &[u8], at: usize) -> u32 {
+        u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]])
+    }
+
+    /// GEMV tile: rows `r0..r1` of `W` against the `m < 8` rows of `x`, written to
+    /// `tile[(r - r0) * m + j]`. Needs `w.rows_are_blocks()`.
+    pub(super) fn gemv_rows(w: &Nf4View, x: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
+        debug_assert!(w.rows_are_blocks() && m < 8);
+        let mut j0 = 0;
+        while j0 < m {
+            let take = (m - j0).min(4);
+            // SAFETY: the caller checked AVX2+FMA (`has_avx2`); slices are checked inside.
+            unsafe {
+                match take {
+                    4 => gemv_rows_m::<4>(w, x, m, j0, r0, r1, tile),
+                    3 => gemv_rows_m::<3>(w, x, m, j0, r0, r1, tile),
+                    2 => gemv_rows_m::<2>(w, x, m, j0, r0, r1, tile),
+                    _ => gemv_rows_m::<1>(w, x, m, j0, r0, r1, tile),
+                }
+            }
+            j0 += take;
+        }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    fn gemv_rows_m<const M: usize>(
+        w: &Nf4View,
+        x: &[f32],
+        m: usize,
+        j0: usize,
+        r0: usize,
+        r1: usize,
+        tile: &mut [f32],
+    ) {
+        let cols = w.cols;
+        let bs = w.blocksize;
+        let blocks_per_row = cols / bs;
+        let dec = Decoder::new();
+        let xs: [&[f32]; M] = std::array::from_fn(|j| &x[(j0 + j) * cols..(j0 + j + 1) * cols]);
+        for r in r0..r1 {
+            let row = &w.packed[r * cols / 2..(r + 1) * cols / 2];
+            let scales = &w.absmax[r * blocks_per_row..(r + 1) * blocks_per_row];
+            let mut total = [_mm256_setzero_ps(); M];
+            for (b, &scale) in scales.iter().enumerate() {
+                let mut acc0 = [_mm256_setzero_ps(); M];
+                let mut acc1 = [_mm256_setzero_ps(); M];
+                let base = b * bs;
+                let mut k = 0;
+                while k < bs {
+                    // Two groups of 8 codes (8 bytes) per step: two independent FMA chains.
+                    let d0 = dec.decode(word(row, (base + k) / 2));
+                    let d1 = dec.decode(word(row, (base + k) / 2 + 4));
+                    for j in 0..M {
+                        let xj = &xs[j][base + k..base + k + 16];
+                        // SAFETY: `xj` has 16 elements, the two loads read 8 each in bounds.
+                        let (x0, x1) = unsafe { (_mm256_loadu_ps(xj.as_ptr()), _mm256_loadu_ps(xj.as_ptr().add(8))) };
+                        acc0[j] = _mm256_fmadd_ps(d0, x0, acc0[j]);
+                        acc1[j] = _mm256_fmadd_ps(d1, x1, acc1[j]);
+                    }
+                    k += 16;
+                }
+                let s = _mm256_set1_ps(scale);
+                for j in 0..M {
+                    total[j] = _mm256_fmadd_ps(_mm256_add_ps(acc0[j], acc1[j]), s, total[j]);
+                }
+            }
+            for j in 0..M {
+                tile[(r - r0) * m + j0 + j] = hsum(total[j]);
+            }
+        }
+    }
+
+    /// GEMM tile: dequantise 4 weight rows at a time into a buffer, then 4×2 register tiles
+    /// over the rows of `x`. Any shape (rows decoded element-wise unless `rows_are_blocks`).
+    pub(super) fn gemm_rows(w: &Nf4View, x: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
+        // SAFETY: the caller checked AVX2+FMA (`has_avx2`); slices are checked inside.
+        unsafe { gemm_rows_impl(w, x, m, r0, r1, tile) }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    fn dequant_row(w: &Nf4View, dec: &Decoder, r: usize, out: &mut [f32]) {
+        let cols = w.cols;
+        if !w.rows_are_blocks() {
+            decode_range(w, r * cols, out);
+            return;
+        }
+        let bs = w.blocksize;
+        let blocks_per_row = cols / bs;
+        let row = &w.packed[r * cols / 2..(r + 1) * cols / 2];
+        for b in 0..blocks_per_row {
+            let s = _mm256_set1_ps(w.absmax[r * blocks_per_row + b]);
+            for k in (0..bs).step_by(8) {
+                let v = _mm256_mul_ps(dec.decode(word(row, (b * bs + k) / 2)), s);
+                let dst = &mut out[b * bs + k..b * bs + k + 8];
+                // SAFETY: `dst` has 8 elements.
+                unsafe { _mm256_storeu_ps(dst.as_mut_ptr(), v) };
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    fn gemm_rows_impl(w: &Nf4View, x: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
+        let cols = w.cols;
+        let vec_cols = cols / 8 * 8;
+        let dec = Decoder::new();
+        let mut buf = vec![0.0f32; 4 * cols];
+        let mut r = r0;
+        while r < r1 {
+            let nr = (r1 - r).min(4);
+            for i in 0..4 {
+                let dst = &mut buf[i * cols..(i + 1) * cols];
+                if i < nr {
+                    dequant_row(w, &dec, r + i, dst);
+                } else {
+                    dst.fill(0.0);
+                }
+            }
+            let wr: [&[f32]; 4] = std::array::from_fn(|i| &buf[i * cols..(i + 1) * cols]);
+            let mut j = 0;
+            while j < m {
+                let two = j + 1 < m;
+                let xa = &x[j * cols..(j + 1) * cols];
+                let xb = if two { &x[(j + 1) * cols..(j + 2) * cols] } else { xa };
+                let mut acc = [[_mm256_setzero_ps(); 4]; 2];
+                let mut k = 0;
+                while k < vec_cols {
+                    // SAFETY: k + 8 <= vec_cols <= cols = len of xa, xb and every wr[i].
+                    unsafe {
+                        let va = _mm256_loadu_ps(xa.as_ptr().add(k));
+                        let vb = _mm256_loadu_ps(xb.as_ptr().add(k));
+                        for i in 0..4 {
+                            let wv = _mm256_loadu_ps(wr[i].as_ptr().add(k));
+                            acc[0][i] = _mm256_fmadd_ps(wv, va, acc[0][i]);
+                            acc[1][i] = _mm256_fmadd_ps(wv, vb, acc[1][i]);
+                        }
+                    }
+                    k += 8;
+                }
+                for i in 0..nr {
+                    let tail = |xs: &[f32]| -> f32 { (vec_cols..cols).map(|c| wr[i][c] * xs[c]).sum() };
+                    tile[(r - r0 + i) * m + j] = hsum(acc[0][i]) + tail(xa);
+                    if two {
+                        tile[(r - r0 + i) * m + j + 1] = hsum(acc[1][i]) + tail(xb);
+                    }
+                }
+                j += if two { 2 } else { 1 };
+            }
+            r += nr;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decode_range_handles_odd_starts_and_straddling_blocks() {
+        // 3 × 5 matrix, blocks of 4: row 1 starts on a low nibble, blocks straddle rows.
+        let codes: Vec<u8> = (0..15u8).collect();
+        let mut packed: Vec<u8> = codes.chunks(2).map(|p| (p[0] << 4) | p.get(1).copied().unwrap_or(7)).collect();
+        packed.truncate(8);
+        let absmax = [1.0, 2.0, 3.0, 4.0];
+        let w = Nf4View::new(&packed, &absmax, 3, 5, 4).unwrap();
+        let mut row = [0.0f32; 5];
+        decode_range(&w, 5, &mut row);
+        let expect: Vec<f32> = (5..10).map(|i| NF4_CODEBOOK[i] * absmax[i / 4]).collect();
+        assert_eq!(row.to_vec(), expect);
+    }
+
+    #[test]
+    fn view_rejects_short_buffers() {
+        assert!(Nf4View::new(&[0; 3], &[1.0], 2, 4, 64).is_err());
+        assert!(Nf4View::new(&[0; 4], &[], 2, 4, 64).is_err());
+        assert!(Nf4View::new(&[0; 4], &[1.0], 2, 4, 0).is_err());
+    }
+}
