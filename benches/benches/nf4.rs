@@ -1,0 +1,101 @@
+//! NF4 matmul (`vlm_burn::quant::nf4_matmul`, AVX2+FMA where present) beside burn flex's f32
+//! `x.matmul(w_t)` (weight stored `[out, in]` and viewed transposed, as `nn::Linear` does), for
+//! GEMV (m = 1, decode) and GEMM (m = 128, prefill) at the SmolLM2 shapes `[out, in]` =
+//! 1536×576, 576×1536 and the 49152×576 head; plus NF4 quantisation of the head and the
+//! machine's read bandwidth in the same run (a 1 GiB buffer summed on every core), so that the
+//! GEMV throughputs can be read against it. Throughput is weight bytes read per call.
+
+use std::hint::black_box;
+
+use burn::tensor::{Device, Tensor, TensorData};
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use vlm_burn::quant::{Nf4Matrix, Nf4Params, Nf4View, kernel_name, nf4_matmul};
+
+fn values(n: usize, seed: u64, scale: f32) -> Vec<f32> {
+    let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    (0..n)
+        .map(|_| {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let a = (s >> 40) as f32 / (1u64 << 24) as f32;
+            let b = ((s >> 16) & 0xFF_FFFF) as f32 / (1u64 << 24) as f32;
+            (a + b - 1.0) * scale
+        })
+        .collect()
+}
+
+const SHAPES: [(usize, usize); 3] = [(1536, 576), (576, 1536), (49152, 576)];
+
+fn matmul(c: &mut Criterion) {
+    let device = Device::flex();
+    let mut group = c.benchmark_group(format!("nf4_matmul_{}", kernel_name()));
+    group.sample_size(20);
+    for (rows, cols) in SHAPES {
+        let w = values(rows * cols, rows as u64, 0.02);
+        let q = Nf4Matrix::quantize(&w, rows, cols, Nf4Params::default()).expect("finite weights");
+        let absmax = q.absmax_f32();
+        let view = Nf4View::new(&q.packed, &absmax, rows, cols, q.blocksize).expect("consistent view");
+        let w_t: Tensor<2> = Tensor::<2>::from_data(TensorData::new(w, [rows, cols]), &device).transpose();
+        for m in [1usize, 128] {
+            let x = values(m * cols, 7, 1.0);
+            let xt: Tensor<2> = Tensor::from_data(TensorData::new(x.clone(), [m, cols]), &device);
+            let mut out = vec![0.0f32; m * rows];
+            let shape = format!("{m}x{cols}·{cols}x{rows}");
+            group.throughput(Throughput::Bytes((q.packed.len() + 4 * absmax.len()) as u64));
+            group.bench_function(BenchmarkId::new("nf4", &shape), |b| {
+                b.iter(|| {
+                    nf4_matmul(view, &x, m, &mut out);
+                    black_box(&out);
+                })
+            });
+            group.throughput(Throughput::Bytes((rows * cols * 4) as u64));
+            group.bench_function(BenchmarkId::new("f32_flex", &shape), |b| {
+                b.iter(|| black_box(xt.clone().matmul(w_t.clone()).into_data()))
+            });
+        }
+    }
+    group.finish();
+}
+
+fn quantize(c: &mut Criterion) {
+    let (rows, cols) = (49152, 576);
+    let w = values(rows * cols, 3, 0.02);
+    let mut group = c.benchmark_group("nf4_quantize");
+    group.sample_size(10);
+    group.throughput(Throughput::Elements((rows * cols) as u64));
+    group.bench_function("49152x576_double_quant", |b| {
+        b.iter(|| black_box(Nf4Matrix::quantize(&w, rows, cols, Nf4Params::default()).expect("finite")))
+    });
+    group.finish();
+}
+
+fn sum(chunk: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 32];
+    let mut it = chunk.chunks_exact(32);
+    for c in &mut it {
+        for l in 0..32 {
+            lanes[l] += c[l];
+        }
+    }
+    lanes.iter().sum::<f32>() + it.remainder().iter().sum::<f32>()
+}
+
+fn bandwidth(c: &mut Criterion) {
+    let buf = vec![1.0f32; (1 << 30) / 4];
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let chunk = buf.len().div_ceil(threads);
+    let mut group = c.benchmark_group("memory");
+    group.sample_size(10);
+    group.throughput(Throughput::Bytes((buf.len() * 4) as u64));
+    group.bench_function(format!("read_1GiB_{threads}_threads"), |b| {
+        b.iter(|| {
+            std::thread::scope(|s| {
+                let handles: Vec<_> = buf.chunks(chunk).map(|c| s.spawn(move || sum(c))).collect();
+                handles.into_iter().map(|h| h.join().unwrap_or(0.0)).sum::<f32>()
+            })
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bandwidth, matmul, quantize);
+criterion_main!(benches);

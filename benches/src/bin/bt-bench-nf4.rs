@@ -1,0 +1,148 @@
+//! `bt-bench-nf4`: in one run, the machine's read bandwidth, the NF4 GEMV and burn flex's f32
+//! GEMV on one matrix (by default the 576-in × 49152-out SmolLM2 output head), each as weight
+//! bytes read per GEMV over the median time. Run in release on a quiet machine:
+//! `cargo run --release -p mmbt-benches --bin bt-bench-nf4 -- --json`.
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use anyhow::{Result, ensure};
+use burn::tensor::{Device, Tensor, TensorData};
+use clap::Parser;
+use vlm_burn::quant::{Nf4Matrix, Nf4Params, Nf4View, kernel_name, nf4_matmul};
+
+/// Compare the NF4 GEMV with the f32 GEMV and the memory bandwidth.
+#[derive(Debug, Parser)]
+struct Args {
+    /// Output features of the matrix (rows of the `[out, in]` weight).
+    #[arg(long, default_value_t = 49152)]
+    out_features: usize,
+    /// Input features.
+    #[arg(long, default_value_t = 576)]
+    in_features: usize,
+    /// Timed GEMVs per path (the median is reported), after 5 warm-up calls.
+    #[arg(long, default_value_t = 51)]
+    runs: usize,
+    /// Buffer size of the bandwidth measurement, MiB (well above the last-level cache).
+    #[arg(long, default_value_t = 1024)]
+    bandwidth_mib: usize,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Deterministic weights in roughly N(0, 0.02²)-like shape.
+fn values(n: usize, seed: u64, scale: f32) -> Vec<f32> {
+    let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    (0..n)
+        .map(|_| {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let a = (s >> 40) as f32 / (1u64 << 24) as f32;
+            let b = ((s >> 16) & 0xFF_FFFF) as f32 / (1u64 << 24) as f32;
+            (a + b - 1.0) * scale
+        })
+        .collect()
+}
+
+fn median(mut samples: Vec<Duration>) -> Duration {
+    samples.sort();
+    samples[samples.len() / 2]
+}
+
+fn time(runs: usize, mut f: impl FnMut()) -> Duration {
+    for _ in 0..5 {
+        f();
+    }
+    median(
+        (0..runs)
+            .map(|_| {
+                let t = Instant::now();
+                f();
+                t.elapsed()
+            })
+            .collect(),
+    )
+}
+
+/// Sum of a slice with 32 independent lanes (vectorised, not latency-bound).
+fn sum(chunk: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 32];
+    let mut it = chunk.chunks_exact(32);
+    for c in &mut it {
+        for l in 0..32 {
+            lanes[l] += c[l];
+        }
+    }
+    lanes.iter().sum::<f32>() + it.remainder().iter().sum::<f32>()
+}
+
+/// Read bandwidth, bytes/s: every core sums its share of a large buffer.
+fn read_bandwidth(mib: usize, runs: usize) -> f64 {
+    let buf = vec![1.0f32; mib * (1 << 20) / 4];
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let chunk = buf.len().div_ceil(threads);
+    let t = time(runs, || {
+        let total: f32 = std::thread::scope(|s| {
+            let handles: Vec<_> = buf.chunks(chunk).map(|c| s.spawn(move || sum(c))).collect();
+            handles.into_iter().map(|h| h.join().unwrap_or(0.0)).sum()
+        });
+        black_box(total);
+    });
+    (buf.len() * 4) as f64 / t.as_secs_f64()
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    ensure!(args.runs > 0 && args.out_features > 0 && args.in_features > 0, "sizes and runs must be positive");
+    let (rows, cols) = (args.out_features, args.in_features);
+    let w = values(rows * cols, 1, 0.02);
+    let x = values(cols, 2, 1.0);
+
+    let q = Nf4Matrix::quantize(&w, rows, cols, Nf4Params::default())?;
+    let absmax = q.absmax_f32();
+    let view = Nf4View::new(&q.packed, &absmax, rows, cols, q.blocksize)?;
+    let nf4_bytes = q.packed.len() + 4 * absmax.len();
+    let mut out = vec![0.0f32; rows];
+    let nf4 = time(args.runs, || {
+        nf4_matmul(view, &x, 1, &mut out);
+        black_box(&out);
+    });
+
+    let device = Device::flex();
+    let w_t: Tensor<2> = Tensor::<2>::from_data(TensorData::new(w, [rows, cols]), &device).transpose();
+    let xt: Tensor<2> = Tensor::from_data(TensorData::new(x, [1, cols]), &device);
+    let f32_bytes = rows * cols * 4;
+    let f32_time = time(args.runs, || {
+        black_box(xt.clone().matmul(w_t.clone()).into_data());
+    });
+
+    let mem_bw = read_bandwidth(args.bandwidth_mib, 9);
+    let gbs = |bytes: usize, t: Duration| bytes as f64 / t.as_secs_f64() / 1e9;
+    let value = serde_json::json!({
+        "shape_out_in": [rows, cols],
+        "kernel": kernel_name(),
+        "threads": std::thread::available_parallelism().map_or(1, |n| n.get()),
+        "mem_bw_gbs": mem_bw / 1e9,
+        "nf4_gemv_ms": nf4.as_secs_f64() * 1e3,
+        "nf4_gemv_gbs": gbs(nf4_bytes, nf4),
+        "nf4_vs_mem_bw": gbs(nf4_bytes, nf4) / (mem_bw / 1e9),
+        "f32_gemv_ms": f32_time.as_secs_f64() * 1e3,
+        "f32_gemv_gbs": gbs(f32_bytes, f32_time),
+        "nf4_vs_f32": f32_time.as_secs_f64() / nf4.as_secs_f64(),
+    });
+    if args.json {
+        println!("{value}");
+    } else {
+        println!("NF4 GEMV {rows}x{cols} ({}), median of {} runs", kernel_name(), args.runs);
+        println!("  memory read bandwidth  {:8.2} GB/s", mem_bw / 1e9);
+        println!(
+            "  nf4 GEMV   {:8.3} ms  {:8.2} GB/s ({:.0}% of bandwidth)",
+            nf4.as_secs_f64() * 1e3,
+            gbs(nf4_bytes, nf4),
+            100.0 * gbs(nf4_bytes, nf4) / (mem_bw / 1e9)
+        );
+        println!("  f32 GEMV   {:8.3} ms  {:8.2} GB/s", f32_time.as_secs_f64() * 1e3, gbs(f32_bytes, f32_time));
+        println!("  nf4 speed-up over f32: {:.2}x", f32_time.as_secs_f64() / nf4.as_secs_f64());
+    }
+    Ok(())
+}
