@@ -26,6 +26,10 @@ struct Args {
     /// Buffer size of the bandwidth measurement, MiB (well above the last-level cache).
     #[arg(long, default_value_t = 1024)]
     bandwidth_mib: usize,
+    /// Threads of the bandwidth measurement (default: all cores, as rayon's pool for the NF4
+    /// kernel and flex use; set `RAYON_NUM_THREADS` to change the NF4 kernel's).
+    #[arg(long)]
+    threads: Option<usize>,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -77,9 +81,8 @@ fn sum(chunk: &[f32]) -> f32 {
 }
 
 /// Read bandwidth, bytes/s: every core sums its share of a large buffer.
-fn read_bandwidth(mib: usize, runs: usize) -> f64 {
+fn read_bandwidth(mib: usize, threads: usize, runs: usize) -> f64 {
     let buf = vec![1.0f32; mib * (1 << 20) / 4];
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let chunk = buf.len().div_ceil(threads);
     let t = time(runs, || {
         let total: f32 = std::thread::scope(|s| {
@@ -116,12 +119,13 @@ fn main() -> Result<()> {
         black_box(xt.clone().matmul(w_t.clone()).into_data());
     });
 
-    let mem_bw = read_bandwidth(args.bandwidth_mib, 9);
+    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+    let mem_bw = read_bandwidth(args.bandwidth_mib.max(1), threads, 9);
     let gbs = |bytes: usize, t: Duration| bytes as f64 / t.as_secs_f64() / 1e9;
     let value = serde_json::json!({
         "shape_out_in": [rows, cols],
         "kernel": kernel_name(),
-        "threads": std::thread::available_parallelism().map_or(1, |n| n.get()),
+        "bandwidth_threads": threads,
         "mem_bw_gbs": mem_bw / 1e9,
         "nf4_gemv_ms": nf4.as_secs_f64() * 1e3,
         "nf4_gemv_gbs": gbs(nf4_bytes, nf4),

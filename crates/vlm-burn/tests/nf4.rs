@@ -255,8 +255,8 @@ fn assert_close(got: &[f32], want: &[f64], mag: &[f64], what: &str) {
 
 /// Shapes that cover the fast path (rows of whole blocks) and the general one: blocks straddling
 /// rows, odd column counts (rows starting on a low nibble), blocks longer than a row.
-const SHAPES: [(usize, usize, usize); 6] =
-    [(48, 128, 64), (37, 100, 64), (13, 33, 32), (9, 64, 128), (70, 576, 64), (5, 7, 32)];
+const SHAPES: [(usize, usize, usize); 7] =
+    [(48, 128, 64), (37, 100, 64), (13, 33, 32), (9, 64, 128), (70, 576, 64), (5, 7, 32), (16, 96, 32)];
 
 #[test]
 fn matmul_matches_float64_reference_on_all_paths() {

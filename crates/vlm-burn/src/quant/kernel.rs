@@ -55,9 +55,9 @@ impl<'a> Nf4View<'a> {
         Ok(())
     }
 
-    /// Whether every row holds whole blocks of a multiple of 16 codes (the fast AVX2 layout).
+    /// Whether every row holds whole blocks of a multiple of 32 codes (the fast AVX2 layout).
     fn rows_are_blocks(&self) -> bool {
-        self.blocksize % 16 == 0 && self.cols % self.blocksize == 0
+        self.blocksize % 32 == 0 && self.cols % self.blocksize == 0
     }
 }
 
@@ -183,7 +183,8 @@ pub fn nf4_matmul(w: Nf4View, x: &[f32], m: usize, out: &mut [f32]) {
             return;
         }
         if m < 8 && w.rows_are_blocks() {
-            drive_rows(w.rows, m, out, |r0, r1, tile| avx2::gemv_rows(&w, x, m, r0, r1, tile));
+            let xp = avx2::permute_x(x);
+            drive_rows(w.rows, m, out, |r0, r1, tile| avx2::gemv_rows(&w, &xp, m, r0, r1, tile));
         } else {
             drive_rows(w.rows, m, out, |r0, r1, tile| avx2::gemm_rows(&w, x, m, r0, r1, tile));
         }
@@ -256,7 +257,6 @@ mod avx2 {
         lo: __m256,
         hi: __m256,
         shifts: __m256i,
-        mask: __m256i,
     }
 
     impl Decoder {
@@ -271,14 +271,14 @@ mod avx2 {
                 hi,
                 // byte k holds elements 2k (bits 4..8) and 2k + 1 (bits 0..4).
                 shifts: _mm256_setr_epi32(4, 0, 12, 8, 20, 16, 28, 24),
-                mask: _mm256_set1_epi32(0x0F),
             }
         }
 
         /// The code-book values of the 8 codes in `word` (4 packed bytes, little endian).
         #[target_feature(enable = "avx2,fma")]
         fn decode(&self, word: u32) -> __m256 {
-            let idx = _mm256_and_si256(_mm256_srlv_epi32(_mm256_set1_epi32(word as i32), self.shifts), self.mask);
+            // vpermps reads only the low 3 bits of each index: no mask needed for the look-ups.
+            let idx = _mm256_srlv_epi32(_mm256_set1_epi32(word as i32), self.shifts);
             let lo = _mm256_permutevar8x32_ps(self.lo, idx);
             let hi = _mm256_permutevar8x32_ps(self.hi, idx);
             // bit 3 of the code selects the upper half: move it to the sign bit for blendv.
@@ -298,20 +298,76 @@ mod avx2 {
         u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]])
     }
 
-    /// GEMV tile: rows `r0..r1` of `W` against the `m < 8` rows of `x`, written to
-    /// `tile[(r - r0) * m + j]`. Needs `w.rows_are_blocks()`.
-    pub(super) fn gemv_rows(w: &Nf4View, x: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
-        debug_assert!(w.rows_are_blocks() && m < 8);
+    /// The order in which [`ByteDecoder::decode32`] produces each group of 8 elements.
+    const GROUP_ORDER: [usize; 8] = [0, 2, 4, 6, 1, 3, 5, 7];
+
+    /// `x` with every group of 8 elements in [`GROUP_ORDER`], so that the GEMV can multiply the
+    /// decoder's output as it comes (the caller guarantees `cols % 8 == 0`).
+    pub(super) fn permute_x(x: &[f32]) -> Vec<f32> {
+        x.chunks_exact(8).flat_map(|g| GROUP_ORDER.map(|i| g[i])).collect()
+    }
+
+    /// Decodes 32 codes (16 bytes) at once: each code indexes 4 byte-plane tables with `vpshufb`
+    /// (ports 1 and 5 on recent cores, unlike `vpermps`), and two rounds of unpacks assemble
+    /// the float32 values, each group of 8 in [`GROUP_ORDER`].
+    #[derive(Clone, Copy)]
+    struct ByteDecoder {
+        planes: [__m256i; 4],
+        shifts: __m256i,
+        low_nibble: __m256i,
+    }
+
+    impl ByteDecoder {
+        #[target_feature(enable = "avx2,fma")]
+        fn new() -> Self {
+            let planes = std::array::from_fn(|p| {
+                let table: [u8; 32] = std::array::from_fn(|i| (NF4_CODEBOOK[i % 16].to_bits() >> (8 * p)) as u8);
+                // SAFETY: `table` is 32 bytes, one unaligned 256-bit load.
+                unsafe { _mm256_loadu_si256(table.as_ptr().cast()) }
+            });
+            ByteDecoder {
+                planes,
+                // The low 128-bit lane takes the high nibbles (even elements), the upper the low ones.
+                shifts: _mm256_setr_epi32(4, 4, 4, 4, 0, 0, 0, 0),
+                low_nibble: _mm256_set1_epi8(0x0F),
+            }
+        }
+
+        /// The values of elements `0..32` of the 16 bytes, as 4 vectors of 8: vector `q` holds
+        /// elements `8q + GROUP_ORDER[i]`.
+        #[target_feature(enable = "avx2,fma")]
+        fn decode32(&self, bytes: &[u8; 16]) -> [__m256; 4] {
+            // SAFETY: `bytes` is 16 bytes, one unaligned 128-bit load.
+            let v = unsafe { _mm256_broadcastsi128_si256(_mm_loadu_si128(bytes.as_ptr().cast())) };
+            let codes = _mm256_and_si256(_mm256_srlv_epi32(v, self.shifts), self.low_nibble);
+            let b: [__m256i; 4] = std::array::from_fn(|p| _mm256_shuffle_epi8(self.planes[p], codes));
+            let lo01 = _mm256_unpacklo_epi8(b[0], b[1]);
+            let hi01 = _mm256_unpackhi_epi8(b[0], b[1]);
+            let lo23 = _mm256_unpacklo_epi8(b[2], b[3]);
+            let hi23 = _mm256_unpackhi_epi8(b[2], b[3]);
+            [
+                _mm256_castsi256_ps(_mm256_unpacklo_epi16(lo01, lo23)),
+                _mm256_castsi256_ps(_mm256_unpackhi_epi16(lo01, lo23)),
+                _mm256_castsi256_ps(_mm256_unpacklo_epi16(hi01, hi23)),
+                _mm256_castsi256_ps(_mm256_unpackhi_epi16(hi01, hi23)),
+            ]
+        }
+    }
+
+    /// GEMV tile: rows `r0..r1` of `W` against the `m < 8` rows of `xp` (`x` through
+    /// [`permute_x`]), written to `tile[(r - r0) * m + j]`. Needs `w.rows_are_blocks()`.
+    pub(super) fn gemv_rows(w: &Nf4View, xp: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
+        assert!(w.rows_are_blocks() && m < 8 && xp.len() == m * w.cols);
         let mut j0 = 0;
         while j0 < m {
             let take = (m - j0).min(4);
             // SAFETY: the caller checked AVX2+FMA (`has_avx2`); slices are checked inside.
             unsafe {
                 match take {
-                    4 => gemv_rows_m::<4>(w, x, m, j0, r0, r1, tile),
-                    3 => gemv_rows_m::<3>(w, x, m, j0, r0, r1, tile),
-                    2 => gemv_rows_m::<2>(w, x, m, j0, r0, r1, tile),
-                    _ => gemv_rows_m::<1>(w, x, m, j0, r0, r1, tile),
+                    4 => gemv_rows_m::<4>(w, xp, m, j0, r0, r1, tile),
+                    3 => gemv_rows_m::<3>(w, xp, m, j0, r0, r1, tile),
+                    2 => gemv_rows_m::<2>(w, xp, m, j0, r0, r1, tile),
+                    _ => gemv_rows_m::<1>(w, xp, m, j0, r0, r1, tile),
                 }
             }
             j0 += take;
@@ -322,7 +378,7 @@ mod avx2 {
     #[allow(clippy::too_many_arguments)]
     fn gemv_rows_m<const M: usize>(
         w: &Nf4View,
-        x: &[f32],
+        xp: &[f32],
         m: usize,
         j0: usize,
         r0: usize,
@@ -332,33 +388,31 @@ mod avx2 {
         let cols = w.cols;
         let bs = w.blocksize;
         let blocks_per_row = cols / bs;
-        let dec = Decoder::new();
-        let xs: [&[f32]; M] = std::array::from_fn(|j| &x[(j0 + j) * cols..(j0 + j + 1) * cols]);
+        let dec = ByteDecoder::new();
+        let xs: [&[f32]; M] = std::array::from_fn(|j| &xp[(j0 + j) * cols..(j0 + j + 1) * cols]);
         for r in r0..r1 {
             let row = &w.packed[r * cols / 2..(r + 1) * cols / 2];
             let scales = &w.absmax[r * blocks_per_row..(r + 1) * blocks_per_row];
             let mut total = [_mm256_setzero_ps(); M];
-            for (b, &scale) in scales.iter().enumerate() {
-                let mut acc0 = [_mm256_setzero_ps(); M];
-                let mut acc1 = [_mm256_setzero_ps(); M];
-                let base = b * bs;
-                let mut k = 0;
-                while k < bs {
-                    // Two groups of 8 codes (8 bytes) per step: two independent FMA chains.
-                    let d0 = dec.decode(word(row, (base + k) / 2));
-                    let d1 = dec.decode(word(row, (base + k) / 2 + 4));
+            for (b, (bytes, &scale)) in row.chunks_exact(bs / 2).zip(scales).enumerate() {
+                let mut acc = [[_mm256_setzero_ps(); 4]; M];
+                for (g, chunk) in bytes.chunks_exact(16).enumerate() {
+                    let chunk: &[u8; 16] = chunk.try_into().unwrap_or(&[0; 16]);
+                    let d = dec.decode32(chunk);
+                    let off = b * bs + g * 32;
                     for j in 0..M {
-                        let xj = &xs[j][base + k..base + k + 16];
-                        // SAFETY: `xj` has 16 elements, the two loads read 8 each in bounds.
-                        let (x0, x1) = unsafe { (_mm256_loadu_ps(xj.as_ptr()), _mm256_loadu_ps(xj.as_ptr().add(8))) };
-                        acc0[j] = _mm256_fmadd_ps(d0, x0, acc0[j]);
-                        acc1[j] = _mm256_fmadd_ps(d1, x1, acc1[j]);
+                        for q in 0..4 {
+                            // SAFETY: rows hold whole blocks of a multiple of 32, so
+                            // off + 8q + 8 <= b * bs + bs <= cols = xs[j].len().
+                            let xv = unsafe { _mm256_loadu_ps(xs[j].as_ptr().add(off + 8 * q)) };
+                            acc[j][q] = _mm256_fmadd_ps(d[q], xv, acc[j][q]);
+                        }
                     }
-                    k += 16;
                 }
                 let s = _mm256_set1_ps(scale);
                 for j in 0..M {
-                    total[j] = _mm256_fmadd_ps(_mm256_add_ps(acc0[j], acc1[j]), s, total[j]);
+                    let sum = _mm256_add_ps(_mm256_add_ps(acc[j][0], acc[j][1]), _mm256_add_ps(acc[j][2], acc[j][3]));
+                    total[j] = _mm256_fmadd_ps(sum, s, total[j]);
                 }
             }
             for j in 0..M {
