@@ -15,6 +15,7 @@ pub mod lora;
 pub mod models;
 pub mod nn;
 pub mod processing;
+pub mod quant;
 pub mod train;
 
 pub use error::{Result, VlmError};
