@@ -14,6 +14,7 @@ use crate::generate::{generate, CausalModel, Generation, GenerationConfig, Logit
 use crate::loading::gguf::{GgufFile, GgufSource};
 use crate::loading::safetensors::SafetensorsSource;
 use crate::loading::Weights;
+use crate::quant::Nf4Params;
 use crate::lora::{LoraAdapter, LoraConfig, LoraPlan, LoraSet, LoraSource, PeftRoots};
 use crate::models::gemma3::{Gemma3, Gemma3Config};
 use crate::models::llama::{Llama, LlamaConfig};
@@ -85,6 +86,8 @@ pub struct LoadOptions {
     pub merge_adapter: bool,
     /// New adapters to train (with their initialisation seed), when no `adapter` is given.
     pub new_adapter: Option<(LoraConfig, u64)>,
+    /// Quantise every linear layer (and a tied output head) to NF4 while loading.
+    pub quantize: Option<Nf4Params>,
 }
 
 impl LoadOptions {
@@ -148,6 +151,9 @@ impl ChatModel {
         if let Some(plan) = options.lora_plan(&model_type)? {
             weights = weights.with_lora(plan);
         }
+        if let Some(params) = options.quantize {
+            weights = weights.with_quantization(params);
+        }
         let network = match model_type.as_str() {
             "smolvlm" | "idefics3" => {
                 let cfg = SmolVlmConfig::from_file(&config)?;
@@ -201,6 +207,9 @@ impl ChatModel {
         let mut weights = Weights::new(Box::new(GgufSource::new(file)?), device);
         if let Some(plan) = options.lora_plan("llama")? {
             weights = weights.with_lora(plan);
+        }
+        if let Some(params) = options.quantize {
+            weights = weights.with_quantization(params);
         }
         let network = Network::Llama(Llama::load(&weights, "model.", config)?);
         check_vocab(&network, &tokenizer)?;

@@ -14,6 +14,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::error::{Result, VlmError};
 use crate::lora::{LayerLora, LoraInjector, LoraPlan, LoraSet};
+use crate::quant::{BnbParts, Nf4Matrix, Nf4Params};
 
 /// A tensor decoded to f32, row-major.
 #[derive(Debug, Clone)]
@@ -34,6 +35,12 @@ pub trait WeightSource: Send + Sync {
     fn read(&self, name: &str) -> Result<RawTensor>;
     /// All tensor names.
     fn names(&self) -> Vec<String>;
+    /// The stored bytes of `name` when the file keeps it as raw unsigned bytes (packed 4-bit
+    /// codes), `None` otherwise.
+    fn u8_bytes(&self, name: &str) -> Option<&[u8]> {
+        let _ = name;
+        None
+    }
 }
 
 /// Named tensors on a device, with shape checks.
@@ -41,12 +48,67 @@ pub struct Weights {
     source: Box<dyn WeightSource>,
     device: Device,
     lora: Option<LoraInjector>,
+    quantize: Option<Nf4Params>,
 }
 
 impl Weights {
     /// Wraps a source; tensors are created on `device`.
     pub fn new(source: Box<dyn WeightSource>, device: Device) -> Self {
-        Weights { source, device, lora: None }
+        Weights { source, device, lora: None, quantize: None }
+    }
+
+    /// Quantises the linear layers loaded from here to NF4 (checkpoints already in NF4 load as
+    /// they are either way).
+    pub fn with_quantization(mut self, params: Nf4Params) -> Self {
+        self.quantize = Some(params);
+        self
+    }
+
+    /// The NF4 settings of quantisation at load, if on.
+    pub fn quantization(&self) -> Option<Nf4Params> {
+        self.quantize
+    }
+
+    /// `{prefix}.weight` as stored by transformers + bitsandbytes in 4-bit NF4, if it is.
+    pub fn bnb_nf4(&self, prefix: &str, d_in: usize, d_out: usize) -> Result<Option<Nf4Matrix>> {
+        let name = format!("{prefix}.weight");
+        let state = format!("{name}.quant_state.bitsandbytes__nf4");
+        let Some(state_bytes) = self.source.u8_bytes(&state) else { return Ok(None) };
+        let bytes = |suffix: &str| -> Result<Vec<u8>> {
+            let n = format!("{name}{suffix}");
+            self.source.u8_bytes(&n).map(<[u8]>::to_vec).ok_or_else(|| self.missing(&n))
+        };
+        let floats = |suffix: &str| -> Result<Option<Vec<f32>>> {
+            let n = format!("{name}{suffix}");
+            if self.contains(&n) { Ok(Some(self.source.read(&n)?.data)) } else { Ok(None) }
+        };
+        let nested_absmax = floats(".nested_absmax")?;
+        let absmax_is_u8 = nested_absmax.is_some();
+        let absmax = if absmax_is_u8 {
+            bytes(".absmax")?
+        } else {
+            floats(".absmax")?.ok_or_else(|| self.missing(&format!("{name}.absmax")))?.iter().flat_map(|v| v.to_le_bytes()).collect()
+        };
+        let parts = BnbParts {
+            packed: bytes("")?,
+            absmax,
+            absmax_is_u8,
+            quant_map: floats(".quant_map")?.ok_or_else(|| self.missing(&format!("{name}.quant_map")))?,
+            nested_absmax,
+            nested_quant_map: floats(".nested_quant_map")?,
+            quant_state_json: state_bytes.to_vec(),
+        };
+        let matrix = Nf4Matrix::from_bnb_parts(&parts)
+            .map_err(|e| VlmError::bad_weights(self.source.origin(), format!("`{name}`: {e}")))?;
+        if (matrix.rows, matrix.cols) != (d_out, d_in) {
+            return Err(VlmError::ShapeMismatch {
+                name,
+                path: self.source.origin().to_path_buf(),
+                found: vec![matrix.rows, matrix.cols],
+                expected: vec![d_out, d_in],
+            });
+        }
+        Ok(Some(matrix))
     }
 
     /// Gives the linear layers loaded from here their adapters as `plan` says.

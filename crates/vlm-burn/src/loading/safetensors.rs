@@ -107,6 +107,10 @@ impl WeightSource for SafetensorsSource {
         Ok(RawTensor { shape: info.shape.clone(), data })
     }
 
+    fn u8_bytes(&self, name: &str) -> Option<&[u8]> {
+        self.bytes(name).filter(|(dtype, _)| *dtype == Dtype::U8).map(|(_, b)| b)
+    }
+
     fn names(&self) -> Vec<String> {
         let mut names: Vec<String> = self.index.keys().cloned().collect();
         names.sort();

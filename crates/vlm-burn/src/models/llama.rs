@@ -9,6 +9,7 @@ use crate::error::Result;
 use crate::loading::gguf::GgufFile;
 use crate::loading::Weights;
 use crate::nn::rope::inverse_frequencies;
+use crate::quant::Nf4Matrix;
 use crate::nn::{attend, Activation, AttentionMask, GatedMlp, KvCache, LayerCache, Linear, RmsNorm, RmsNormKind, RopeAngles};
 
 /// Hyper-parameters of a Llama decoder.
@@ -99,6 +100,13 @@ impl LlamaConfig {
     }
 }
 
+/// The token embedding: a float table, or NF4 rows dequantised on look-up (with a tied head,
+/// quantising at load keeps one 4-bit copy of the matrix for both).
+enum Embedding {
+    Dense(Tensor<2>),
+    Nf4 { matrix: Nf4Matrix, absmax: Vec<f32> },
+}
+
 struct Layer {
     input_norm: RmsNorm,
     /// `[q | k | v]` in one matrix.
@@ -112,7 +120,7 @@ struct Layer {
 pub struct Llama {
     /// The hyper-parameters it was built with.
     pub config: LlamaConfig,
-    embed: Tensor<2>,
+    embed: Embedding,
     layers: Vec<Layer>,
     norm: RmsNorm,
     lm_head: Linear,
@@ -125,7 +133,18 @@ impl Llama {
     /// `model.text_model.` in SmolVLM); `lm_head.weight` is looked up at the top level.
     pub fn load(w: &Weights, prefix: &str, config: LlamaConfig) -> Result<Self> {
         let c = &config;
-        let embed = w.tensor::<2>(&format!("{prefix}embed_tokens.weight"), [c.vocab_size, c.hidden_size])?;
+        let embed_name = format!("{prefix}embed_tokens.weight");
+        // With a tied head, quantising at load keeps one NF4 copy for both; otherwise the
+        // embedding stays float, as bitsandbytes leaves it.
+        let tied = !w.contains("lm_head.weight");
+        let embed = match w.quantization().filter(|_| tied) {
+            Some(params) => {
+                let raw = w.raw(&embed_name, &[c.vocab_size, c.hidden_size])?;
+                let m = Nf4Matrix::quantize(&raw.data, c.vocab_size, c.hidden_size, params)?;
+                Embedding::Nf4 { absmax: m.absmax_f32(), matrix: m }
+            }
+            None => Embedding::Dense(w.tensor::<2>(&embed_name, [c.vocab_size, c.hidden_size])?),
+        };
         let mut layers = Vec::with_capacity(c.num_layers);
         let (q_dim, kv_dim) = (c.num_heads * c.head_dim, c.num_kv_heads * c.head_dim);
         for i in 0..c.num_layers {
@@ -143,10 +162,13 @@ impl Llama {
             });
         }
         let norm = RmsNorm::load(w, &format!("{prefix}norm"), c.hidden_size, c.rms_norm_eps, RmsNormKind::Scale)?;
-        let lm_head = if w.contains("lm_head.weight") {
+        let lm_head = if !tied {
             Linear::load(w, "lm_head", c.hidden_size, c.vocab_size, false)?
         } else {
-            Linear::from_weight(embed.clone(), None)
+            match &embed {
+                Embedding::Dense(e) => Linear::from_weight(e.clone(), None),
+                Embedding::Nf4 { matrix, .. } => Linear::from_nf4(matrix, None, w.device()),
+            }
         };
         let inv_freq = inverse_frequencies(c.head_dim, c.rope_theta, c.rope_factor);
         Ok(Llama { config, embed, layers, norm, lm_head, inv_freq, device: w.device().clone() })
@@ -165,8 +187,17 @@ impl Llama {
     /// Token embeddings `[1, len, hidden]`.
     pub fn embed(&self, ids: &[u32]) -> Tensor<3> {
         let device = &self.device;
-        let idx = Tensor::<1, Int>::from_data(TensorData::new(ids.iter().map(|&i| i as i64).collect(), [ids.len()]), device);
-        self.embed.clone().select(0, idx).unsqueeze()
+        match &self.embed {
+            Embedding::Dense(table) => {
+                let idx = Tensor::<1, Int>::from_data(TensorData::new(ids.iter().map(|&i| i as i64).collect(), [ids.len()]), device);
+                table.clone().select(0, idx).unsqueeze()
+            }
+            Embedding::Nf4 { matrix, absmax } => {
+                let rows: Vec<usize> = ids.iter().map(|&i| i as usize).collect();
+                let values = matrix.dequantize_rows(&rows, absmax);
+                Tensor::<2>::from_data(TensorData::new(values, [ids.len(), matrix.cols]), device).unsqueeze()
+            }
+        }
     }
 
     /// Runs the decoder on `[1, len, hidden]` embeddings that continue `cache`, returning the

@@ -1,48 +1,85 @@
-//! `y = x Wᵀ + b (+ scaling · (x Aᵀ) Bᵀ)` with `W` kept in PyTorch's `[out, in]` layout and
-//! LoRA adapters applied beside it.
+//! `y = x Wᵀ + b (+ scaling · (x Aᵀ) Bᵀ)` with `W` dense (kept in PyTorch's `[out, in]`
+//! layout) or packed NF4, and LoRA adapters applied beside it.
 
-use burn::tensor::{Tensor, TensorData};
+use burn::tensor::{DType, Device, Int, Tensor, TensorData};
 
 use crate::error::Result;
 use crate::loading::Weights;
 use crate::lora::{LayerLora, LoraSlot};
+use crate::quant::op::{nf4_linear, Nf4Shape};
+use crate::quant::{Absmax, Nf4Matrix};
 
-/// A dense layer, with its adapters when a LoRA plan gave it some.
+/// A layer's frozen weight.
 #[derive(Debug, Clone)]
-pub struct Linear {
+enum Weight {
     /// `Wᵀ`, shape `[in, out]` (a transposed view of the stored `[out, in]` matrix, which flex
     /// multiplies without a copy).
-    weight_t: Tensor<2>,
+    Dense(Tensor<2>),
+    /// Packed NF4 codes (u8, bitsandbytes order) and the f32 absmax of every block.
+    Nf4 { packed: Tensor<1, Int>, absmax: Tensor<1>, shape: Nf4Shape },
+}
+
+/// A linear layer, with its adapters when a LoRA plan gave it some.
+#[derive(Debug, Clone)]
+pub struct Linear {
+    weight: Weight,
     bias: Option<Tensor<1>>,
     lora: Vec<LoraSlot>,
 }
 
 impl Linear {
-    /// Loads `{prefix}.weight` `[out, in]` and, when `bias`, `{prefix}.bias` `[out]`; the
-    /// weights' LoRA plan decides whether an adapter is applied or merged.
+    /// Loads `{prefix}.weight` `[out, in]` and, when `bias`, `{prefix}.bias` `[out]`. A weight
+    /// stored in bitsandbytes NF4 stays NF4; a float one becomes NF4 when the weights say so,
+    /// except `lm_head`.
+    /// The LoRA plan decides whether an adapter is applied beside the weight or merged into it
+    /// (an NF4 weight is then dequantised, merged and quantised again, as PEFT does).
     pub fn load(w: &Weights, prefix: &str, d_in: usize, d_out: usize, bias: bool) -> Result<Self> {
         let lora = w.lora_for(prefix, d_in, d_out)?;
-        let mut raw = w.raw(&format!("{prefix}.weight"), &[d_out, d_in])?;
-        if let LayerLora::Merge(delta) = &lora {
-            raw.data.iter_mut().zip(delta).for_each(|(v, d)| *v += d);
-        }
-        let weight = Tensor::<2>::from_data(TensorData::new(raw.data, [d_out, d_in]), w.device());
+        let stored = w.bnb_nf4(prefix, d_in, d_out)?;
+        let merge = match &lora {
+            LayerLora::Merge(delta) => Some(delta),
+            _ => None,
+        };
+        // As bitsandbytes does, the output head stays float (a tied head follows its embedding).
+        let quantize = w.quantization().filter(|_| prefix != "lm_head");
+        let weight = match (stored, merge, quantize) {
+            (Some(nf4), None, _) => Weight::nf4(&nf4, w.device()),
+            (stored, merge, quantize) => {
+                let mut values = match stored {
+                    Some(nf4) => nf4.dequantize(),
+                    None => w.raw(&format!("{prefix}.weight"), &[d_out, d_in])?.data,
+                };
+                if let Some(delta) = merge {
+                    values.iter_mut().zip(delta).for_each(|(v, d)| *v += d);
+                }
+                match quantize {
+                    Some(params) => Weight::nf4(&Nf4Matrix::quantize(&values, d_out, d_in, params)?, w.device()),
+                    None => Weight::dense(values, d_out, d_in, w.device()),
+                }
+            }
+        };
         let bias = if bias { Some(w.tensor::<1>(&format!("{prefix}.bias"), [d_out])?) } else { None };
         let lora = match lora {
             LayerLora::Slot(slot) => vec![slot],
             LayerLora::None | LayerLora::Merge(_) => Vec::new(),
         };
-        Ok(Linear { weight_t: weight.transpose(), bias, lora })
+        Ok(Linear { weight, bias, lora })
     }
 
     /// Builds a layer from a `[out, in]` matrix (for weights that need rearranging first).
     pub fn from_weight(weight: Tensor<2>, bias: Option<Tensor<1>>) -> Self {
-        Linear { weight_t: weight.transpose(), bias, lora: Vec::new() }
+        Linear { weight: Weight::Dense(weight.transpose()), bias, lora: Vec::new() }
+    }
+
+    /// Builds a layer from an NF4 matrix.
+    pub fn from_nf4(weight: &Nf4Matrix, bias: Option<Tensor<1>>, device: &Device) -> Self {
+        Linear { weight: Weight::nf4(weight, device), bias, lora: Vec::new() }
     }
 
     /// One layer computing several layers' outputs side by side (`[a | b | …]` along the last
     /// dimension): one matrix-vector product instead of several in decode. Each part keeps its
-    /// adapter on its own output columns.
+    /// adapter on its own output columns. NF4 parts are fused when every part holds whole
+    /// blocks (true for all the models here); otherwise they are dequantised first.
     pub fn concat(parts: Vec<Linear>) -> Self {
         let biases: Option<Vec<Tensor<1>>> = if parts.iter().all(|p| p.bias.is_some()) {
             Some(parts.iter().map(|p| p.bias.clone().expect("checked")).collect())
@@ -58,15 +95,21 @@ impl Linear {
             }));
             offset += part.d_out();
         }
-        // Stack the `[out, in]` matrices and view the result transposed, so the product keeps the
-        // `x·Wᵀ` layout that flex multiplies fastest.
-        let weight = Tensor::cat(parts.into_iter().map(|p| p.weight_t.transpose()).collect(), 0);
-        Linear { weight_t: weight.transpose(), bias: biases.map(|b| Tensor::cat(b, 0)), lora }
+        let weights: Vec<Weight> = parts.into_iter().map(|p| p.weight).collect();
+        Linear { weight: Weight::concat(weights), bias: biases.map(|b| Tensor::cat(b, 0)), lora }
     }
 
     /// Output features.
     pub fn d_out(&self) -> usize {
-        self.weight_t.dims()[1]
+        match &self.weight {
+            Weight::Dense(w_t) => w_t.dims()[1],
+            Weight::Nf4 { shape, .. } => shape.rows,
+        }
+    }
+
+    /// Whether the weight is packed NF4.
+    pub fn is_nf4(&self) -> bool {
+        matches!(self.weight, Weight::Nf4 { .. })
     }
 
     /// Applies the layer over the last dimension of `[batch, len, in]`.
@@ -79,7 +122,10 @@ impl Linear {
 
     /// Applies the layer to `[rows, in]`.
     pub fn forward_2d(&self, x: Tensor<2>) -> Tensor<2> {
-        let mut y = x.clone().matmul(self.weight_t.clone());
+        let mut y = match &self.weight {
+            Weight::Dense(w_t) => x.clone().matmul(w_t.clone()),
+            Weight::Nf4 { packed, absmax, shape } => nf4_linear(x.clone(), packed, absmax, *shape),
+        };
         if let Some(b) = &self.bias {
             y = y + b.clone().unsqueeze();
         }
@@ -90,6 +136,87 @@ impl Linear {
         }
         y
     }
+}
+
+impl Weight {
+    fn dense(values: Vec<f32>, d_out: usize, d_in: usize, device: &Device) -> Self {
+        Weight::Dense(Tensor::<2>::from_data(TensorData::new(values, [d_out, d_in]), device).transpose())
+    }
+
+    fn nf4(m: &Nf4Matrix, device: &Device) -> Self {
+        let packed = Tensor::<1, Int>::from_data(TensorData::new(m.packed.clone(), [m.packed.len()]), (device, DType::U8));
+        let absmax = m.absmax_f32();
+        let n = absmax.len();
+        let absmax = Tensor::<1>::from_data(TensorData::new(absmax, [n]), device);
+        Weight::Nf4 { packed, absmax, shape: Nf4Shape { rows: m.rows, cols: m.cols, blocksize: m.blocksize } }
+    }
+
+    /// Stacks weights along the output dimension.
+    fn concat(parts: Vec<Weight>) -> Weight {
+        let all_nf4_aligned = parts.iter().all(|p| match p {
+            Weight::Nf4 { shape, .. } => {
+                let n = shape.rows * shape.cols;
+                n % shape.blocksize == 0 && n % 2 == 0
+            }
+            Weight::Dense(_) => false,
+        });
+        let same_layout = parts.windows(2).all(|w| match (&w[0], &w[1]) {
+            (Weight::Nf4 { shape: a, .. }, Weight::Nf4 { shape: b, .. }) => a.cols == b.cols && a.blocksize == b.blocksize,
+            _ => false,
+        });
+        if all_nf4_aligned && same_layout {
+            let mut packed = Vec::new();
+            let mut absmax = Vec::new();
+            let mut shape = None::<Nf4Shape>;
+            for p in parts {
+                if let Weight::Nf4 { packed: q, absmax: a, shape: s } = p {
+                    packed.push(q);
+                    absmax.push(a);
+                    shape = Some(match shape {
+                        None => s,
+                        Some(acc) => Nf4Shape { rows: acc.rows + s.rows, ..acc },
+                    });
+                }
+            }
+            let shape = shape.expect("at least one part");
+            // Joined on the host: `Tensor::cat` of u8 tensors would not keep them u8.
+            let device = absmax[0].device();
+            let bytes: Vec<u8> = packed.into_iter().flat_map(|p| u8_values(p)).collect();
+            let n = bytes.len();
+            let packed = Tensor::<1, Int>::from_data(TensorData::new(bytes, [n]), (&device, DType::U8));
+            return Weight::Nf4 { packed, absmax: Tensor::cat(absmax, 0), shape };
+        }
+        // Stack the `[out, in]` matrices and view the result transposed, so the product keeps
+        // the `x·Wᵀ` layout that flex multiplies fastest.
+        let dense: Vec<Tensor<2>> = parts.into_iter().map(|p| p.dense_t().transpose()).collect();
+        Weight::Dense(Tensor::cat(dense, 0).transpose())
+    }
+
+    /// `Wᵀ` as a dense tensor (dequantising an NF4 weight).
+    fn dense_t(self) -> Tensor<2> {
+        match self {
+            Weight::Dense(w_t) => w_t,
+            Weight::Nf4 { packed, absmax, shape } => {
+                let device = absmax.device();
+                let bytes = u8_values(packed);
+                let scales: Vec<f32> = absmax.into_data().convert::<f32>().try_into_vec().expect("f32 scales");
+                let m = Nf4Matrix {
+                    rows: shape.rows,
+                    cols: shape.cols,
+                    blocksize: shape.blocksize,
+                    packed: bytes,
+                    absmax: Absmax::Plain(scales),
+                    source_dtype: "float32".into(),
+                };
+                Tensor::<2>::from_data(TensorData::new(m.dequantize(), [shape.rows, shape.cols]), &device).transpose()
+            }
+        }
+    }
+}
+
+/// The bytes of a u8 tensor.
+fn u8_values(t: Tensor<1, Int>) -> Vec<u8> {
+    t.into_data().convert::<u8>().try_into_vec().expect("a u8 tensor converts to u8")
 }
 
 /// `[rows, n]` placed at columns `offset..offset + n` of a zero `[rows, width]` matrix.

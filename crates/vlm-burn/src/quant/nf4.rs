@@ -421,14 +421,19 @@ impl Nf4Matrix {
     /// (`NF4_CODEBOOK[code] * absmax[block]`).
     pub fn dequantize(&self) -> Vec<f32> {
         let absmax = self.absmax_f32();
-        let n = self.rows * self.cols;
-        (0..n)
-            .map(|i| {
-                let byte = self.packed[i / 2];
-                let code = if i % 2 == 0 { byte >> 4 } else { byte & 0x0F };
-                NF4_CODEBOOK[usize::from(code)] * absmax[i / self.blocksize]
-            })
-            .collect()
+        (0..self.rows * self.cols).map(|i| self.value(i, &absmax)).collect()
+    }
+
+    /// Rows `rows` dequantised, concatenated (an embedding look-up); `absmax` is
+    /// [`Nf4Matrix::absmax_f32`].
+    pub fn dequantize_rows(&self, rows: &[usize], absmax: &[f32]) -> Vec<f32> {
+        rows.iter().flat_map(|&r| (r * self.cols..(r + 1) * self.cols).map(|i| self.value(i, absmax))).collect()
+    }
+
+    fn value(&self, i: usize, absmax: &[f32]) -> f32 {
+        let byte = self.packed[i / 2];
+        let code = if i % 2 == 0 { byte >> 4 } else { byte & 0x0F };
+        NF4_CODEBOOK[usize::from(code)] * absmax[i / self.blocksize]
     }
 
     /// Builds the matrix from the tensors a transformers + bnb checkpoint stores for

@@ -1,0 +1,151 @@
+//! NF4 matmul as a burn backend extension: `y = x · dequant(W)ᵀ` without ever materialising
+//! the float weight. The flex implementation runs the CPU kernels of [`super::kernel`]
+//! directly on flex's storage (no copies of the packed weight); the autodiff implementation
+//! gives the input gradient `g · dequant(W)` (the base stays frozen, so the weight has none).
+//! Calling the op on a backend without an implementation panics in burn's dispatch.
+
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{unary, Backward, Ops, OpsKind};
+use burn::backend::flex::{FlexTensor, Layout};
+use burn::backend::tensor::{FloatTensor, IntTensor};
+use burn::backend::{backend_extension, Autodiff, Backend, Flex};
+use burn::tensor::{Bytes, DType, Int, Shape, Tensor};
+
+use super::kernel::{nf4_matmul, nf4_matmul_grad_input, Nf4View};
+
+/// The shape of a packed NF4 matrix, passed beside its tensors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Nf4Shape {
+    /// Output features.
+    pub rows: usize,
+    /// Input features.
+    pub cols: usize,
+    /// Elements per absmax block.
+    pub blocksize: usize,
+}
+
+/// Backends that multiply by packed NF4 weights.
+#[backend_extension(Flex, Autodiff)]
+pub trait Nf4Ops: Backend {
+    /// `x [m, cols] · dequant(W)ᵀ → [m, rows]`; `packed` holds the bnb-order codes as u8,
+    /// `absmax` the decoded f32 scale of every block.
+    fn nf4_matmul(
+        x: FloatTensor<Self>,
+        packed: IntTensor<Self>,
+        absmax: FloatTensor<Self>,
+        rows: usize,
+        cols: usize,
+        blocksize: usize,
+    ) -> FloatTensor<Self>;
+
+    /// `g [m, rows] · dequant(W) → [m, cols]`, the input gradient.
+    fn nf4_matmul_grad(
+        g: FloatTensor<Self>,
+        packed: IntTensor<Self>,
+        absmax: FloatTensor<Self>,
+        rows: usize,
+        cols: usize,
+        blocksize: usize,
+    ) -> FloatTensor<Self>;
+}
+
+/// Runs a kernel over flex tensors: `a` is `[m, a_cols]`, the result `[m, out_cols]`.
+fn run_flex(
+    a: FlexTensor,
+    packed: &FlexTensor,
+    absmax: &FlexTensor,
+    shape: Nf4Shape,
+    transpose: bool,
+) -> FlexTensor {
+    let (a_cols, out_cols) = if transpose { (shape.rows, shape.cols) } else { (shape.cols, shape.rows) };
+    let a = a.to_contiguous();
+    let values: &[f32] = a.storage::<f32>();
+    let m = values.len() / a_cols;
+    let view = Nf4View {
+        packed: packed.storage::<u8>(),
+        absmax: absmax.storage::<f32>(),
+        rows: shape.rows,
+        cols: shape.cols,
+        blocksize: shape.blocksize,
+    };
+    let mut out = vec![0f32; m * out_cols];
+    if transpose {
+        nf4_matmul_grad_input(view, values, m, &mut out);
+    } else {
+        nf4_matmul(view, values, m, &mut out);
+    }
+    FlexTensor::new(Bytes::from_elems(out), Layout::contiguous(Shape::new([m, out_cols])), DType::F32)
+}
+
+impl Nf4Ops for Flex {
+    fn nf4_matmul(x: FlexTensor, packed: FlexTensor, absmax: FlexTensor, rows: usize, cols: usize, blocksize: usize) -> FlexTensor {
+        run_flex(x, &packed, &absmax, Nf4Shape { rows, cols, blocksize }, false)
+    }
+
+    fn nf4_matmul_grad(g: FlexTensor, packed: FlexTensor, absmax: FlexTensor, rows: usize, cols: usize, blocksize: usize) -> FlexTensor {
+        run_flex(g, &packed, &absmax, Nf4Shape { rows, cols, blocksize }, true)
+    }
+}
+
+#[derive(Debug)]
+struct Nf4Backward;
+
+impl<B: Nf4Ops> Backward<B, 1> for Nf4Backward {
+    type State = (IntTensor<B>, FloatTensor<B>, Nf4Shape);
+
+    fn backward(self, ops: Ops<Self::State, 1>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
+        let (packed, absmax, s) = ops.state;
+        unary::<B, _>(ops.parents, ops.node, grads, |grad| {
+            B::nf4_matmul_grad(grad, packed, absmax, s.rows, s.cols, s.blocksize)
+        });
+    }
+}
+
+impl<B: Nf4Ops, C: CheckpointStrategy> Nf4Ops for Autodiff<B, C> {
+    fn nf4_matmul(
+        x: FloatTensor<Self>,
+        packed: IntTensor<Self>,
+        absmax: FloatTensor<Self>,
+        rows: usize,
+        cols: usize,
+        blocksize: usize,
+    ) -> FloatTensor<Self> {
+        let absmax = absmax.into_primitive();
+        let shape = Nf4Shape { rows, cols, blocksize };
+        match Nf4Backward.prepare::<C>([x.node()]).compute_bound().stateful() {
+            OpsKind::Tracked(prep) => {
+                let out = B::nf4_matmul(x.primitive().clone(), packed.clone(), absmax.clone(), rows, cols, blocksize);
+                prep.finish((packed, absmax, shape), out)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(B::nf4_matmul(x.into_primitive(), packed, absmax, rows, cols, blocksize)),
+        }
+    }
+
+    fn nf4_matmul_grad(
+        g: FloatTensor<Self>,
+        packed: IntTensor<Self>,
+        absmax: FloatTensor<Self>,
+        rows: usize,
+        cols: usize,
+        blocksize: usize,
+    ) -> FloatTensor<Self> {
+        let absmax = absmax.into_primitive();
+        let out = B::nf4_matmul_grad(g.into_primitive(), packed, absmax, rows, cols, blocksize);
+        <Self as burn::backend::AutodiffBackend>::from_inner(out)
+    }
+}
+
+/// `x [m, cols] · dequant(W)ᵀ` on tensors, on whatever backend `x` lives (flex, or autodiff
+/// over flex).
+pub fn nf4_linear(x: Tensor<2>, packed: &Tensor<1, Int>, absmax: &Tensor<1>, shape: Nf4Shape) -> Tensor<2> {
+    Tensor::from_dispatch(<burn::backend::Dispatch as Nf4Ops>::nf4_matmul(
+        x.into_dispatch(),
+        packed.clone().into_dispatch(),
+        absmax.clone().into_dispatch(),
+        shape.rows,
+        shape.cols,
+        shape.blocksize,
+    ))
+}
