@@ -4,5 +4,5 @@
 pub mod kernel;
 pub mod nf4;
 
-pub use kernel::{kernel_name, nf4_matmul, nf4_matmul_grad_input, Nf4View};
+pub use kernel::{kernel_name, nf4_matmul, nf4_matmul_grad_input, nf4_matmul_portable, Nf4View};
 pub use nf4::{dynamic_map_signed, Absmax, BnbParts, Nf4Matrix, Nf4Params, NF4_CODEBOOK};
