@@ -7,10 +7,12 @@
 //! * [`nf4_matmul_grad_input`]: `out[m×cols] = g[m×rows] · W`, the input gradient of a frozen layer.
 //!
 //! Both split the work over rayon's pool. The AVX2+FMA path (chosen at run time with
-//! `is_x86_feature_detected!`) decodes with two `permutevar8x32` look-ups and a blend per 8 codes;
-//! it takes the fast route when every row holds whole blocks (`cols % blocksize == 0`,
-//! `blocksize % 16 == 0`) and decodes rows element by element otherwise (blocks straddling rows,
-//! rows starting on a low nibble). [`nf4_matmul_portable`] is the plain-Rust reference of the same
+//! `is_x86_feature_detected!`) takes the fast route when every row holds whole blocks
+//! (`cols % blocksize == 0`, `blocksize % 32 == 0`): the GEMV decodes 32 codes at a time with
+//! `vpshufb` look-ups into the 4 byte planes of the code book (x permuted once per call to the
+//! decoder's element order), the GEMM dequantises with two `permutevar8x32` look-ups and a blend
+//! per 8 codes. Other shapes (blocks straddling rows, rows starting on a low nibble) decode rows
+//! element by element. [`nf4_matmul_portable`] is the plain-Rust reference of the same
 //! contract, used on other CPUs and by the tests.
 
 use rayon::prelude::*;
