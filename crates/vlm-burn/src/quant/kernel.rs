@@ -59,7 +59,7 @@ impl<'a> Nf4View<'a> {
 
     /// Whether every row holds whole blocks of a multiple of 32 codes (the fast AVX2 layout).
     fn rows_are_blocks(&self) -> bool {
-        self.blocksize % 32 == 0 && self.cols % self.blocksize == 0
+        self.blocksize.is_multiple_of(32) && self.cols.is_multiple_of(self.blocksize)
     }
 }
 

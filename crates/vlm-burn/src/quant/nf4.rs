@@ -224,7 +224,9 @@ fn ceil_log2(x: usize) -> i64 {
     }
 }
 
-/// torch `multi_row_sum` with 4 rows: four partial sums with a 4-level cascade.
+/// torch `multi_row_sum` with 4 rows: four partial sums with a 4-level cascade (indexed loops
+/// kept to mirror torch's code line by line).
+#[allow(clippy::needless_range_loop)]
 fn multi_row_sum<T: Copy + Default + std::ops::Add<Output = T>>(items: &[T]) -> [T; 4] {
     const LEVELS: usize = 4;
     let size = items.len() / 4;
@@ -484,10 +486,10 @@ impl Nf4Matrix {
             if blocksize2 == 0 {
                 return Err(err("nested_blocksize is 0"));
             }
-            if let Some(d) = state.get("nested_dtype").and_then(|d| d.as_str()) {
-                if d != "float32" {
-                    return Err(err(format!("nested_dtype {d} is not float32")));
-                }
+            if let Some(d) = state.get("nested_dtype").and_then(|d| d.as_str())
+                && d != "float32"
+            {
+                return Err(err(format!("nested_dtype {d} is not float32")));
             }
             let offset = field("nested_offset")?
                 .as_f64()
