@@ -8,7 +8,8 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use burn::tensor::Device;
 use clap::Parser;
-use vlm_burn::checkpoint::{ChatModel, Network};
+use vlm_burn::checkpoint::{ChatModel, LoadOptions, Network};
+use vlm_burn::quant::Nf4Params;
 use vlm_burn::generate::{generate, GenerationConfig};
 use vlm_burn::processing::{ChatMessage, ContentStyle};
 
@@ -27,6 +28,9 @@ struct Args {
     /// The user message.
     #[arg(long, default_value = "What is the capital of France? Answer in one sentence.")]
     prompt: String,
+    /// Quantise the weights to NF4 (block 64, double-quantised absmax) while loading.
+    #[arg(long)]
+    nf4: bool,
 }
 
 fn peak_rss_mb() -> Option<f64> {
@@ -38,7 +42,9 @@ fn peak_rss_mb() -> Option<f64> {
 
 fn main() -> Result<()> {
     let args = Args::parse();
-    let model = ChatModel::open(&args.model, Device::flex()).with_context(|| format!("loading {}", args.model.display()))?;
+    let options = LoadOptions { quantize: args.nf4.then(Nf4Params::default), ..Default::default() };
+    let model = ChatModel::open_with(&args.model, Device::flex(), &options)
+        .with_context(|| format!("loading {}", args.model.display()))?;
     let Network::Llama(llama) = &model.network else { anyhow::bail!("bt-bench-decode times text-only models") };
     let text = model.template.render(&[ChatMessage::text("user", &args.prompt)], true, ContentStyle::String)?;
     let ids = model.tokenizer.encode(&text, false)?;
@@ -54,6 +60,7 @@ fn main() -> Result<()> {
     }
     let value = serde_json::json!({
         "model": args.model.display().to_string(),
+        "weights": if args.nf4 { "nf4" } else { "f32" },
         "prefill_tokens": ids.len(),
         "prefill_s": prefill,
         "prefill_tokens_per_s": prefill.iter().map(|s| ids.len() as f64 / s).collect::<Vec<_>>(),

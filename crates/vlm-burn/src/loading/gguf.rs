@@ -240,8 +240,26 @@ impl GgufFile {
             .tensors
             .get(name)
             .ok_or_else(|| VlmError::MissingTensor { name: name.into(), path: self.path.clone() })?;
-        Ok(dequantize(&self.map[info.offset..info.offset + info.len], info.ggml_type))
+        let values = dequantize(&self.map[info.offset..info.offset + info.len], info.ggml_type);
+        self.release(info.offset, info.len);
+        Ok(values)
     }
+
+    /// Drops the mapped pages of a decoded tensor, so that the file does not stay resident
+    /// beside the model built from it (peak memory); a later read faults them in again.
+    #[cfg(unix)]
+    fn release(&self, offset: usize, len: usize) {
+        // SAFETY: `map` is a read-only file mapping and no slice into it outlives `decode`.
+        // MADV_DONTNEED on such a mapping only discards page-cache references: the next access
+        // re-reads the same bytes from the file, so no data visible to Rust changes.
+        #[allow(unsafe_code)]
+        let released = unsafe { self.map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, offset, len) };
+        // Failing to release only costs memory.
+        drop(released);
+    }
+
+    #[cfg(not(unix))]
+    fn release(&self, _offset: usize, _len: usize) {}
 }
 
 fn parse(bytes: &[u8], path: &Path) -> Result<(HashMap<String, GgufValue>, HashMap<String, GgufTensorInfo>)> {
