@@ -75,6 +75,8 @@ pub struct ChatModel {
     pub kind: String,
     /// The LoRA adapters applied beside the base weights (none, or merged ones, otherwise).
     pub lora: Option<LoraSet>,
+    /// The linear layers quantised to NF4 while loading (their checkpoint prefixes).
+    pub quantized: Vec<String>,
 }
 
 /// How [`ChatModel::open_with`] loads the weights.
@@ -190,7 +192,8 @@ impl ChatModel {
         }
         check_vocab(&network, &tokenizer)?;
         let lora = weights.finish_lora()?;
-        Ok(ChatModel { network, tokenizer, template, stop_tokens, kind: model_type, lora })
+        let quantized = weights.quantized_linears();
+        Ok(ChatModel { network, tokenizer, template, stop_tokens, kind: model_type, lora, quantized })
     }
 
     fn open_gguf(path: &Path, device: Device, options: &LoadOptions) -> Result<Self> {
@@ -214,7 +217,8 @@ impl ChatModel {
         let network = Network::Llama(Llama::load(&weights, "model.", config)?);
         check_vocab(&network, &tokenizer)?;
         let lora = weights.finish_lora()?;
-        Ok(ChatModel { network, tokenizer, template, stop_tokens: vec![eos], kind: "llama (GGUF)".into(), lora })
+        let quantized = weights.quantized_linears();
+        Ok(ChatModel { network, tokenizer, template, stop_tokens: vec![eos], kind: "llama (GGUF)".into(), lora, quantized })
     }
 
     /// Whether the network takes images.
@@ -334,6 +338,37 @@ impl ChatModel {
             Network::QwenVl(m, _) => m.context_len(),
         }
     }
+}
+
+/// Writes the model directory `src` to `out` with every linear layer stored in bitsandbytes'
+/// 4-bit NF4 layout and `config.json` marked as transformers marks such a model; the other
+/// files (tokenizer, templates, processor settings) are copied. The model is loaded once first,
+/// which checks it and names the layers. Returns the number of quantised layers.
+pub fn quantize_checkpoint(src: &Path, out: &Path, params: Nf4Params) -> Result<usize> {
+    if !src.is_dir() {
+        return Err(VlmError::Unsupported(format!("{}: only model directories are quantised to disk", src.display())));
+    }
+    let options = LoadOptions { quantize: Some(params), ..Default::default() };
+    let model = ChatModel::open_with(src, Device::flex(), &options)?;
+    std::fs::create_dir_all(out).map_err(|e| VlmError::io(out, e))?;
+    let source = SafetensorsSource::open(src)?;
+    let n = crate::quant::checkpoint::write_nf4_safetensors(&source, &model.quantized, params, out)?;
+    let entries = std::fs::read_dir(src).map_err(|e| VlmError::io(src, e))?;
+    for entry in entries {
+        let path = entry.map_err(|e| VlmError::io(src, e))?.path();
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_string();
+        if !path.is_file() || name.ends_with(".safetensors") || name == "model.safetensors.index.json" {
+            continue;
+        }
+        if name == "config.json" {
+            let config = crate::quant::checkpoint::quantized_config(&JsonFile::read(&path)?.value, params);
+            let text = serde_json::to_string_pretty(&config).expect("JSON serialises");
+            crate::loading::write_atomically(&out.join(&name), text.as_bytes())?;
+        } else {
+            std::fs::copy(&path, out.join(&name)).map_err(|e| VlmError::io(&path, e))?;
+        }
+    }
+    Ok(n)
 }
 
 /// `eos_token_id` (an id or a list) from `generation_config.json`, if present.

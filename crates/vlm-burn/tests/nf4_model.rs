@@ -107,3 +107,29 @@ fn qlora_trains_on_an_nf4_base() {
     assert!(last < 0.7 * first, "{first} → {last}");
 }
 
+
+#[test]
+fn a_checkpoint_quantised_by_mmbt_equals_the_bitsandbytes_one() {
+    let out = tempfile::tempdir().unwrap();
+    let n = vlm_burn::checkpoint::quantize_checkpoint(&tiny_dir("smolvlm2_tiny"), out.path(), Nf4Params::default()).unwrap();
+    assert_eq!(n, 27);
+    let ours = std::fs::read(out.path().join("model.safetensors")).unwrap();
+    let theirs = std::fs::read(tiny_dir("nf4").join("smolvlm2_tiny_bnb4").join("model.safetensors")).unwrap();
+    let ours = safetensors::SafeTensors::deserialize(&ours).unwrap();
+    let theirs = safetensors::SafeTensors::deserialize(&theirs).unwrap();
+    let mut names: Vec<String> = ours.names().into_iter().map(String::from).collect();
+    names.sort();
+    let mut want: Vec<String> = theirs.names().into_iter().map(String::from).collect();
+    want.sort();
+    assert_eq!(names, want, "the same tensors as transformers + bitsandbytes save");
+    for name in &names {
+        let (a, b) = (ours.tensor(name).unwrap(), theirs.tensor(name).unwrap());
+        assert_eq!((a.dtype(), a.shape()), (b.dtype(), b.shape()), "{name}");
+        assert_eq!(a.data(), b.data(), "{name}: bytes");
+    }
+    // And it loads back as NF4, giving the logits of quantisation at load.
+    let back = ChatModel::open(out.path(), Device::flex()).unwrap();
+    assert!(back.quantized.is_empty(), "nothing left to quantise");
+    let config = JsonFile::read(&out.path().join("config.json")).unwrap();
+    assert_eq!(config.value["quantization_config"]["bnb_4bit_quant_type"], "nf4");
+}

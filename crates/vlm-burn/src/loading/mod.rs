@@ -49,12 +49,13 @@ pub struct Weights {
     device: Device,
     lora: Option<LoraInjector>,
     quantize: Option<Nf4Params>,
+    quantized: std::sync::Mutex<Vec<String>>,
 }
 
 impl Weights {
     /// Wraps a source; tensors are created on `device`.
     pub fn new(source: Box<dyn WeightSource>, device: Device) -> Self {
-        Weights { source, device, lora: None, quantize: None }
+        Weights { source, device, lora: None, quantize: None, quantized: Default::default() }
     }
 
     /// Quantises the linear layers loaded from here to NF4 (checkpoints already in NF4 load as
@@ -62,6 +63,16 @@ impl Weights {
     pub fn with_quantization(mut self, params: Nf4Params) -> Self {
         self.quantize = Some(params);
         self
+    }
+
+    /// Records that the linear layer stored as `prefix` was quantised at load.
+    pub(crate) fn note_quantized(&self, prefix: &str) {
+        self.quantized.lock().expect("not poisoned").push(prefix.to_string());
+    }
+
+    /// The linear layers quantised at load so far (their `{prefix}`es), in load order.
+    pub fn quantized_linears(&self) -> Vec<String> {
+        self.quantized.lock().expect("not poisoned").clone()
     }
 
     /// The NF4 settings of quantisation at load, if on.

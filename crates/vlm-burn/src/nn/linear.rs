@@ -53,7 +53,10 @@ impl Linear {
                     values.iter_mut().zip(delta).for_each(|(v, d)| *v += d);
                 }
                 match quantize {
-                    Some(params) => Weight::nf4(&Nf4Matrix::quantize(&values, d_out, d_in, params)?, w.device()),
+                    Some(params) => {
+                        w.note_quantized(prefix);
+                        Weight::nf4(&Nf4Matrix::quantize(&values, d_out, d_in, params)?, w.device())
+                    }
                     None => Weight::dense(values, d_out, d_in, w.device()),
                 }
             }

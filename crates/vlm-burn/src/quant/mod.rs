@@ -2,6 +2,7 @@
 //! (de)serialisation in [`nf4`], CPU matmul kernels on the packed codes in [`kernel`].
 
 pub mod kernel;
+pub mod checkpoint;
 pub mod nf4;
 pub mod op;
 
