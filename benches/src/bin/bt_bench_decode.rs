@@ -9,9 +9,9 @@ use anyhow::{Context, Result};
 use burn::tensor::Device;
 use clap::Parser;
 use vlm_burn::checkpoint::{ChatModel, LoadOptions, Network};
-use vlm_burn::quant::Nf4Params;
-use vlm_burn::generate::{generate, GenerationConfig};
+use vlm_burn::generate::{GenerationConfig, generate};
 use vlm_burn::processing::{ChatMessage, ContentStyle};
+use vlm_burn::quant::Nf4Params;
 
 /// Time prefill and decode of a text-only model.
 #[derive(Debug, Parser)]
@@ -48,7 +48,10 @@ fn main() -> Result<()> {
     let Network::Llama(llama) = &model.network else { anyhow::bail!("bt-bench-decode times text-only models") };
     let text = model.template.render(&[ChatMessage::text("user", &args.prompt)], true, ContentStyle::String)?;
     let ids = model.tokenizer.encode(&text, false)?;
-    let config = GenerationConfig { min_new_tokens: args.tokens, ..GenerationConfig::greedy(args.tokens, model.stop_tokens.clone()) };
+    let config = GenerationConfig {
+        min_new_tokens: args.tokens,
+        ..GenerationConfig::greedy(args.tokens, model.stop_tokens.clone())
+    };
     let mut prefill = Vec::new();
     let mut decode = Vec::new();
     for run in 0..=args.runs {

@@ -10,22 +10,22 @@ use image::RgbImage;
 
 use crate::config::JsonFile;
 use crate::error::{Result, VlmError};
-use crate::generate::{generate, CausalModel, Generation, GenerationConfig, LogitsFilter, Sampling};
+use crate::generate::{CausalModel, Generation, GenerationConfig, LogitsFilter, Sampling, generate};
+use crate::loading::Weights;
 use crate::loading::gguf::{GgufFile, GgufSource};
 use crate::loading::safetensors::SafetensorsSource;
-use crate::loading::Weights;
-use crate::quant::Nf4Params;
 use crate::lora::{LoraAdapter, LoraConfig, LoraPlan, LoraSet, LoraSource, PeftRoots};
+use crate::models::VlmInput;
 use crate::models::gemma3::{Gemma3, Gemma3Config};
 use crate::models::llama::{Llama, LlamaConfig};
 use crate::models::qwen2_5_vl::{QwenPixels, QwenVl, QwenVlConfig, QwenVlInput};
 use crate::models::smolvlm::{SmolVlm, SmolVlmConfig};
-use crate::models::VlmInput;
 use crate::processing::gemma3_image::Gemma3ImageProcessor;
 use crate::processing::image::pixel_tensor;
 use crate::processing::qwen_image::QwenImageProcessor;
 use crate::processing::smolvlm_image::SmolVlmImageProcessor;
 use crate::processing::{ChatMessage, ChatTemplate, ContentPart, ContentStyle, TextTokenizer};
+use crate::quant::Nf4Params;
 
 /// A tokenised prompt in the input type of the network it was prepared for.
 #[derive(Debug, Clone)]
@@ -218,7 +218,15 @@ impl ChatModel {
         check_vocab(&network, &tokenizer)?;
         let lora = weights.finish_lora()?;
         let quantized = weights.quantized_linears();
-        Ok(ChatModel { network, tokenizer, template, stop_tokens: vec![eos], kind: "llama (GGUF)".into(), lora, quantized })
+        Ok(ChatModel {
+            network,
+            tokenizer,
+            template,
+            stop_tokens: vec![eos],
+            kind: "llama (GGUF)".into(),
+            lora,
+            quantized,
+        })
     }
 
     /// Whether the network takes images.
@@ -266,8 +274,12 @@ impl ChatModel {
         match (&self.network, input) {
             (Network::Llama(model), PreparedInput::Text(ids)) => generate(model, ids, config, filter, on_token),
             (Network::SmolVlm(model, _), PreparedInput::Vlm(input)) => generate(model, input, config, filter, on_token),
-            (Network::Gemma3(model, _), PreparedInput::Vlm(input)) => generate(model.as_ref(), input, config, filter, on_token),
-            (Network::QwenVl(model, _), PreparedInput::Qwen(input)) => generate(model.as_ref(), input, config, filter, on_token),
+            (Network::Gemma3(model, _), PreparedInput::Vlm(input)) => {
+                generate(model.as_ref(), input, config, filter, on_token)
+            }
+            (Network::QwenVl(model, _), PreparedInput::Qwen(input)) => {
+                generate(model.as_ref(), input, config, filter, on_token)
+            }
             _ => Err(VlmError::Prompt(format!("the input was not prepared for this {} model", self.kind))),
         }
     }

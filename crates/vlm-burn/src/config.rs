@@ -24,7 +24,9 @@ impl<'a> ConfigObject<'a> {
     /// A nested object, or this one when the key is absent (flat Hub layouts).
     pub fn nested_or_self(&self, key: &str) -> ConfigObject<'a> {
         match self.value.get(key) {
-            Some(v) if v.is_object() => ConfigObject { value: v, path: self.path, prefix: format!("{}{key}.", self.prefix) },
+            Some(v) if v.is_object() => {
+                ConfigObject { value: v, path: self.path, prefix: format!("{}{key}.", self.prefix) }
+            }
             _ => self.clone(),
         }
     }
@@ -32,7 +34,9 @@ impl<'a> ConfigObject<'a> {
     /// A nested object that must exist.
     pub fn nested(&self, key: &str) -> Result<ConfigObject<'a>> {
         match self.value.get(key) {
-            Some(v) if v.is_object() => Ok(ConfigObject { value: v, path: self.path, prefix: format!("{}{key}.", self.prefix) }),
+            Some(v) if v.is_object() => {
+                Ok(ConfigObject { value: v, path: self.path, prefix: format!("{}{key}.", self.prefix) })
+            }
             _ => Err(self.error(key, "is missing or not an object")),
         }
     }
@@ -51,7 +55,9 @@ impl<'a> ConfigObject<'a> {
     pub fn opt_usize(&self, key: &str) -> Result<Option<usize>> {
         match self.get(key) {
             None => Ok(None),
-            Some(v) => v.as_u64().map(|n| Some(n as usize)).ok_or_else(|| self.error(key, "is not a non-negative integer")),
+            Some(v) => {
+                v.as_u64().map(|n| Some(n as usize)).ok_or_else(|| self.error(key, "is not a non-negative integer"))
+            }
         }
     }
 
@@ -115,7 +121,8 @@ impl JsonFile {
     /// Reads and parses `path`.
     pub fn read(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| VlmError::io(path, e))?;
-        let value = serde_json::from_str(&text).map_err(|e| VlmError::bad_config(path, format!("invalid JSON: {e}")))?;
+        let value =
+            serde_json::from_str(&text).map_err(|e| VlmError::bad_config(path, format!("invalid JSON: {e}")))?;
         Ok(JsonFile { path: path.to_path_buf(), value })
     }
 

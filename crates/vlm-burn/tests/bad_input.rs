@@ -8,8 +8,8 @@ use burn::tensor::Device;
 use common::tiny_dir;
 use vlm_burn::checkpoint::{ChatModel, ChatRequest};
 use vlm_burn::generate::Sampling;
-use vlm_burn::processing::image::load_image;
 use vlm_burn::processing::ChatMessage;
+use vlm_burn::processing::image::load_image;
 
 /// A copy of a tiny model directory in a fresh temporary folder.
 fn copy_model(name: &str, tag: &str) -> PathBuf {

@@ -14,10 +14,10 @@ use bt_core::Registry;
 use bt_validate::{Options, Validator};
 use burn::tensor::Device;
 use common::tiny_dir;
-use vlm_burn::checkpoint::ChatModel;
-use vlm_burn::generate::{generate, GenerationConfig, LogitsFilter, Sampling};
-use vlm_burn::models::VlmInput;
 use vlm_burn::VlmError;
+use vlm_burn::checkpoint::ChatModel;
+use vlm_burn::generate::{GenerationConfig, LogitsFilter, Sampling, generate};
+use vlm_burn::models::VlmInput;
 
 struct Constrained(TokenConstraint);
 
@@ -41,14 +41,19 @@ const OBJECTS: [&str; 2] = ["cup", "sink"];
 fn constrained_random_model_output_is_always_valid() {
     let model = ChatModel::open(&tiny_dir("smolvlm2_tiny"), Device::flex()).unwrap();
     let vlm_burn::checkpoint::Network::SmolVlm(vlm, _) = &model.network else { panic!("SmolVLM2 fixture") };
-    let vocabulary = Vocabulary::new(model.tokenizer.inner(), &model.stop_tokens, Some(model.network.vocab_size())).unwrap();
+    let vocabulary =
+        Vocabulary::new(model.tokenizer.inner(), &model.stop_tokens, Some(model.network.vocab_size())).unwrap();
     let factory = ConstraintFactory::new(vocabulary, Registry::pal_v1()).unwrap();
     let mut spec = ConstraintSpec::new(ACTIONS);
     spec.objects = Some(ObjectList::new(OBJECTS, false));
     let compiled = Arc::clone(&factory).compile(&spec).unwrap();
     let allowed: BTreeSet<String> = ACTIONS.iter().map(|s| s.to_string()).collect();
-    let validator = Validator::new(Registry::pal_v1(), Options { allowed_actions: Some(allowed), allowed_conditions: None });
-    let prompt = model.tokenizer.encode("<|im_start|>User: put the cup in the sink<end_of_utterance>\nAssistant:", false).unwrap();
+    let validator =
+        Validator::new(Registry::pal_v1(), Options { allowed_actions: Some(allowed), allowed_conditions: None });
+    let prompt = model
+        .tokenizer
+        .encode("<|im_start|>User: put the cup in the sink<end_of_utterance>\nAssistant:", false)
+        .unwrap();
     let input = VlmInput { ids: prompt, pixels: None };
 
     let (mut constrained_ok, mut free_ok) = (0, 0);
@@ -63,14 +68,18 @@ fn constrained_random_model_output_is_always_valid() {
         }
         let text = model.tokenizer.decode(&tokens, true).unwrap();
         let report = validator.validate_model_output(&text);
-        let objects_listed = text.split("obj=\"").skip(1).all(|p| OBJECTS.iter().any(|o| p.starts_with(&format!("{o}\""))));
+        let objects_listed =
+            text.split("obj=\"").skip(1).all(|p| OBJECTS.iter().any(|o| p.starts_with(&format!("{o}\""))));
         if report.xml_valid && report.btcpp_valid && report.conformant && objects_listed {
             constrained_ok += 1;
         } else {
             eprintln!("seed {seed}: invalid constrained output:\n{text}\n{:?}", report.diagnostics);
         }
 
-        let free = generate(vlm, &input, &GenerationConfig { max_new_tokens: 64, ..config }, None, |_| ControlFlow::Continue(())).unwrap();
+        let free = generate(vlm, &input, &GenerationConfig { max_new_tokens: 64, ..config }, None, |_| {
+            ControlFlow::Continue(())
+        })
+        .unwrap();
         let text = model.tokenizer.decode(&free.tokens, true).unwrap();
         let report = validator.validate_model_output(&text);
         if report.xml_valid && report.btcpp_valid && report.conformant {

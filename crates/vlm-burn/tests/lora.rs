@@ -35,14 +35,19 @@ fn applied_and_merged_adapters_match_peft() {
         assert_eq!(active.lora.as_ref().unwrap().modules().len(), n_files, "{name}: every module applied");
         let got = logits(&active, name);
         let base = max_abs_diff("base", &got, &golden_logits(name));
-        eprintln!("{name}: adapter vs PEFT max |Δ| {:.2e} (adapter vs base {base:.2})",
-            max_abs_diff("adapter", &got, &golden["logits_with_adapter"].values));
+        eprintln!(
+            "{name}: adapter vs PEFT max |Δ| {:.2e} (adapter vs base {base:.2})",
+            max_abs_diff("adapter", &got, &golden["logits_with_adapter"].values)
+        );
         assert!(base > 0.1, "{name}: the adapter must change the logits");
         assert_close(&format!("{name} logits_with_adapter"), &got, &golden["logits_with_adapter"].values, 1e-5);
         let merged = open(name, &LoadOptions { adapter, merge_adapter: true, ..Default::default() });
         assert!(merged.lora.is_none());
         let got = logits(&merged, name);
-        eprintln!("{name}: merged vs PEFT max |Δ| {:.2e}", max_abs_diff("merged", &got, &golden["logits_merged"].values));
+        eprintln!(
+            "{name}: merged vs PEFT max |Δ| {:.2e}",
+            max_abs_diff("merged", &got, &golden["logits_merged"].values)
+        );
         assert_close(&format!("{name} logits_merged"), &got, &golden["logits_merged"].values, 1e-5);
     }
 }
@@ -72,7 +77,10 @@ fn golden_logits(name: &str) -> Vec<f32> {
 #[test]
 fn saved_adapters_read_back_equal() {
     let dir = tempfile::tempdir().unwrap();
-    let model = open("smolvlm2_tiny", &LoadOptions { adapter: Some(tiny_dir("smolvlm2_tiny").join("lora")), ..Default::default() });
+    let model = open(
+        "smolvlm2_tiny",
+        &LoadOptions { adapter: Some(tiny_dir("smolvlm2_tiny").join("lora")), ..Default::default() },
+    );
     let adapter = model.lora.as_ref().unwrap().to_adapter().unwrap();
     adapter.write(dir.path()).unwrap();
     let back = LoraAdapter::read(dir.path()).unwrap();

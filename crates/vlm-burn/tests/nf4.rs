@@ -193,16 +193,18 @@ fn bad_checkpoint_tensors_are_refused_precisely() {
     assert!(quant_error(&p).contains("not JSON"));
 
     let mut p = good.clone();
-    p.quant_state_json = String::from_utf8(p.quant_state_json).unwrap().replace("[64, 128]", "[64, 128, 1]").into_bytes();
+    p.quant_state_json =
+        String::from_utf8(p.quant_state_json).unwrap().replace("[64, 128]", "[64, 128, 1]").into_bytes();
     assert!(quant_error(&p).contains("not 2-D"));
 
     let mut p = good.clone();
     p.absmax_is_u8 = false;
     assert!(quant_error(&p).contains("double-quantised but absmax is float32"));
 
-    let plain = Nf4Matrix::quantize(&lcg_values(64 * 128, 3, 0.1), 64, 128, Nf4Params { blocksize: 64, double_quant: false })
-        .unwrap()
-        .to_bnb_parts();
+    let plain =
+        Nf4Matrix::quantize(&lcg_values(64 * 128, 3, 0.1), 64, 128, Nf4Params { blocksize: 64, double_quant: false })
+            .unwrap()
+            .to_bnb_parts();
     let mut p = plain.clone();
     p.absmax.truncate(4 * 127);
     assert!(quant_error(&p).contains("127 blocks") || quant_error(&p).contains("bytes"));

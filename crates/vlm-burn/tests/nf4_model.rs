@@ -9,13 +9,13 @@ use common::{goldens, max_abs_diff, tiny_dir};
 use vlm_burn::checkpoint::{ChatModel, LoadOptions};
 use vlm_burn::config::JsonFile;
 use vlm_burn::generate::CausalModel;
-use vlm_burn::loading::safetensors::SafetensorsSource;
 use vlm_burn::loading::Weights;
+use vlm_burn::loading::safetensors::SafetensorsSource;
 use vlm_burn::lora::{LoraConfig, TargetModules};
-use vlm_burn::models::smolvlm::{SmolVlm, SmolVlmConfig};
 use vlm_burn::models::VlmInput;
+use vlm_burn::models::smolvlm::{SmolVlm, SmolVlmConfig};
 use vlm_burn::processing::{ChatMessage, ContentPart};
-use vlm_burn::quant::op::{nf4_linear, Nf4Shape};
+use vlm_burn::quant::op::{Nf4Shape, nf4_linear};
 use vlm_burn::quant::{Nf4Matrix, Nf4Params};
 use vlm_burn::train::{TrainConfig, TrainExample, Trainer};
 
@@ -67,7 +67,8 @@ fn smolvlm(dir: &std::path::Path, quantize: Option<Nf4Params>) -> SmolVlm {
 #[test]
 fn a_bitsandbytes_checkpoint_runs_as_the_float_one_quantised_at_load() {
     let golden = goldens(tiny_dir("smolvlm2_tiny").join("golden.safetensors"));
-    let input = VlmInput { ids: golden["input_ids"].ids(), pixels: Some(golden["pixel_values"].tensor::<4>(&Device::flex())) };
+    let input =
+        VlmInput { ids: golden["input_ids"].ids(), pixels: Some(golden["pixel_values"].tensor::<4>(&Device::flex())) };
     let bnb = smolvlm(&tiny_dir("nf4").join("smolvlm2_tiny_bnb4"), None);
     let ours = smolvlm(&tiny_dir("smolvlm2_tiny"), Some(Nf4Params::default()));
     let from_bnb = host(bnb.sequence_logits(&input).unwrap());
@@ -86,7 +87,8 @@ fn a_bitsandbytes_checkpoint_runs_as_the_float_one_quantised_at_load() {
 #[test]
 fn qlora_trains_on_an_nf4_base() {
     let lora = LoraConfig::new(8, 8.0, TargetModules::all_linear());
-    let options = LoadOptions { new_adapter: Some((lora, 1)), quantize: Some(Nf4Params::default()), ..Default::default() };
+    let options =
+        LoadOptions { new_adapter: Some((lora, 1)), quantize: Some(Nf4Params::default()), ..Default::default() };
     let model = ChatModel::open_with(&tiny_dir("smolvlm2_tiny"), Device::flex(), &options).unwrap();
     let examples: Vec<TrainExample> = ["red cup", "blue box", "green pan", "white fork"]
         .iter()
@@ -96,7 +98,8 @@ fn qlora_trains_on_an_nf4_base() {
             TrainExample::from_turns(&model, user, None, a).unwrap()
         })
         .collect();
-    let config = TrainConfig { learning_rate: 1e-2, batch_size: 4, epochs: 20, warmup_ratio: 0.0, ..TrainConfig::default() };
+    let config =
+        TrainConfig { learning_rate: 1e-2, batch_size: 4, epochs: 20, warmup_ratio: 0.0, ..TrainConfig::default() };
     let mut t = Trainer::new(vec![model], config, examples, vec![]).unwrap();
     let first = t.train_step().unwrap().loss;
     for _ in 0..19 {
@@ -107,11 +110,11 @@ fn qlora_trains_on_an_nf4_base() {
     assert!(last < 0.7 * first, "{first} → {last}");
 }
 
-
 #[test]
 fn a_checkpoint_quantised_by_mmbt_equals_the_bitsandbytes_one() {
     let out = tempfile::tempdir().unwrap();
-    let n = vlm_burn::checkpoint::quantize_checkpoint(&tiny_dir("smolvlm2_tiny"), out.path(), Nf4Params::default()).unwrap();
+    let n = vlm_burn::checkpoint::quantize_checkpoint(&tiny_dir("smolvlm2_tiny"), out.path(), Nf4Params::default())
+        .unwrap();
     assert_eq!(n, 27);
     let ours = std::fs::read(out.path().join("model.safetensors")).unwrap();
     let theirs = std::fs::read(tiny_dir("nf4").join("smolvlm2_tiny_bnb4").join("model.safetensors")).unwrap();

@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use burn::tensor::Device;
 use common::*;
 use vlm_burn::checkpoint::ChatModel;
-use vlm_burn::generate::{generate, GenerationConfig};
+use vlm_burn::generate::{GenerationConfig, generate};
 use vlm_burn::loading::gguf::GgufFile;
 use vlm_burn::processing::{ChatMessage, ContentStyle, TextTokenizer};
 
@@ -45,7 +45,11 @@ fn tokenizer_from_gguf_metadata_matches_transformers() {
     for case in cases {
         let text = case["text"].as_str().unwrap();
         assert_eq!(tokenizer.encode(text, false).unwrap(), ids(&case["ids"]), "encode {text:?}");
-        assert_eq!(tokenizer.decode(&ids(&case["ids"]), false).unwrap(), case["decoded"].as_str().unwrap(), "decode {text:?}");
+        assert_eq!(
+            tokenizer.decode(&ids(&case["ids"]), false).unwrap(),
+            case["decoded"].as_str().unwrap(),
+            "decode {text:?}"
+        );
     }
     eprintln!("{} tokenizer cases agree", cases.len());
 }
@@ -56,7 +60,9 @@ fn greedy_continuations_match_transformers() {
     let model = ChatModel::open(&path, Device::flex()).unwrap();
     let vlm_burn::checkpoint::Network::Llama(llama) = &model.network else { panic!("GGUF loads as Llama") };
     let reference = reference();
-    let golden = goldens(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/fixtures/smollm2/logits_last_prompt_a.safetensors"));
+    let golden = goldens(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/fixtures/smollm2/logits_last_prompt_a.safetensors"),
+    );
     for (name, prompt) in reference["prompts"].as_object().unwrap() {
         let messages = [ChatMessage::text("user", prompt["user_message"].as_str().unwrap())];
         let rendered = model.template.render(&messages, true, ContentStyle::String).unwrap();

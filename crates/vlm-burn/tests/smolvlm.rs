@@ -5,11 +5,11 @@ mod common;
 use burn::tensor::Device;
 use common::*;
 use vlm_burn::config::JsonFile;
-use vlm_burn::generate::{generate, GenerationConfig};
-use vlm_burn::loading::safetensors::SafetensorsSource;
+use vlm_burn::generate::{GenerationConfig, generate};
 use vlm_burn::loading::Weights;
-use vlm_burn::models::smolvlm::{SmolVlm, SmolVlmConfig};
+use vlm_burn::loading::safetensors::SafetensorsSource;
 use vlm_burn::models::VlmInput;
+use vlm_burn::models::smolvlm::{SmolVlm, SmolVlmConfig};
 use vlm_burn::processing::image::load_image;
 use vlm_burn::processing::smolvlm_image::SmolVlmImageProcessor;
 use vlm_burn::processing::{ChatMessage, ChatTemplate, ContentPart, ContentStyle, TextTokenizer};
@@ -44,7 +44,12 @@ fn preprocessing_matches_the_processor() {
     for (file, prefix) in [("gradient_64x64.png", "square"), ("pattern_80x48.png", "wide")] {
         let image = processor.preprocess(&load_image(&images.join(file)).unwrap());
         assert_eq!((image.tiles, image.rows, image.cols), (5, 2, 2), "{file}");
-        assert_close(&format!("{file} vs PIL"), &image.pixels, &golden[&format!("{prefix}.pil.pixel_values")].values, 1e-6);
+        assert_close(
+            &format!("{file} vs PIL"),
+            &image.pixels,
+            &golden[&format!("{prefix}.pil.pixel_values")].values,
+            1e-6,
+        );
         let tv = &golden[&format!("{prefix}.torchvision.pixel_values")].values;
         assert_close(&format!("{file} vs torchvision"), &image.pixels, tv, level);
     }
@@ -76,12 +81,29 @@ fn every_stage_matches_transformers() {
     let golden = goldens(tiny_dir(NAME).join("golden.safetensors"));
     let pixels = golden["pixel_values"].tensor::<4>(&device);
     let (vision, hidden) = model.vision.forward(pixels.clone(), true);
-    for (i, h) in hidden.iter().take(golden.keys().filter(|k| k.starts_with("vision.hidden_states.")).count()).enumerate() {
-        assert_close(&format!("vision.hidden_states.{i}"), &values(h.clone()), &golden[&format!("vision.hidden_states.{i}")].values, 1e-4);
+    for (i, h) in
+        hidden.iter().take(golden.keys().filter(|k| k.starts_with("vision.hidden_states.")).count()).enumerate()
+    {
+        assert_close(
+            &format!("vision.hidden_states.{i}"),
+            &values(h.clone()),
+            &golden[&format!("vision.hidden_states.{i}")].values,
+            1e-4,
+        );
     }
     assert_close("vision.last_hidden_state", &values(vision.clone()), &golden["vision.last_hidden_state"].values, 1e-4);
-    assert_close("connector.pixel_shuffle", &values(model.pixel_shuffle(vision)), &golden["connector.pixel_shuffle"].values, 1e-4);
-    assert_close("image_features", &values(model.image_features(pixels.clone())), &golden["image_features"].values, 1e-4);
+    assert_close(
+        "connector.pixel_shuffle",
+        &values(model.pixel_shuffle(vision)),
+        &golden["connector.pixel_shuffle"].values,
+        1e-4,
+    );
+    assert_close(
+        "image_features",
+        &values(model.image_features(pixels.clone())),
+        &golden["image_features"].values,
+        1e-4,
+    );
     let ids = golden["input_ids"].ids();
     let input = VlmInput { ids: ids.clone(), pixels: Some(pixels) };
     let embeds = model.input_embeds(&input).unwrap();
@@ -92,7 +114,8 @@ fn every_stage_matches_transformers() {
 
     let config = GenerationConfig::greedy(8, vec![]);
     let out = generate(&model, &input, &config, None, |_| std::ops::ControlFlow::Continue(())).unwrap();
-    let want: Vec<u32> = manifest(NAME)["generated_ids"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as u32).collect();
+    let want: Vec<u32> =
+        manifest(NAME)["generated_ids"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as u32).collect();
     assert_eq!(out.tokens, want, "greedy ids (smallest top-1/top-2 gap 0.032)");
 }
 
@@ -107,8 +130,12 @@ fn text_only_prompt_matches_transformers() {
     let input = VlmInput { ids, pixels: None };
     let config = GenerationConfig::greedy(8, vec![]);
     let out = generate(&model, &input, &config, None, |_| std::ops::ControlFlow::Continue(())).unwrap();
-    let want: Vec<u32> =
-        manifest(NAME)["text_only_generated_ids"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as u32).collect();
+    let want: Vec<u32> = manifest(NAME)["text_only_generated_ids"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap() as u32)
+        .collect();
     assert_eq!(out.tokens, want);
 }
 

@@ -7,9 +7,9 @@ mod common;
 use burn::tensor::Device;
 use common::{goldens, tiny_dir};
 use vlm_burn::checkpoint::{ChatModel, LoadOptions, PreparedInput};
-use vlm_burn::models::VlmInput;
 use vlm_burn::generate::{GenerationConfig, StopReason};
 use vlm_burn::lora::{LoraConfig, LoraPair, TargetModules};
+use vlm_burn::models::VlmInput;
 use vlm_burn::processing::image::load_image;
 use vlm_burn::processing::{ChatMessage, ContentPart};
 use vlm_burn::train::{AdamWConfig, TrainConfig, TrainExample, Trainer};
@@ -34,7 +34,10 @@ fn golden_examples(model: &ChatModel) -> Vec<TrainExample> {
                 content: vec![ContentPart::Image, ContentPart::Text(r["question"].as_str().unwrap().into())],
             };
             let ex = TrainExample::from_turns(model, user, Some(&image), r["answer"].as_str().unwrap()).unwrap();
-            assert_eq!((ex.start, ex.end), (r["start"].as_u64().unwrap() as usize, r["end_exclusive"].as_u64().unwrap() as usize));
+            assert_eq!(
+                (ex.start, ex.end),
+                (r["start"].as_u64().unwrap() as usize, r["end_exclusive"].as_u64().unwrap() as usize)
+            );
             assert_eq!(ex.input.ids().len(), r["n_real_tokens"].as_u64().unwrap() as usize);
             ex
         })
@@ -140,7 +143,14 @@ fn text_examples(model: &ChatModel, n: usize) -> Vec<TrainExample> {
 }
 
 fn small_run(steps: usize) -> TrainConfig {
-    TrainConfig { learning_rate: 1e-2, epochs: 50, batch_size: 4, warmup_ratio: 0.0, max_steps: Some(steps), ..TrainConfig::default() }
+    TrainConfig {
+        learning_rate: 1e-2,
+        epochs: 50,
+        batch_size: 4,
+        warmup_ratio: 0.0,
+        max_steps: Some(steps),
+        ..TrainConfig::default()
+    }
 }
 
 #[test]
@@ -192,7 +202,14 @@ fn a_short_run_overfits_sixteen_examples() {
     let targets = ["q_proj", "k_proj", "v_proj", "o_proj", "gate_proj", "up_proj", "down_proj", "lm_head"];
     let model = fresh_model(16, TargetModules::Names(targets.map(String::from).to_vec()));
     let examples = text_examples(&model, 16);
-    let config = TrainConfig { learning_rate: 5e-3, epochs: 100, batch_size: 4, warmup_ratio: 0.05, max_grad_norm: None, ..TrainConfig::default() };
+    let config = TrainConfig {
+        learning_rate: 5e-3,
+        epochs: 100,
+        batch_size: 4,
+        warmup_ratio: 0.05,
+        max_grad_norm: None,
+        ..TrainConfig::default()
+    };
     let mut t = Trainer::new(vec![model], config, examples.clone(), vec![]).unwrap();
     let first = t.train_step().unwrap().loss;
     while t.step() < t.total_steps() {
@@ -203,10 +220,7 @@ fn a_short_run_overfits_sixteen_examples() {
     assert!(last < 0.05, "loss {first} → {last}");
     let model = t.model();
     for (i, e) in examples.iter().enumerate() {
-        let prompt = PreparedInput::Vlm(VlmInput {
-            ids: e.input.ids()[..e.start].to_vec(),
-            pixels: None,
-        });
+        let prompt = PreparedInput::Vlm(VlmInput { ids: e.input.ids()[..e.start].to_vec(), pixels: None });
         let want = &e.input.ids()[e.start..e.end];
         let config = GenerationConfig::greedy(want.len(), model.stop_tokens.clone());
         let out = model.generate_prepared(&prompt, &config, None, |_| std::ops::ControlFlow::Continue(())).unwrap();
@@ -216,4 +230,3 @@ fn a_short_run_overfits_sixteen_examples() {
         assert!(model.stop_tokens.contains(&want[want.len() - 1]));
     }
 }
-

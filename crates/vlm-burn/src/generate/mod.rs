@@ -8,7 +8,7 @@ pub mod sampling;
 use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
-pub use sampling::{argmax, Sampler, Sampling};
+pub use sampling::{Sampler, Sampling, argmax};
 
 use crate::error::Result;
 

@@ -213,7 +213,9 @@ impl GgufFile {
 
     /// A metadata value, or an error naming the key.
     pub fn get(&self, key: &str) -> Result<&GgufValue> {
-        self.metadata.get(key).ok_or_else(|| VlmError::bad_config(&self.path, format!("metadata key `{key}` is missing")))
+        self.metadata
+            .get(key)
+            .ok_or_else(|| VlmError::bad_config(&self.path, format!("metadata key `{key}` is missing")))
     }
 
     /// A metadata integer.
@@ -335,7 +337,8 @@ pub fn dequantize(bytes: &[u8], kind: GgmlType) -> Vec<f32> {
             let mut out = vec![0f32; bytes.len() / block_bytes * per_block];
             for (block, dst) in bytes.chunks_exact(block_bytes).zip(out.chunks_exact_mut(32)) {
                 let d = f16_at(block, 0);
-                let (m, qs) = if kind == GgmlType::Q4_1 { (f16_at(block, 2), &block[4..]) } else { (-8.0 * d, &block[2..]) };
+                let (m, qs) =
+                    if kind == GgmlType::Q4_1 { (f16_at(block, 2), &block[4..]) } else { (-8.0 * d, &block[2..]) };
                 for (j, &q) in qs.iter().enumerate() {
                     dst[j] = d * (q & 0x0F) as f32 + m;
                     dst[j + 16] = d * (q >> 4) as f32 + m;

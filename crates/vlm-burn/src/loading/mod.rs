@@ -98,7 +98,11 @@ impl Weights {
         let absmax = if absmax_is_u8 {
             bytes(".absmax")?
         } else {
-            floats(".absmax")?.ok_or_else(|| self.missing(&format!("{name}.absmax")))?.iter().flat_map(|v| v.to_le_bytes()).collect()
+            floats(".absmax")?
+                .ok_or_else(|| self.missing(&format!("{name}.absmax")))?
+                .iter()
+                .flat_map(|v| v.to_le_bytes())
+                .collect()
         };
         let parts = BnbParts {
             packed: bytes("")?,

@@ -6,8 +6,8 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use memmap2::Mmap;
-use safetensors::tensor::{Dtype, TensorInfo};
 use safetensors::SafeTensors;
+use safetensors::tensor::{Dtype, TensorInfo};
 
 use super::{RawTensor, WeightSource};
 use crate::error::{Result, VlmError};
@@ -94,9 +94,8 @@ impl WeightSource for SafetensorsSource {
     }
 
     fn read(&self, name: &str) -> Result<RawTensor> {
-        let (shard, info) = self
-            .info(name)
-            .ok_or_else(|| VlmError::MissingTensor { name: name.into(), path: self.origin.clone() })?;
+        let (shard, info) =
+            self.info(name).ok_or_else(|| VlmError::MissingTensor { name: name.into(), path: self.origin.clone() })?;
         let (start, end) = info.data_offsets;
         let bytes = &shard.map[shard.data_start + start..shard.data_start + end];
         let data = decode_floats(bytes, info.dtype).ok_or_else(|| VlmError::UnsupportedDtype {

@@ -6,8 +6,8 @@ use std::path::Path;
 use super::config::LoraConfig;
 use super::module_path::ModulePath;
 use crate::error::{Result, VlmError};
-use crate::loading::safetensors::{f32_entry, write_file, SafetensorsSource};
 use crate::loading::WeightSource;
+use crate::loading::safetensors::{SafetensorsSource, f32_entry, write_file};
 
 /// The key prefix PEFT puts before every module path.
 pub const PEFT_PREFIX: &str = "base_model.model.";
@@ -51,7 +51,10 @@ impl LoraAdapter {
         let mut halves: BTreeMap<String, [Option<(Vec<usize>, Vec<f32>)>; 2]> = BTreeMap::new();
         for name in source.names() {
             let (path, half) = split_key(&name).ok_or_else(|| {
-                VlmError::bad_weights(&file, format!("`{name}` is not a LoRA A/B weight (only plain LoRA is supported)"))
+                VlmError::bad_weights(
+                    &file,
+                    format!("`{name}` is not a LoRA A/B weight (only plain LoRA is supported)"),
+                )
             })?;
             let raw = source.read(&name)?;
             if raw.shape.len() != 2 {
@@ -71,7 +74,14 @@ impl LoraAdapter {
                     format!("`{peft_path}`: lora_A has rank {} but lora_B has rank {}", a_shape[0], b_shape[1]),
                 ));
             }
-            let module = AdapterModule { peft_path: peft_path.clone(), a, b, rank: a_shape[0], d_in: a_shape[1], d_out: b_shape[0] };
+            let module = AdapterModule {
+                peft_path: peft_path.clone(),
+                a,
+                b,
+                rank: a_shape[0],
+                d_in: a_shape[1],
+                d_out: b_shape[0],
+            };
             if modules.insert(ModulePath::of(&peft_path), module).is_some() {
                 return Err(VlmError::bad_weights(&file, format!("`{peft_path}` names a module twice")));
             }
@@ -117,8 +127,14 @@ mod tests {
 
     #[test]
     fn keys_of_both_generations_split() {
-        assert_eq!(split_key("base_model.model.model.layers.0.mlp.up_proj.lora_A.weight"), Some(("model.layers.0.mlp.up_proj", 0)));
-        assert_eq!(split_key("base_model.model.visual.merger.mlp.0.lora_B.default.weight"), Some(("visual.merger.mlp.0", 1)));
+        assert_eq!(
+            split_key("base_model.model.model.layers.0.mlp.up_proj.lora_A.weight"),
+            Some(("model.layers.0.mlp.up_proj", 0))
+        );
+        assert_eq!(
+            split_key("base_model.model.visual.merger.mlp.0.lora_B.default.weight"),
+            Some(("visual.merger.mlp.0", 1))
+        );
         assert_eq!(split_key("base_model.model.model.layers.0.mlp.up_proj.lora_magnitude_vector"), None);
         assert_eq!(split_key("base_model.model.lm_head.weight"), None);
     }

@@ -124,8 +124,8 @@ impl LoraConfig {
     /// Reads and checks `adapter_config.json`.
     pub fn read(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| VlmError::io(path, e))?;
-        let config: LoraConfig =
-            serde_json::from_str(&text).map_err(|e| VlmError::bad_config(path, format!("not a PEFT LoRA config: {e}")))?;
+        let config: LoraConfig = serde_json::from_str(&text)
+            .map_err(|e| VlmError::bad_config(path, format!("not a PEFT LoRA config: {e}")))?;
         config.check().map_err(|m| VlmError::bad_config(path, m))?;
         Ok(config)
     }
@@ -155,8 +155,7 @@ impl LoraConfig {
 
     /// Whether the module at `path` gets an adapter.
     pub fn targets(&self, path: &str) -> bool {
-        self.target_modules.matches(path)
-            && !self.exclude_modules.iter().flatten().any(|n| suffix_match(path, n))
+        self.target_modules.matches(path) && !self.exclude_modules.iter().flatten().any(|n| suffix_match(path, n))
     }
 
     /// The rank of the module at `path` (`rank_pattern` overrides `r`).

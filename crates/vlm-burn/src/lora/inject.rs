@@ -69,7 +69,8 @@ impl LoraInjector {
             LoraSource::Adapter(a) => (a.config.clone(), 0),
             LoraSource::Fresh { config, seed } => (config.clone(), *seed),
         };
-        let building = Building { set: LoraSet::new(config), used: BTreeSet::new(), rng: ChaCha8Rng::seed_from_u64(seed) };
+        let building =
+            Building { set: LoraSet::new(config), used: BTreeSet::new(), rng: ChaCha8Rng::seed_from_u64(seed) };
         LoraInjector { plan, device, building: Mutex::new(building) }
     }
 
@@ -119,8 +120,12 @@ impl LoraInjector {
     pub(crate) fn finish(self) -> Result<Option<LoraSet>> {
         let b = self.building.into_inner().expect("not poisoned");
         if let LoraSource::Adapter(adapter) = &self.plan.source {
-            let unused: Vec<&str> =
-                adapter.modules.iter().filter(|(p, _)| !b.used.contains(p)).map(|(_, m)| m.peft_path.as_str()).collect();
+            let unused: Vec<&str> = adapter
+                .modules
+                .iter()
+                .filter(|(p, _)| !b.used.contains(p))
+                .map(|(_, m)| m.peft_path.as_str())
+                .collect();
             if !unused.is_empty() {
                 return Err(VlmError::Unsupported(format!(
                     "the adapter has {} modules this model does not have (an adapter for another base model?), e.g. `{}`",

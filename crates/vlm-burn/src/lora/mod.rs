@@ -11,7 +11,7 @@ pub mod params;
 pub use adapter::{AdapterModule, LoraAdapter, PEFT_PREFIX};
 pub use config::{LoraConfig, TargetModules};
 pub(crate) use inject::{LayerLora, LoraInjector};
-pub(crate) use params::LoraSlot;
 pub use inject::{LoraPlan, LoraSource};
 pub use module_path::{ModulePath, PeftRoots, Tower};
+pub(crate) use params::LoraSlot;
 pub use params::{LoraModuleInfo, LoraPair, LoraSet};

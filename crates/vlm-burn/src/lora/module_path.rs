@@ -121,7 +121,10 @@ mod tests {
         }
         assert_eq!(of("model.text_model.layers.2.self_attn.o_proj"), (Tower::Text, "layers.2.self_attn.o_proj".into()));
         assert_eq!(of("visual.blocks.0.attn.proj").0, Tower::Vision);
-        assert_ne!(of("model.vision_model.encoder.layers.0.self_attn.q_proj"), of("model.text_model.layers.0.self_attn.q_proj"));
+        assert_ne!(
+            of("model.vision_model.encoder.layers.0.self_attn.q_proj"),
+            of("model.text_model.layers.0.self_attn.q_proj")
+        );
         assert_eq!(of("lm_head"), (Tower::Text, "lm_head".into()));
     }
 

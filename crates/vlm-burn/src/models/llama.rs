@@ -4,13 +4,15 @@
 
 use burn::tensor::{Int, Tensor, TensorData};
 
-use crate::config::{rope_settings, ConfigObject};
+use crate::config::{ConfigObject, rope_settings};
 use crate::error::Result;
-use crate::loading::gguf::GgufFile;
 use crate::loading::Weights;
+use crate::loading::gguf::GgufFile;
 use crate::nn::rope::inverse_frequencies;
+use crate::nn::{
+    Activation, AttentionMask, GatedMlp, KvCache, LayerCache, Linear, RmsNorm, RmsNormKind, RopeAngles, attend,
+};
 use crate::quant::Nf4Matrix;
-use crate::nn::{attend, Activation, AttentionMask, GatedMlp, KvCache, LayerCache, Linear, RmsNorm, RmsNormKind, RopeAngles};
 
 /// Hyper-parameters of a Llama decoder.
 #[derive(Debug, Clone, PartialEq)]
@@ -150,15 +152,34 @@ impl Llama {
         for i in 0..c.num_layers {
             let p = format!("{prefix}layers.{i}");
             layers.push(Layer {
-                input_norm: RmsNorm::load(w, &format!("{p}.input_layernorm"), c.hidden_size, c.rms_norm_eps, RmsNormKind::Scale)?,
+                input_norm: RmsNorm::load(
+                    w,
+                    &format!("{p}.input_layernorm"),
+                    c.hidden_size,
+                    c.rms_norm_eps,
+                    RmsNormKind::Scale,
+                )?,
                 qkv: Linear::concat(vec![
                     Linear::load(w, &format!("{p}.self_attn.q_proj"), c.hidden_size, q_dim, c.attention_bias)?,
                     Linear::load(w, &format!("{p}.self_attn.k_proj"), c.hidden_size, kv_dim, c.attention_bias)?,
                     Linear::load(w, &format!("{p}.self_attn.v_proj"), c.hidden_size, kv_dim, c.attention_bias)?,
                 ]),
                 o: Linear::load(w, &format!("{p}.self_attn.o_proj"), q_dim, c.hidden_size, c.attention_bias)?,
-                post_norm: RmsNorm::load(w, &format!("{p}.post_attention_layernorm"), c.hidden_size, c.rms_norm_eps, RmsNormKind::Scale)?,
-                mlp: GatedMlp::load(w, &format!("{p}.mlp"), c.hidden_size, c.intermediate_size, c.mlp_bias, c.activation)?,
+                post_norm: RmsNorm::load(
+                    w,
+                    &format!("{p}.post_attention_layernorm"),
+                    c.hidden_size,
+                    c.rms_norm_eps,
+                    RmsNormKind::Scale,
+                )?,
+                mlp: GatedMlp::load(
+                    w,
+                    &format!("{p}.mlp"),
+                    c.hidden_size,
+                    c.intermediate_size,
+                    c.mlp_bias,
+                    c.activation,
+                )?,
             });
         }
         let norm = RmsNorm::load(w, &format!("{prefix}norm"), c.hidden_size, c.rms_norm_eps, RmsNormKind::Scale)?;
@@ -189,7 +210,10 @@ impl Llama {
         let device = &self.device;
         match &self.embed {
             Embedding::Dense(table) => {
-                let idx = Tensor::<1, Int>::from_data(TensorData::new(ids.iter().map(|&i| i as i64).collect(), [ids.len()]), device);
+                let idx = Tensor::<1, Int>::from_data(
+                    TensorData::new(ids.iter().map(|&i| i as i64).collect(), [ids.len()]),
+                    device,
+                );
                 table.clone().select(0, idx).unsqueeze()
             }
             Embedding::Nf4 { matrix, absmax } => {

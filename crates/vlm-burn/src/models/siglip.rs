@@ -9,7 +9,7 @@ use super::llama::{merge_heads, split_heads};
 use crate::config::ConfigObject;
 use crate::error::Result;
 use crate::loading::Weights;
-use crate::nn::{attend, Activation, AttentionMask, LayerNorm, Linear, PlainMlp};
+use crate::nn::{Activation, AttentionMask, LayerNorm, Linear, PlainMlp, attend};
 
 /// SigLIP hyper-parameters (`vision_config`).
 #[derive(Debug, Clone, PartialEq)]
@@ -144,8 +144,5 @@ impl EncoderLayer {
 pub fn patchify(pixels: Tensor<4>, p: usize) -> Tensor<3> {
     let [t, c, h, w] = pixels.dims();
     let (gh, gw) = (h / p, w / p);
-    pixels
-        .reshape([t, c, gh, p, gw, p])
-        .permute([0, 2, 4, 1, 3, 5])
-        .reshape([t, gh * gw, c * p * p])
+    pixels.reshape([t, c, gh, p, gw, p]).permute([0, 2, 4, 1, 3, 5]).reshape([t, gh * gw, c * p * p])
 }

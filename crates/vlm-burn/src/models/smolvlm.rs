@@ -4,9 +4,9 @@
 
 use burn::tensor::Tensor;
 
-use super::llama::{last_logits, Llama, LlamaConfig};
+use super::llama::{Llama, LlamaConfig, last_logits};
 use super::siglip::{SiglipConfig, SiglipVision};
-use super::{splice_features, VlmInput};
+use super::{VlmInput, splice_features};
 use crate::config::JsonFile;
 use crate::error::Result;
 use crate::generate::CausalModel;

@@ -6,7 +6,7 @@ use burn::tensor::{DType, Device, Int, Tensor, TensorData};
 use crate::error::Result;
 use crate::loading::Weights;
 use crate::lora::{LayerLora, LoraSlot};
-use crate::quant::op::{nf4_linear, Nf4Shape};
+use crate::quant::op::{Nf4Shape, nf4_linear};
 use crate::quant::{Absmax, Nf4Matrix};
 
 /// A layer's frozen weight.
@@ -147,7 +147,8 @@ impl Weight {
     }
 
     fn nf4(m: &Nf4Matrix, device: &Device) -> Self {
-        let packed = Tensor::<1, Int>::from_data(TensorData::new(m.packed.clone(), [m.packed.len()]), (device, DType::U8));
+        let packed =
+            Tensor::<1, Int>::from_data(TensorData::new(m.packed.clone(), [m.packed.len()]), (device, DType::U8));
         let absmax = m.absmax_f32();
         let n = absmax.len();
         let absmax = Tensor::<1>::from_data(TensorData::new(absmax, [n]), device);
@@ -164,7 +165,9 @@ impl Weight {
             Weight::Dense(_) => false,
         });
         let same_layout = parts.windows(2).all(|w| match (&w[0], &w[1]) {
-            (Weight::Nf4 { shape: a, .. }, Weight::Nf4 { shape: b, .. }) => a.cols == b.cols && a.blocksize == b.blocksize,
+            (Weight::Nf4 { shape: a, .. }, Weight::Nf4 { shape: b, .. }) => {
+                a.cols == b.cols && a.blocksize == b.blocksize
+            }
             _ => false,
         });
         if all_nf4_aligned && same_layout {

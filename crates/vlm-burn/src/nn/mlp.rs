@@ -1,7 +1,7 @@
 //! Feed-forward blocks: gated (`down(act(gate x) · up x)`) and plain (`fc2(act(fc1 x))`).
 
-use burn::tensor::activation::{gelu, gelu_approximate, silu};
 use burn::tensor::Tensor;
+use burn::tensor::activation::{gelu, gelu_approximate, silu};
 
 use super::Linear;
 use crate::error::{Result, VlmError};

@@ -11,7 +11,7 @@ pub mod mrope;
 pub mod norm;
 pub mod rope;
 
-pub use attention::{attend, AttentionMask};
+pub use attention::{AttentionMask, attend};
 pub use kv_cache::{KvCache, LayerCache};
 pub use linear::Linear;
 pub use mlp::{Activation, GatedMlp, PlainMlp};

@@ -38,8 +38,7 @@ impl RopeAngles {
 
     /// Tables for the 1-D positions `start..start+len`.
     pub fn for_positions(inv_freq: &[f64], start: usize, len: usize, device: &Device) -> Self {
-        let half: Vec<f64> =
-            (start..start + len).flat_map(|p| inv_freq.iter().map(move |f| p as f64 * f)).collect();
+        let half: Vec<f64> = (start..start + len).flat_map(|p| inv_freq.iter().map(move |f| p as f64 * f)).collect();
         Self::from_half_angles(&half, len, device)
     }
 

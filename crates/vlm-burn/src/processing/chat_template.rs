@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use minijinja::{context, Environment, Error, ErrorKind, Value};
+use minijinja::{Environment, Error, ErrorKind, Value, context};
 use serde::Serialize;
 
 use crate::error::{Result, VlmError};
@@ -133,7 +133,8 @@ impl ChatTemplate {
 fn message_value(m: &ChatMessage, style: ContentStyle) -> Value {
     let text_only = m.content.iter().all(|p| matches!(p, ContentPart::Text(_)));
     if style == ContentStyle::String && text_only {
-        let text: String = m.content.iter().map(|p| if let ContentPart::Text(t) = p { t.as_str() } else { "" }).collect();
+        let text: String =
+            m.content.iter().map(|p| if let ContentPart::Text(t) = p { t.as_str() } else { "" }).collect();
         return context! { role => m.role.clone(), content => text };
     }
     let parts: Vec<PartView> = m
@@ -149,9 +150,9 @@ fn message_value(m: &ChatMessage, style: ContentStyle) -> Value {
 
 fn read_json(path: &Path) -> Result<Option<serde_json::Value>> {
     match std::fs::read_to_string(path) {
-        Ok(text) => serde_json::from_str(&text)
-            .map(Some)
-            .map_err(|e| VlmError::bad_config(path, format!("invalid JSON: {e}"))),
+        Ok(text) => {
+            serde_json::from_str(&text).map(Some).map_err(|e| VlmError::bad_config(path, format!("invalid JSON: {e}")))
+        }
         Err(_) => Ok(None),
     }
 }

@@ -19,12 +19,14 @@ pub fn load_image(path: &Path) -> Result<RgbImage> {
 
 /// Decodes encoded image bytes (PNG, JPEG) to RGB.
 pub fn decode_image(bytes: &[u8]) -> std::result::Result<RgbImage, String> {
-    let reader = image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().map_err(|e| e.to_string())?;
+    let reader =
+        image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().map_err(|e| e.to_string())?;
     let (w, h) = reader.into_dimensions().map_err(|e| format!("cannot decode: {e}"))?;
     if w as u64 * h as u64 > MAX_IMAGE_PIXELS {
         return Err(format!("{w}×{h} pixels is larger than the {MAX_IMAGE_PIXELS}-pixel limit"));
     }
-    let reader = image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().map_err(|e| e.to_string())?;
+    let reader =
+        image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().map_err(|e| e.to_string())?;
     let image = reader.decode().map_err(|e| format!("cannot decode: {e}"))?;
     if image.width() == 0 || image.height() == 0 {
         return Err("the image is empty".into());

@@ -3,8 +3,8 @@
 pub mod chat_template;
 pub mod gemma3_image;
 pub mod image;
-pub mod resample;
 pub mod qwen_image;
+pub mod resample;
 pub mod smolvlm_image;
 pub mod tokenizer;
 

@@ -53,8 +53,7 @@ fn coefficients(in_size: usize, out_size: usize, resample: Resample) -> Vec<(usi
             let center = (xx as f64 + 0.5) * scale;
             let xmin = ((center - support + 0.5) as i64).max(0) as usize;
             let xmax = ((center + support + 0.5) as i64).min(in_size as i64) as usize;
-            let weights: Vec<f64> =
-                (xmin..xmax).map(|x| filter((x as f64 - center + 0.5) / filter_scale)).collect();
+            let weights: Vec<f64> = (xmin..xmax).map(|x| filter((x as f64 - center + 0.5) / filter_scale)).collect();
             let total: f64 = weights.iter().sum();
             let fixed = weights
                 .iter()

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use image::RgbImage;
 
-use super::image::{normalisation, processor_config, resize, Normalisation, Resample};
+use super::image::{Normalisation, Resample, normalisation, processor_config, resize};
 use crate::error::Result;
 
 /// The processor settings.

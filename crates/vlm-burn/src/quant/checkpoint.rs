@@ -8,17 +8,23 @@ use safetensors::tensor::Dtype;
 
 use super::nf4::{Nf4Matrix, Nf4Params};
 use crate::error::{Result, VlmError};
-use crate::loading::safetensors::{write_file, SafetensorsSource, TensorEntry};
 use crate::loading::WeightSource;
+use crate::loading::safetensors::{SafetensorsSource, TensorEntry, write_file};
 
 /// Writes `out/model.safetensors`: every `{prefix}.weight` of `linears` quantised to NF4 in
 /// bitsandbytes' layout (packed codes, absmax, code books, quant state), every other tensor
 /// copied as stored. Returns the number of quantised weights.
-pub fn write_nf4_safetensors(src: &SafetensorsSource, linears: &[String], params: Nf4Params, out: &Path) -> Result<usize> {
+pub fn write_nf4_safetensors(
+    src: &SafetensorsSource,
+    linears: &[String],
+    params: Nf4Params,
+    out: &Path,
+) -> Result<usize> {
     let mut entries: Vec<TensorEntry> = Vec::new();
     let mut quantized = 0;
     for name in src.names() {
-        let (dtype, bytes) = src.bytes(&name).ok_or_else(|| VlmError::bad_weights(src.origin(), format!("`{name}` vanished")))?;
+        let (dtype, bytes) =
+            src.bytes(&name).ok_or_else(|| VlmError::bad_weights(src.origin(), format!("`{name}` vanished")))?;
         let shape = src.shape(&name).unwrap_or_default();
         let is_linear = name.strip_suffix(".weight").is_some_and(|p| linears.iter().any(|l| l == p));
         if !is_linear {

@@ -251,7 +251,7 @@ mod avx2 {
 
     use std::arch::x86_64::*;
 
-    use super::{decode_range, Nf4View, NF4_CODEBOOK};
+    use super::{NF4_CODEBOOK, Nf4View, decode_range};
 
     /// Look-up tables and shift pattern for decoding 8 codes (4 bytes, high nibble first).
     #[derive(Clone, Copy)]
@@ -265,9 +265,8 @@ mod avx2 {
         #[target_feature(enable = "avx2,fma")]
         fn new() -> Self {
             // SAFETY: NF4_CODEBOOK has 16 f32s; both unaligned loads read 8 of them in bounds.
-            let (lo, hi) = unsafe {
-                (_mm256_loadu_ps(NF4_CODEBOOK.as_ptr()), _mm256_loadu_ps(NF4_CODEBOOK.as_ptr().add(8)))
-            };
+            let (lo, hi) =
+                unsafe { (_mm256_loadu_ps(NF4_CODEBOOK.as_ptr()), _mm256_loadu_ps(NF4_CODEBOOK.as_ptr().add(8))) };
             Decoder {
                 lo,
                 hi,

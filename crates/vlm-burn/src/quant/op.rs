@@ -7,13 +7,13 @@
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
-use burn::backend::autodiff::ops::{unary, Backward, Ops, OpsKind};
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind, unary};
 use burn::backend::flex::{FlexTensor, Layout};
 use burn::backend::tensor::{FloatTensor, IntTensor};
-use burn::backend::{backend_extension, Autodiff, Backend, Flex};
+use burn::backend::{Autodiff, Backend, Flex, backend_extension};
 use burn::tensor::{Bytes, DType, Int, Shape, Tensor};
 
-use super::kernel::{nf4_matmul, nf4_matmul_grad_input, Nf4View};
+use super::kernel::{Nf4View, nf4_matmul, nf4_matmul_grad_input};
 
 /// The shape of a packed NF4 matrix, passed beside its tensors.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -52,13 +52,7 @@ pub trait Nf4Ops: Backend {
 }
 
 /// Runs a kernel over flex tensors: `a` is `[m, a_cols]`, the result `[m, out_cols]`.
-fn run_flex(
-    a: FlexTensor,
-    packed: &FlexTensor,
-    absmax: &FlexTensor,
-    shape: Nf4Shape,
-    transpose: bool,
-) -> FlexTensor {
+fn run_flex(a: FlexTensor, packed: &FlexTensor, absmax: &FlexTensor, shape: Nf4Shape, transpose: bool) -> FlexTensor {
     let (a_cols, out_cols) = if transpose { (shape.rows, shape.cols) } else { (shape.cols, shape.rows) };
     let a = a.to_contiguous();
     let values: &[f32] = a.storage::<f32>();
@@ -80,11 +74,25 @@ fn run_flex(
 }
 
 impl Nf4Ops for Flex {
-    fn nf4_matmul(x: FlexTensor, packed: FlexTensor, absmax: FlexTensor, rows: usize, cols: usize, blocksize: usize) -> FlexTensor {
+    fn nf4_matmul(
+        x: FlexTensor,
+        packed: FlexTensor,
+        absmax: FlexTensor,
+        rows: usize,
+        cols: usize,
+        blocksize: usize,
+    ) -> FlexTensor {
         run_flex(x, &packed, &absmax, Nf4Shape { rows, cols, blocksize }, false)
     }
 
-    fn nf4_matmul_grad(g: FlexTensor, packed: FlexTensor, absmax: FlexTensor, rows: usize, cols: usize, blocksize: usize) -> FlexTensor {
+    fn nf4_matmul_grad(
+        g: FlexTensor,
+        packed: FlexTensor,
+        absmax: FlexTensor,
+        rows: usize,
+        cols: usize,
+        blocksize: usize,
+    ) -> FlexTensor {
         run_flex(g, &packed, &absmax, Nf4Shape { rows, cols, blocksize }, true)
     }
 }
@@ -119,7 +127,9 @@ impl<B: Nf4Ops, C: CheckpointStrategy> Nf4Ops for Autodiff<B, C> {
                 let out = B::nf4_matmul(x.primitive().clone(), packed.clone(), absmax.clone(), rows, cols, blocksize);
                 prep.finish((packed, absmax, shape), out)
             }
-            OpsKind::UnTracked(prep) => prep.finish(B::nf4_matmul(x.into_primitive(), packed, absmax, rows, cols, blocksize)),
+            OpsKind::UnTracked(prep) => {
+                prep.finish(B::nf4_matmul(x.into_primitive(), packed, absmax, rows, cols, blocksize))
+            }
         }
     }
 

@@ -58,7 +58,8 @@ impl TrainExample {
         let ids = input.ids();
         if ids.len() <= prompt_ids || ids[..prompt_ids] != *prefix.ids() {
             return Err(VlmError::Template(
-                "the prompt with the generation prompt is not a token prefix of the conversation with the answer".into(),
+                "the prompt with the generation prompt is not a token prefix of the conversation with the answer"
+                    .into(),
             ));
         }
         let stop = ids[prompt_ids..].iter().position(|t| model.stop_tokens.contains(t)).ok_or_else(|| {

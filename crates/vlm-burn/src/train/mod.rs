@@ -6,7 +6,7 @@ pub mod example;
 pub mod record;
 pub mod trainer;
 
-pub use adamw::{linear_schedule, AdamW, AdamWConfig};
-pub use example::{answer_loss_sum, TrainExample};
+pub use adamw::{AdamW, AdamWConfig, linear_schedule};
+pub use example::{TrainExample, answer_loss_sum};
 pub use record::TrainRecord;
-pub use trainer::{latest_checkpoint, StepReport, TrainConfig, TrainError, Trainer};
+pub use trainer::{StepReport, TrainConfig, TrainError, Trainer, latest_checkpoint};

@@ -7,17 +7,17 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::tensor::{Tensor, TensorData};
-use rand::seq::SliceRandom;
 use rand::SeedableRng;
+use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::adamw::{linear_schedule, AdamW, AdamWConfig};
-use super::example::{answer_loss_sum, TrainExample};
+use super::adamw::{AdamW, AdamWConfig, linear_schedule};
+use super::example::{TrainExample, answer_loss_sum};
 use crate::checkpoint::ChatModel;
 use crate::error::{Result, VlmError};
-use crate::loading::safetensors::{f32_entry, write_file, SafetensorsSource};
 use crate::loading::WeightSource;
+use crate::loading::safetensors::{SafetensorsSource, f32_entry, write_file};
 use crate::lora::{LoraAdapter, LoraPair, LoraSet};
 use crate::models::llama::to_vec;
 
