@@ -17,6 +17,8 @@
 //! * [`structure`] — what the structural metrics read from a tree (tag set, action set, Jaccard).
 //! * [`stats`] — ratios and mean ± population std.
 //! * [`table`] — result tables rendered as markdown, CSV or JSON.
+//! * [`plot`] — figures (bars, heatmaps, training loss curves) as PNG and SVG with an embedded
+//!   font; used by `bt-eval --plot` and `bt-train`.
 //!
 //! Each module's documentation states its definitions and edge cases (empty sets, invalid XML,
 //! missing attempts); the tests check them on hand-computed examples.
@@ -33,9 +35,11 @@
 //! calibration records' `model_dir` and `experiment` (`"experiment_2"`) are aliases of `model` and
 //! `attempt`.
 //!
-//! **Invariant:** no I/O and no printing; every function is deterministic.
+//! **Invariant:** no printing, and no I/O outside [`plot`]'s `write_*` functions, which write
+//! the figure files they are given; every function is deterministic.
 
 pub mod offline;
+pub mod plot;
 pub mod sim;
 pub mod stats;
 pub mod structure;
