@@ -1,0 +1,137 @@
+//! What a run leaves in `--out` besides the checkpoints: `history.jsonl`, `adapter/`,
+//! `loss.png`; and the checks that a checkpoint belongs to the run being resumed.
+
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use metrics::plot::{write_png, LossCurve};
+use vlm_burn::lora::LoraConfig;
+use vlm_burn::train::{StepReport, TrainConfig, Trainer};
+
+/// The step reports' file name in `--out`.
+pub const HISTORY: &str = "history.jsonl";
+
+/// `history.jsonl`, one [`StepReport`] per line, flushed after every step.
+pub struct History {
+    path: PathBuf,
+    file: File,
+}
+
+impl History {
+    /// A new, empty history in `out`.
+    pub fn create(out: &Path) -> Result<Self> {
+        let path = out.join(HISTORY);
+        let file = File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
+        Ok(History { path, file })
+    }
+
+    /// The history of a resumed run: exactly the checkpoint's steps (later lines of an
+    /// interrupted run are redone, bit for bit, and appended again), replaced atomically.
+    pub fn rewrite(out: &Path, reports: &[StepReport]) -> Result<Self> {
+        let path = out.join(HISTORY);
+        let tmp = out.join(format!("{HISTORY}.partial"));
+        let mut text = String::new();
+        for report in reports {
+            text.push_str(&serde_json::to_string(report)?);
+            text.push('\n');
+        }
+        std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("cannot replace {}", path.display()))?;
+        let file = File::options().append(true).open(&path).with_context(|| format!("cannot open {}", path.display()))?;
+        Ok(History { path, file })
+    }
+
+    /// Appends one step's report.
+    pub fn append(&mut self, report: &StepReport) -> Result<()> {
+        let line = serde_json::to_string(report)? + "\n";
+        self.file
+            .write_all(line.as_bytes())
+            .and_then(|()| self.file.flush())
+            .with_context(|| format!("cannot append to {}", self.path.display()))
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+/// The 1-based line numbers of the non-blank lines of a records file, in order: the lines
+/// [`vlm_burn::train::TrainRecord::read_jsonl`] turns into records.
+pub fn record_lines(path: &Path) -> Result<Vec<usize>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    Ok(text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()).map(|(i, _)| i + 1).collect())
+}
+
+/// Refuses a checkpoint written with other training settings (only `--max-steps` may change)
+/// or other adapters, which would silently break the resumed run.
+pub fn check_resumable(checkpoint: &Path, config: &TrainConfig, lora: &LoraConfig) -> Result<()> {
+    let state_path = checkpoint.join("trainer_state.json");
+    let text = std::fs::read_to_string(&state_path).with_context(|| format!("cannot read {}", state_path.display()))?;
+    let state: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{} is not a trainer state", state_path.display()))?;
+    let mut saved: serde_json::Value = state.get("config").cloned().unwrap_or_default();
+    let mut now = serde_json::to_value(config)?;
+    for v in [&mut saved, &mut now] {
+        if let Some(map) = v.as_object_mut() {
+            map.remove("max_steps");
+        }
+    }
+    if saved != now {
+        let differ: Vec<String> = now
+            .as_object()
+            .into_iter()
+            .flatten()
+            .filter(|(k, v)| saved.get(k.as_str()) != Some(v))
+            .map(|(k, v)| format!("{k} {} (checkpoint: {})", v, saved.get(k.as_str()).unwrap_or(&serde_json::Value::Null)))
+            .collect();
+        bail!(
+            "{} was written with other training settings: {}; resume with the same settings",
+            checkpoint.display(),
+            differ.join(", ")
+        );
+    }
+    let adapter = LoraConfig::read(&checkpoint.join("adapter_config.json"))?;
+    if (adapter.r, adapter.lora_alpha, &adapter.target_modules) != (lora.r, lora.lora_alpha, &lora.target_modules) {
+        bail!(
+            "{} holds adapters of rank {}, alpha {}, targets {:?}, not the rank {}, alpha {}, targets {:?} asked for",
+            checkpoint.display(),
+            adapter.r,
+            adapter.lora_alpha,
+            adapter.target_modules,
+            lora.r,
+            lora.lora_alpha,
+            lora.target_modules
+        );
+    }
+    Ok(())
+}
+
+/// Writes the trained adapter to `out/adapter` (a PEFT directory), replacing an earlier one
+/// only once the new one is complete.
+pub fn write_adapter(out: &Path, trainer: &Trainer) -> Result<PathBuf> {
+    let dir = out.join("adapter");
+    let tmp = out.join(".adapter.partial");
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).with_context(|| format!("cannot remove {}", tmp.display()))?;
+    }
+    let set = trainer.model().lora.as_ref().context("the trained model has no adapters")?;
+    set.to_adapter()?.write(&tmp)?;
+    if dir.exists() {
+        std::fs::remove_dir_all(&dir).with_context(|| format!("cannot replace {}", dir.display()))?;
+    }
+    std::fs::rename(&tmp, &dir).with_context(|| format!("cannot move the adapter to {}", dir.display()))?;
+    Ok(dir)
+}
+
+/// Draws the train loss per step and the eval points.
+pub fn plot_losses(history: &[StepReport], path: &Path) -> Result<()> {
+    let curve = LossCurve {
+        title: "Training loss".into(),
+        train: history.iter().map(|r| (r.step as f64, r.loss)).collect(),
+        eval: history.iter().filter_map(|r| Some((r.step as f64, r.eval_loss?))).collect(),
+    };
+    Ok(write_png(&curve, path)?)
+}
