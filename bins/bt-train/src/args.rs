@@ -84,8 +84,9 @@ pub struct Args {
     /// Save a checkpoint every N steps (and always at the end); 0: only at the end.
     #[arg(long, default_value_t = 100)]
     pub save_every: usize,
-    /// Continue from the newest checkpoint in --out (same records and settings; --max-steps
-    /// may differ). Without it, --out must not hold an earlier run.
+    /// Continue from the newest checkpoint in --out: same records, --epochs, --batch-size,
+    /// --seed and LoRA settings; --max-steps and the optimiser settings may differ. Without it,
+    /// --out must not hold an earlier run.
     #[arg(long)]
     pub resume: bool,
     /// Data-parallel replicas: the model is opened N times and each batch is dealt round-robin

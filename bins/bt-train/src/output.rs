@@ -65,32 +65,36 @@ pub fn record_lines(path: &Path) -> Result<Vec<usize>> {
     Ok(text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()).map(|(i, _)| i + 1).collect())
 }
 
-/// Refuses a checkpoint written with other training settings (only `--max-steps` may change)
-/// or other adapters, which would silently break the resumed run.
-pub fn check_resumable(checkpoint: &Path, config: &TrainConfig, lora: &LoraConfig) -> Result<()> {
+/// Settings a resumed run may change: the length and the optimiser's, not the data order.
+const CHANGEABLE: [&str; 5] = ["max_steps", "learning_rate", "warmup_ratio", "max_grad_norm", "adamw"];
+
+/// Checks that a checkpoint belongs to this run: the settings that decide which examples each
+/// step sees (`epochs`, `batch_size`, `seed`) and the adapters must be the checkpoint's. Returns
+/// the optimiser settings that differ (a resumed run may lower the learning rate after a
+/// divergence, say), as `name value (checkpoint: value)`.
+pub fn check_resumable(checkpoint: &Path, config: &TrainConfig, lora: &LoraConfig) -> Result<Vec<String>> {
     let state_path = checkpoint.join("trainer_state.json");
     let text = std::fs::read_to_string(&state_path).with_context(|| format!("cannot read {}", state_path.display()))?;
     let state: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{} is not a trainer state", state_path.display()))?;
-    let mut saved: serde_json::Value = state.get("config").cloned().unwrap_or_default();
-    let mut now = serde_json::to_value(config)?;
-    for v in [&mut saved, &mut now] {
-        if let Some(map) = v.as_object_mut() {
-            map.remove("max_steps");
-        }
-    }
-    if saved != now {
-        let differ: Vec<String> = now
-            .as_object()
-            .into_iter()
-            .flatten()
-            .filter(|(k, v)| saved.get(k.as_str()) != Some(v))
-            .map(|(k, v)| format!("{k} {} (checkpoint: {})", v, saved.get(k.as_str()).unwrap_or(&serde_json::Value::Null)))
-            .collect();
+    let saved = state.get("config").cloned().unwrap_or_default();
+    let now = serde_json::to_value(config)?;
+    let (changed, refused): (Vec<_>, Vec<_>) = now
+        .as_object()
+        .into_iter()
+        .flatten()
+        .filter(|(k, v)| k.as_str() != "max_steps" && saved.get(k.as_str()) != Some(v))
+        .map(|(k, v)| {
+            let was = saved.get(k.as_str()).unwrap_or(&serde_json::Value::Null);
+            (CHANGEABLE.contains(&k.as_str()), format!("{k} {v} (checkpoint: {was})"))
+        })
+        .partition(|(ok, _)| *ok);
+    if !refused.is_empty() {
+        let refused: Vec<String> = refused.into_iter().map(|(_, d)| d).collect();
         bail!(
-            "{} was written with other training settings: {}; resume with the same settings",
+            "{} was written with another data order: {}; resume with the same --epochs, --batch-size and --seed",
             checkpoint.display(),
-            differ.join(", ")
+            refused.join(", ")
         );
     }
     let adapter = LoraConfig::read(&checkpoint.join("adapter_config.json"))?;
@@ -106,7 +110,7 @@ pub fn check_resumable(checkpoint: &Path, config: &TrainConfig, lora: &LoraConfi
             lora.target_modules
         );
     }
-    Ok(())
+    Ok(changed.into_iter().map(|(_, d)| d).collect())
 }
 
 /// Writes the trained adapter to `out/adapter` (a PEFT directory), replacing an earlier one

@@ -48,7 +48,10 @@ pub fn run(args: &Args) -> Result<ExitCode> {
 
     let mut history = match &checkpoint {
         Some(dir) => {
-            output::check_resumable(dir, &config, &lora)?;
+            let changed = output::check_resumable(dir, &config, &lora)?;
+            if !changed.is_empty() {
+                bar.suspend(|| eprintln!("bt-train: resuming with changed optimiser settings: {}", changed.join(", ")));
+            }
             trainer.resume(dir).with_context(|| format!("cannot resume from {}", dir.display()))?;
             History::rewrite(&args.out, trainer.history())?
         }
@@ -69,7 +72,9 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             Err(TrainError::NonFinite { step, what, value }) => {
                 bar.abandon();
                 let kept = match &last_saved {
-                    Some((_, dir)) => format!("the last good checkpoint is {}", dir.display()),
+                    Some((_, dir)) => {
+                        format!("the last good checkpoint is {} (continue with --resume, e.g. at a lower --lr)", dir.display())
+                    }
                     None => "no checkpoint was saved before it".to_owned(),
                 };
                 eprintln!(

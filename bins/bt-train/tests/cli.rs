@@ -111,7 +111,7 @@ fn resuming_an_interrupted_run_gives_the_adapter_of_a_straight_run() {
 
     assert_ok(&bt_train(&resumed, &train_data(), &["--max-steps", "2"]));
     assert_eq!(losses(&resumed).len(), 2);
-    // Other settings than --max-steps would break the run: refused, naming the setting.
+    // Another data order or other adapters would break the run: refused, naming the setting.
     let changed = bt_train(&resumed, &train_data(), &["--max-steps", "4", "--resume", "--seed", "7"]);
     assert_eq!(changed.status.code(), Some(2));
     assert!(stderr(&changed).contains("seed"), "{}", stderr(&changed));
@@ -129,6 +129,18 @@ fn resuming_an_interrupted_run_gives_the_adapter_of_a_straight_run() {
     }
     assert_eq!(losses(&resumed), losses(&straight));
     assert_eq!(history(&resumed).len(), 4);
+
+    // The optimiser settings may change on resume (a lower learning rate after a divergence):
+    // accepted, said, and used from the next step on.
+    let lowered = dir.path().join("lowered");
+    assert_ok(&bt_train(&lowered, &train_data(), &["--max-steps", "2"]));
+    let o = bt_train(&lowered, &train_data(), &["--max-steps", "3", "--lr", "1e-3", "--resume"]);
+    assert_ok(&o);
+    assert!(stderr(&o).contains("learning_rate 0.001"), "{}", stderr(&o));
+    let lr = |out: &Path| history(out).iter().map(|r| r["learning_rate"].as_f64().unwrap()).collect::<Vec<_>>();
+    let (straight_lr, lowered_lr) = (lr(&straight), lr(&lowered));
+    assert_eq!(lowered_lr[..2], straight_lr[..2]);
+    assert!((lowered_lr[2] / straight_lr[2] - 0.2).abs() < 1e-12, "5e-3 → 1e-3: {lowered_lr:?} vs {straight_lr:?}");
 }
 
 #[test]
