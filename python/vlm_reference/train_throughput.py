@@ -10,7 +10,7 @@ The records are bt-train's (one two-turn conversation per line, image paths rela
 lora_train_step.py), in float32 on the CPU. The batch is the next B records in file order (wrapping), padded on the
 right and run at once, or with --per-example one record at a time with the gradients accumulated, as bt-train does.
 Records are preprocessed before timing; the first step is a warm-up and not timed. Prints one JSON object: seconds per step, answer (labelled) tokens/s and
-real (non-padding) tokens/s.
+real (non-padding) tokens/s, and the first batch's loss.
 """
 import argparse
 import json
@@ -110,27 +110,30 @@ def main():
         n_labels = sum(int((lab[:, 1:] != -100).sum()) for _, lab in encoded)
         n_real = sum(int(b["attention_mask"].sum()) for b, _ in encoded)
         opt.zero_grad()
+        total = 0.0
         for batch, labels in encoded:
             out = model(**batch)
             logits = out.logits[:, :-1].reshape(-1, out.logits.shape[-1])
             loss = torch.nn.functional.cross_entropy(logits, labels[:, 1:].reshape(-1), ignore_index=-100,
                                                      reduction="sum") / n_labels
             loss.backward()
+            total += loss.item()
         torch.nn.utils.clip_grad_norm_(params, 1.0)
         opt.step()
-        return n_labels, n_real
+        return n_labels, n_real, total
 
-    step(0)
+    # With B = 0 the first batch's loss is the base model's: comparable with bt-train's step 1.
+    _, _, first_loss = step(0)
     labels = real = 0
     start = time.perf_counter()
     for i in range(1, args.steps + 1):
-        a, b = step(i)
+        a, b, _ = step(i)
         labels += a
         real += b
     seconds = time.perf_counter() - start
     print(json.dumps({
         "steps": args.steps, "batch_size": args.batch_size, "per_example": args.per_example,
-        "threads": args.threads, "rank": args.rank,
+        "threads": args.threads, "rank": args.rank, "first_loss": first_loss,
         "seconds_per_step": seconds / args.steps,
         "answer_tokens_per_second": labels / seconds,
         "real_tokens_per_second": real / seconds,
