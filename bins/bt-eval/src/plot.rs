@@ -11,7 +11,7 @@ use crate::report::grouped;
 use anyhow::Result;
 use bddl_sim::benchmark::Suite;
 use metrics::offline::{OfflineReport, OfflineSummary};
-use metrics::plot::{write_both, Bars, Heatmap, RGBColor, PALETTE};
+use metrics::plot::{Bars, Heatmap, PALETTE, RGBColor, write_both};
 use metrics::sim::{AttemptOutcome, summarize_tasks};
 use std::path::Path;
 

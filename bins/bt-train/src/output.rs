@@ -5,8 +5,8 @@ use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
-use metrics::plot::{write_png, LossCurve};
+use anyhow::{Context, Result, bail};
+use metrics::plot::{LossCurve, write_png};
 use vlm_burn::lora::LoraConfig;
 use vlm_burn::train::{StepReport, TrainConfig, Trainer};
 
@@ -39,7 +39,8 @@ impl History {
         }
         std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
         std::fs::rename(&tmp, &path).with_context(|| format!("cannot replace {}", path.display()))?;
-        let file = File::options().append(true).open(&path).with_context(|| format!("cannot open {}", path.display()))?;
+        let file =
+            File::options().append(true).open(&path).with_context(|| format!("cannot open {}", path.display()))?;
         Ok(History { path, file })
     }
 

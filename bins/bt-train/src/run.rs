@@ -5,13 +5,13 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use burn::tensor::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 use vlm_burn::checkpoint::{ChatModel, LoadOptions};
 use vlm_burn::lora::LoraConfig;
-use vlm_burn::train::{latest_checkpoint, StepReport, TrainConfig, TrainError, TrainExample, TrainRecord, Trainer};
+use vlm_burn::train::{StepReport, TrainConfig, TrainError, TrainExample, TrainRecord, Trainer, latest_checkpoint};
 
 use crate::args::Args;
 use crate::output::{self, History};
@@ -73,7 +73,10 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                 bar.abandon();
                 let kept = match &last_saved {
                     Some((_, dir)) => {
-                        format!("the last good checkpoint is {} (continue with --resume, e.g. at a lower --lr)", dir.display())
+                        format!(
+                            "the last good checkpoint is {} (continue with --resume, e.g. at a lower --lr)",
+                            dir.display()
+                        )
                     }
                     None => "no checkpoint was saved before it".to_owned(),
                 };
@@ -84,7 +87,10 @@ pub fn run(args: &Args) -> Result<ExitCode> {
                     step - 1
                 );
                 if args.json {
-                    println!("{}", json!({ "error": "non-finite", "step": step, "what": what, "value": value.to_string() }));
+                    println!(
+                        "{}",
+                        json!({ "error": "non-finite", "step": step, "what": what, "value": value.to_string() })
+                    );
                 }
                 return Ok(ExitCode::from(1));
             }
@@ -105,7 +111,8 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         bar.set_position(step as u64);
         bar.set_message(step_message(&report));
         if args.save_every > 0 && step % args.save_every == 0 {
-            let dir = trainer.save_checkpoint(&args.out).with_context(|| format!("saving the checkpoint of step {step}"))?;
+            let dir =
+                trainer.save_checkpoint(&args.out).with_context(|| format!("saving the checkpoint of step {step}"))?;
             last_saved = Some((step, dir));
         }
     }

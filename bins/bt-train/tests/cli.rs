@@ -22,7 +22,20 @@ fn train_data() -> PathBuf {
 fn bt_train(out: &Path, data: &Path, extra: &[&str]) -> Output {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_bt-train"));
     cmd.arg("--model").arg(model()).arg("--data").arg(data).arg("--out").arg(out);
-    cmd.args(["--rank", "4", "--alpha", "8", "--batch-size", "2", "--epochs", "2", "--lr", "5e-3", "--warmup-ratio", "0"]);
+    cmd.args([
+        "--rank",
+        "4",
+        "--alpha",
+        "8",
+        "--batch-size",
+        "2",
+        "--epochs",
+        "2",
+        "--lr",
+        "5e-3",
+        "--warmup-ratio",
+        "0",
+    ]);
     cmd.args(extra);
     cmd.output().expect("bt-train runs")
 }
@@ -196,7 +209,12 @@ fn missing_inputs_are_errors() {
     assert!(stderr(&o).contains("nope.jsonl"), "{}", stderr(&o));
 
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_bt-train"));
-    cmd.arg("--model").arg(dir.path().join("no-model")).arg("--data").arg(train_data()).arg("--out").arg(dir.path().join("run"));
+    cmd.arg("--model")
+        .arg(dir.path().join("no-model"))
+        .arg("--data")
+        .arg(train_data())
+        .arg("--out")
+        .arg(dir.path().join("run"));
     let o = cmd.output().unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("no-model"), "{}", stderr(&o));

@@ -365,7 +365,11 @@ mod tests {
 
     #[test]
     fn the_loss_range_covers_every_finite_loss() {
-        let curve = LossCurve { train: vec![(1.0, 4.0), (2.0, f64::NAN), (3.0, 2.0)], eval: vec![(3.0, 5.0)], ..Default::default() };
+        let curve = LossCurve {
+            train: vec![(1.0, 4.0), (2.0, f64::NAN), (3.0, 2.0)],
+            eval: vec![(3.0, 5.0)],
+            ..Default::default()
+        };
         let (lo, hi) = curve.y_range();
         assert!(lo < 2.0 && lo >= 0.0 && hi > 5.0, "{lo}..{hi}");
         let flat = LossCurve { train: vec![(1.0, 3.0)], ..Default::default() };
