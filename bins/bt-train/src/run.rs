@@ -205,7 +205,7 @@ fn prepare_out(out: &Path, resume: bool) -> Result<Option<PathBuf>> {
             out.display(),
             dir.display()
         ),
-        (false, None) if out.join(output::HISTORY).exists() => bail!(
+        (false, None) if std::fs::metadata(out.join(output::HISTORY)).is_ok_and(|m| m.len() > 0) => bail!(
             "{} already holds {} of an earlier run without a checkpoint; choose another --out or remove it",
             out.display(),
             output::HISTORY

@@ -157,6 +157,20 @@ fn resuming_an_interrupted_run_gives_the_adapter_of_a_straight_run() {
 }
 
 #[test]
+fn a_checkpoint_of_another_model_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    assert_ok(&bt_train(&out, &train_data(), &["--max-steps", "1"]));
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_bt-train"));
+    cmd.arg("--model").arg(workspace("data/fixtures/tiny_vlms/gemma3_tiny")).arg("--data").arg(train_data());
+    cmd.arg("--out").arg(&out).args(["--rank", "4", "--alpha", "8", "--batch-size", "2", "--epochs", "2"]);
+    let o = cmd.args(["--lr", "5e-3", "--warmup-ratio", "0", "--max-steps", "2", "--resume"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("no adapter for"), "{}", stderr(&o));
+    assert_eq!(losses(&out).len(), 1, "the refused run left the history alone");
+}
+
+#[test]
 fn two_replicas_follow_the_loss_curve_of_one() {
     let dir = tempfile::tempdir().unwrap();
     let curves: Vec<Vec<f64>> = ["1", "2"]

@@ -371,7 +371,7 @@ mod tests {
             ..Default::default()
         };
         let (lo, hi) = curve.y_range();
-        assert!(lo < 2.0 && lo >= 0.0 && hi > 5.0, "{lo}..{hi}");
+        assert!((0.0..2.0).contains(&lo) && hi > 5.0, "{lo}..{hi}");
         let flat = LossCurve { train: vec![(1.0, 3.0)], ..Default::default() };
         let (lo, hi) = flat.y_range();
         assert!(lo < 3.0 && hi > 3.0);
