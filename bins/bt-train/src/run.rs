@@ -52,7 +52,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
             if !changed.is_empty() {
                 bar.suspend(|| eprintln!("bt-train: resuming with changed optimiser settings: {}", changed.join(", ")));
             }
-            trainer.resume(dir).with_context(|| format!("cannot resume from {}", dir.display()))?;
+            trainer.resume(dir).context("cannot resume the run")?;
             History::rewrite(&args.out, trainer.history())?
         }
         None => History::create(&args.out)?,
