@@ -1,0 +1,200 @@
+//! What the model is asked and what its answer may use: the user text, the allowed actions and
+//! conditions, and the objects. Built from bt-core's student prompt (an instruction and lists), from
+//! a benchmark task's own prompt (bddl-sim's suite), or from raw text; every list is checked against
+//! the primitive library before a model is touched.
+
+use bddl_sim::benchmark::{Suite, Task};
+use bt_constrain::{ConstraintSpec, ObjectList};
+use bt_core::library::PrimitiveLibrary;
+use bt_core::prompt::{episode_prompt, student_user_text};
+use bt_core::Registry;
+use bt_validate::{Options, Validator};
+use serde::Serialize;
+
+use crate::error::{PlanError, Result};
+
+/// The two prompt conditions of the benchmark.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BenchmarkPrompt {
+    /// Chain of thought: the prompt adds a `Workflow:` hint.
+    Cot,
+    /// Zero-shot.
+    Zs,
+}
+
+impl BenchmarkPrompt {
+    /// `cot`, or `zs` / `zero-shot` / `zero_shot`.
+    pub fn parse(text: &str) -> Option<Self> {
+        match text.trim().to_ascii_lowercase().as_str() {
+            "cot" => Some(Self::Cot),
+            "zs" | "zero-shot" | "zero_shot" => Some(Self::Zs),
+            _ => None,
+        }
+    }
+
+    /// The suite's key (`cot`, `zs`).
+    pub fn key(self) -> &'static str {
+        match self {
+            Self::Cot => "cot",
+            Self::Zs => "zs",
+        }
+    }
+}
+
+/// One prompt and the lists its answer is checked (and, when constrained, generated) against.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PromptSpec {
+    /// The user message text.
+    pub user_text: String,
+    /// Allowed Action primitives; empty only for [`PromptSpec::raw`].
+    pub actions: Vec<String>,
+    /// Allowed Condition primitives.
+    pub conditions: Vec<String>,
+    /// Objects an `obj` may name; empty: any name.
+    pub objects: Vec<String>,
+    /// Whether `name_N` counts as listed for a listed `name` (the benchmark prompts ask for
+    /// numbered suffixes).
+    pub numbered_instances: bool,
+}
+
+impl PromptSpec {
+    /// The student prompt the models are fine-tuned on (bt-core's system prompt, `Instruction:`,
+    /// `Allowed Actions:`, optional `Allowed Conditions:`). Errors on an empty instruction, an
+    /// empty action list, a name that is not an action (or condition) of PAL v1, and an object
+    /// name that cannot appear as an `obj` value.
+    pub fn student(instruction: &str, actions: &[String], conditions: &[String], objects: &[String]) -> Result<Self> {
+        if instruction.trim().is_empty() {
+            return Err(PlanError::BadRequest("the instruction is empty".into()));
+        }
+        let clean = |list: &[String]| list.iter().map(|s| s.trim().to_owned()).filter(|s| !s.is_empty()).collect::<Vec<_>>();
+        let (actions, conditions, objects) = (clean(actions), clean(conditions), clean(objects));
+        let library = PrimitiveLibrary::pal_v1();
+        let action_ids: Vec<&str> = actions.iter().map(String::as_str).collect();
+        let condition_ids: Vec<&str> = conditions.iter().map(String::as_str).collect();
+        let user_text = student_user_text(&episode_prompt(&library, instruction.trim(), &action_ids, &condition_ids));
+        let spec = PromptSpec { user_text, actions, conditions, objects, numbered_instances: false };
+        spec.check()?;
+        Ok(spec)
+    }
+
+    /// A benchmark task's own prompt (rooms, instruction, allowed actions, available objects and,
+    /// for `cot`, the workflow hint), with its lists from the task definition.
+    pub fn benchmark(task: &Task, prompt: BenchmarkPrompt) -> Result<Self> {
+        let (text, info) = match prompt {
+            BenchmarkPrompt::Cot => (task.prompt_cot, &task.info.prompts.cot),
+            BenchmarkPrompt::Zs => (task.prompt_zs, &task.info.prompts.zs),
+        };
+        let spec = PromptSpec {
+            user_text: text.trim_end().to_owned(),
+            actions: info.allowed_actions.clone(),
+            conditions: Vec::new(),
+            objects: info.available_objects.clone(),
+            numbered_instances: text.contains("numbered suffixes"),
+        };
+        spec.check()?;
+        Ok(spec)
+    }
+
+    /// Raw text as the user message: no lists, nothing to conform to, never constrained.
+    pub fn raw(text: &str) -> Self {
+        PromptSpec { user_text: text.to_owned(), actions: Vec::new(), conditions: Vec::new(), objects: Vec::new(), numbered_instances: false }
+    }
+
+    /// Whether this is a [`PromptSpec::raw`] prompt.
+    pub fn is_raw(&self) -> bool {
+        self.actions.is_empty()
+    }
+
+    /// The grammar constraint's spec (`None` for a raw prompt).
+    pub fn constraint_spec(&self) -> Option<ConstraintSpec> {
+        if self.is_raw() {
+            return None;
+        }
+        let mut spec = ConstraintSpec::new(self.actions.iter().cloned());
+        spec.allowed_conditions = self.conditions.clone();
+        if !self.objects.is_empty() {
+            spec.objects = Some(ObjectList::new(self.objects.iter().cloned(), self.numbered_instances));
+        }
+        Some(spec)
+    }
+
+    /// The validator for answers to this prompt: PAL v1 with the allowed lists (no list for a raw
+    /// prompt).
+    pub fn validator(&self) -> Validator {
+        let allowed_actions = (!self.is_raw()).then(|| self.actions.iter().cloned().collect());
+        let allowed_conditions = (!self.conditions.is_empty()).then(|| self.conditions.iter().cloned().collect());
+        Validator::new(Registry::pal_v1(), Options { allowed_actions, allowed_conditions })
+    }
+
+    /// Whether `name` is one of the objects (or a numbered instance of one, when allowed); any
+    /// name is listed when there is no list.
+    pub fn lists_object(&self, name: &str) -> bool {
+        if self.objects.is_empty() || self.objects.iter().any(|o| o == name) {
+            return true;
+        }
+        if !self.numbered_instances {
+            return false;
+        }
+        match name.rsplit_once('_') {
+            Some((base, n)) => {
+                matches!(n.parse::<u32>(), Ok(1..=99)) && !n.starts_with('0') && self.objects.iter().any(|o| o == base)
+            }
+            None => false,
+        }
+    }
+
+    fn check(&self) -> Result<()> {
+        let spec = self.constraint_spec().ok_or_else(|| PlanError::BadRequest(
+            "the allowed action list is empty: give at least one action, e.g. NAVIGATE_TO,GRASP,RELEASE".into(),
+        ))?;
+        spec.check(&Registry::pal_v1()).map_err(|e| PlanError::BadRequest(e.to_string()))
+    }
+}
+
+/// The suite task named `name` (id, activity or number); an unknown name is an error listing every
+/// known task.
+pub fn find_task<'a>(suite: &'a Suite, name: &str) -> Result<&'a Task> {
+    suite.task(name).map_err(|e| {
+        let known: Vec<&str> = suite.tasks().iter().map(|t| t.id.as_str()).collect();
+        PlanError::BadRequest(format!("{e}; known tasks: {}", known.join(", ")))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn strings(items: &[&str]) -> Vec<String> {
+        items.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn student_prompt_checks_its_lists() {
+        let spec = PromptSpec::student("put the cup in the sink", &strings(&["NAVIGATE_TO", "GRASP"]), &[], &strings(&["cup"])).unwrap();
+        assert!(spec.user_text.ends_with("Allowed Actions: [NAVIGATE_TO(obj), GRASP(obj)]"), "{}", spec.user_text);
+        let empty = PromptSpec::student("x", &strings(&[" "]), &[], &[]).unwrap_err();
+        assert!(empty.to_string().contains("action list is empty"), "{empty}");
+        let unknown = PromptSpec::student("x", &strings(&["FLY"]), &[], &[]).unwrap_err();
+        assert!(unknown.to_string().contains("'FLY' is not in the primitive library"), "{unknown}");
+        let bad = PromptSpec::student("x", &strings(&["GRASP"]), &[], &strings(&["the cup"])).unwrap_err();
+        assert!(bad.to_string().contains("object name \"the cup\" is invalid"), "{bad}");
+        assert!(PromptSpec::student("  ", &strings(&["GRASP"]), &[], &[]).is_err());
+    }
+
+    #[test]
+    fn benchmark_prompt_and_numbered_instances() {
+        let suite = Suite::behavior1k().unwrap();
+        let task = find_task(&suite, "picking_up_trash").unwrap();
+        let spec = PromptSpec::benchmark(task, BenchmarkPrompt::Cot).unwrap();
+        assert!(spec.user_text.contains("Workflow:"));
+        assert_eq!(spec.actions, strings(&["NAVIGATE_TO", "GRASP", "PLACE_INSIDE"]));
+        assert!(spec.numbered_instances);
+        assert!(spec.lists_object("ashcan") && spec.lists_object("ashcan_2") && spec.lists_object("can_of_soda_3"));
+        assert!(!spec.lists_object("ashcan_0") && !spec.lists_object("ashcan_100") && !spec.lists_object("sink"));
+        let zs = PromptSpec::benchmark(task, BenchmarkPrompt::Zs).unwrap();
+        assert!(!zs.user_text.contains("Workflow:"));
+        let err = find_task(&suite, "no_such_task").unwrap_err().to_string();
+        assert!(err.contains("known tasks: 00_turning_on_radio, 01_picking_up_trash"), "{err}");
+    }
+}
