@@ -1,0 +1,269 @@
+//! The wire format: OpenAI's chat-completion request (text and `image_url` parts with `data:`
+//! URLs), its response and stream chunks, and the `/v1/bt` request. Parsing never panics; every
+//! problem is a 400 naming the field.
+
+use base64::Engine;
+use image::RgbImage;
+use serde::Deserialize;
+use serde_json::{json, Value};
+use vlm_burn::processing::image::decode_image;
+use vlm_burn::processing::{ChatMessage, ContentPart};
+
+use crate::error::ApiError;
+
+/// The most tokens one request may ask for.
+pub const MAX_TOKENS_LIMIT: usize = 8192;
+
+/// `POST /v1/chat/completions`'s body (fields OpenAI defines that do not apply are ignored).
+#[derive(Debug, Deserialize)]
+pub struct ChatBody {
+    /// The conversation.
+    pub messages: Vec<MessageBody>,
+    /// Server-sent events instead of one JSON response.
+    #[serde(default)]
+    pub stream: bool,
+    /// Most tokens to generate (default 512).
+    pub max_tokens: Option<usize>,
+    /// The newer name of `max_tokens`.
+    pub max_completion_tokens: Option<usize>,
+    /// Sampling temperature (default 1; 0 is greedy).
+    pub temperature: Option<f32>,
+    /// Nucleus mass (default 1).
+    pub top_p: Option<f32>,
+    /// Sampling seed (default 0).
+    pub seed: Option<u64>,
+}
+
+/// One message.
+#[derive(Debug, Deserialize)]
+pub struct MessageBody {
+    /// `system`, `user` or `assistant`.
+    pub role: String,
+    /// A string or a list of parts.
+    #[serde(default)]
+    pub content: Option<ContentBody>,
+}
+
+/// A message's content.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub enum ContentBody {
+    /// Plain text.
+    Text(String),
+    /// Typed parts.
+    Parts(Vec<PartBody>),
+}
+
+/// One content part.
+#[derive(Debug, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum PartBody {
+    /// `{"type": "text", "text": …}`.
+    Text {
+        /// The text.
+        text: String,
+    },
+    /// `{"type": "image_url", "image_url": {"url": "data:image/png;base64,…"}}`.
+    ImageUrl {
+        /// The URL object.
+        image_url: ImageUrl,
+    },
+}
+
+/// An `image_url` object.
+#[derive(Debug, Deserialize)]
+pub struct ImageUrl {
+    /// A `data:` URL.
+    pub url: String,
+}
+
+/// Decodes a `data:<mime>;base64,<data>` URL into an image. Other URLs are refused: the server
+/// fetches nothing.
+pub fn decode_data_url(url: &str, param: &str) -> Result<RgbImage, ApiError> {
+    let rest = url.strip_prefix("data:").ok_or_else(|| {
+        ApiError::bad_param(param, "only data: URLs are supported (data:image/png;base64,…); the server fetches nothing")
+    })?;
+    let (meta, data) = rest.split_once(',').ok_or_else(|| ApiError::bad_param(param, "the data: URL has no ',' before its data"))?;
+    if !meta.ends_with(";base64") {
+        return Err(ApiError::bad_param(param, "the data: URL must be base64-encoded (data:image/png;base64,…)"));
+    }
+    let bytes = base64::engine::general_purpose::STANDARD
+        .decode(data.trim())
+        .map_err(|e| ApiError::bad_param(param, format!("the data: URL is not valid base64: {e}")))?;
+    decode_image(&bytes).map_err(|e| ApiError::bad_param(param, format!("the image cannot be used: {e}")))
+}
+
+/// The conversation as the model's messages, and the one image it carries, if any.
+pub fn messages(body: &[MessageBody], takes_images: bool) -> Result<(Vec<ChatMessage>, Option<RgbImage>), ApiError> {
+    if body.is_empty() {
+        return Err(ApiError::bad_param("messages", "messages is empty"));
+    }
+    let mut image = None;
+    let mut out = Vec::with_capacity(body.len());
+    for (i, message) in body.iter().enumerate() {
+        if !matches!(message.role.as_str(), "system" | "user" | "assistant") {
+            return Err(ApiError::bad_param(
+                &format!("messages[{i}].role"),
+                format!("role `{}` is not supported (system, user, assistant)", message.role),
+            ));
+        }
+        let mut content = Vec::new();
+        match &message.content {
+            None => {}
+            Some(ContentBody::Text(text)) => content.push(ContentPart::Text(text.clone())),
+            Some(ContentBody::Parts(parts)) => {
+                for (j, part) in parts.iter().enumerate() {
+                    match part {
+                        PartBody::Text { text } => content.push(ContentPart::Text(text.clone())),
+                        PartBody::ImageUrl { image_url } => {
+                            let param = format!("messages[{i}].content[{j}].image_url");
+                            if !takes_images {
+                                return Err(ApiError::bad_param(&param, "this model is text-only: it takes no image"));
+                            }
+                            if image.is_some() {
+                                return Err(ApiError::bad_param(&param, "one image per request is supported"));
+                            }
+                            image = Some(decode_data_url(&image_url.url, &param)?);
+                            content.push(ContentPart::Image);
+                        }
+                    }
+                }
+            }
+        }
+        out.push(ChatMessage { role: message.role.clone(), content });
+    }
+    if out.last().is_some_and(|m| m.role == "assistant") {
+        return Err(ApiError::bad_param("messages", "the last message must not be the assistant's"));
+    }
+    Ok((out, image))
+}
+
+/// `max_tokens` checked against the server's limit.
+pub fn max_tokens(value: Option<usize>, default: usize) -> Result<usize, ApiError> {
+    match value {
+        None => Ok(default),
+        Some(0) => Err(ApiError::bad_param("max_tokens", "max_tokens must be at least 1")),
+        Some(n) if n > MAX_TOKENS_LIMIT => {
+            Err(ApiError::bad_param("max_tokens", format!("max_tokens must be at most {MAX_TOKENS_LIMIT}")))
+        }
+        Some(n) => Ok(n),
+    }
+}
+
+/// Temperature and top-p checked as OpenAI does (temperature in [0, 2], top_p in (0, 1]).
+pub fn sampling_params(temperature: Option<f32>, top_p: Option<f32>) -> Result<(Option<f32>, Option<f32>), ApiError> {
+    if let Some(t) = temperature {
+        if !(0.0..=2.0).contains(&t) {
+            return Err(ApiError::bad_param("temperature", "temperature must be between 0 and 2"));
+        }
+    }
+    if let Some(p) = top_p {
+        if !(p > 0.0 && p <= 1.0) {
+            return Err(ApiError::bad_param("top_p", "top_p must be in (0, 1]"));
+        }
+    }
+    Ok((temperature, top_p))
+}
+
+/// `POST /v1/bt`'s body.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BtBody {
+    /// The task in words (not with `task`).
+    pub instruction: Option<String>,
+    /// Allowed actions (not with `task`).
+    pub actions: Option<Vec<String>>,
+    /// Allowed conditions.
+    pub conditions: Option<Vec<String>>,
+    /// Objects in the scene.
+    pub objects: Option<Vec<String>>,
+    /// The scene image as a `data:` URL.
+    pub image: Option<String>,
+    /// A benchmark task: its prompt, lists and symbolic scene.
+    pub task: Option<String>,
+    /// The benchmark prompt: `cot` (default) or `zs`.
+    pub prompt: Option<String>,
+    /// Candidates to draw (default 1).
+    pub samples: Option<usize>,
+    /// Repair once with the diagnostics (default false).
+    pub repair: Option<bool>,
+    /// Grammar-constrained decoding (default true).
+    pub constrain: Option<bool>,
+    /// Most tokens per candidate (default 768).
+    pub max_tokens: Option<usize>,
+    /// Sampling temperature.
+    pub temperature: Option<f32>,
+    /// Nucleus mass (default 0.9).
+    pub top_p: Option<f32>,
+    /// Seed of candidate 0 (default 0).
+    pub seed: Option<u64>,
+}
+
+/// Parses a JSON body, a 400 naming what is wrong.
+pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    serde_json::from_slice(bytes).map_err(|e| ApiError::bad_request(format!("the request body is not valid: {e}")))
+}
+
+/// A `chat.completion` response.
+pub fn completion(id: &str, created: u64, model: &str, text: &str, finish: &str, prompt_tokens: usize, completion_tokens: usize) -> Value {
+    json!({
+        "id": id,
+        "object": "chat.completion",
+        "created": created,
+        "model": model,
+        "choices": [{ "index": 0, "message": { "role": "assistant", "content": text }, "finish_reason": finish }],
+        "usage": { "prompt_tokens": prompt_tokens, "completion_tokens": completion_tokens, "total_tokens": prompt_tokens + completion_tokens },
+    })
+}
+
+/// A `chat.completion.chunk`.
+pub fn chunk(id: &str, created: u64, model: &str, delta: Value, finish: Option<&str>) -> Value {
+    json!({
+        "id": id,
+        "object": "chat.completion.chunk",
+        "created": created,
+        "model": model,
+        "choices": [{ "index": 0, "delta": delta, "finish_reason": finish }],
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn data_urls() {
+        let png = {
+            let mut bytes = Vec::new();
+            image::RgbImage::new(2, 3).write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png).unwrap();
+            base64::engine::general_purpose::STANDARD.encode(bytes)
+        };
+        let image = decode_data_url(&format!("data:image/png;base64,{png}"), "image").unwrap();
+        assert_eq!(image.dimensions(), (2, 3));
+        for (url, needle) in [
+            ("https://example.com/a.png", "only data: URLs"),
+            ("data:image/png;base64", "no ','"),
+            ("data:image/png,abc", "base64-encoded"),
+            ("data:image/png;base64,@@@", "not valid base64"),
+            ("data:image/png;base64,aGVsbG8=", "cannot be used"),
+        ] {
+            let e = decode_data_url(url, "image").unwrap_err();
+            assert!(e.message.contains(needle) && e.status == 400, "{url}: {e:?}");
+        }
+    }
+
+    #[test]
+    fn messages_are_checked() {
+        let body: ChatBody = parse_json(br#"{"messages": [{"role": "user", "content": [{"type": "text", "text": "hi"}, {"type": "image_url", "image_url": {"url": "data:x;base64,AA=="}}]}]}"#).unwrap();
+        let e = messages(&body.messages, false).unwrap_err();
+        assert_eq!(e.param.as_deref(), Some("messages[0].content[1].image_url"));
+        let body: ChatBody = parse_json(br#"{"messages": [{"role": "tool", "content": "x"}]}"#).unwrap();
+        assert!(messages(&body.messages, true).unwrap_err().message.contains("role `tool`"));
+        let body: ChatBody = parse_json(br#"{"messages": [{"role": "user", "content": "x"}]}"#).unwrap();
+        let (m, image) = messages(&body.messages, true).unwrap();
+        assert_eq!((m[0].content.clone(), image.is_none()), (vec![ContentPart::Text("x".into())], true));
+        assert!(parse_json::<ChatBody>(b"{").is_err());
+        assert!(max_tokens(Some(0), 5).is_err() && max_tokens(Some(MAX_TOKENS_LIMIT + 1), 5).is_err());
+        assert!(sampling_params(Some(3.0), None).is_err() && sampling_params(None, Some(0.0)).is_err());
+    }
+}

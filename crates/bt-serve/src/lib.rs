@@ -1,0 +1,347 @@
+//! # bt-serve
+//!
+//! An HTTP server over one local model (`bt-gen serve`):
+//!
+//! * `POST /v1/chat/completions` — OpenAI's Chat Completions: messages with text and `image_url`
+//!   parts (`data:` URLs only), `max_tokens`, `temperature` (0: greedy), `top_p`, `seed`;
+//!   `stream: true` answers with server-sent `chat.completion.chunk` events ending in
+//!   `data: [DONE]`.
+//! * `POST /v1/bt` — a behaviour tree through [`bt_plan::Planner::plan`]: `{instruction, actions,
+//!   conditions?, objects?, image?, task?, prompt?, samples?, repair?, constrain?, max_tokens?,
+//!   temperature?, top_p?, seed?}` → `{scene_analysis, xml, raw, validation, verification}`.
+//! * `GET /v1/models` — the one model.
+//!
+//! Requests queue for a single model thread ([`worker`]). Every failure is JSON in OpenAI's error
+//! shape with a proper status (400 bad request, 404, 405, 413 body too large, 503 queue full,
+//! 504 time limit); a client that disconnects cancels its generation; nothing a client sends stops
+//! the server. It listens on loopback unless told otherwise ([`check_bind`]).
+
+pub mod api;
+pub mod error;
+pub mod worker;
+
+use std::convert::Infallible;
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use axum::body::Bytes;
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{DefaultBodyLimit, State};
+use axum::http::StatusCode;
+use axum::response::sse::{Event as SseEvent, Sse};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use bddl_sim::benchmark::Suite;
+use bt_plan::{find_task, BenchmarkPrompt, PlanRequest, PromptSpec, Scene, Settings, Verifier};
+use serde_json::json;
+use tokio::sync::{mpsc, oneshot};
+use vlm_burn::checkpoint::ChatRequest;
+use vlm_burn::generate::Sampling;
+
+pub use error::{ApiError, ServeError};
+pub use worker::{ModelInfo, Worker};
+
+use crate::api::{BtBody, ChatBody};
+use crate::worker::{Cancel, CancelOnDrop, ChatEvent, Job};
+
+/// Limits of the server.
+#[derive(Debug, Clone)]
+pub struct Limits {
+    /// Largest request body in bytes.
+    pub max_body_bytes: usize,
+    /// Time one request may take, queueing included.
+    pub request_timeout: Duration,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits { max_body_bytes: 16 * 1024 * 1024, request_timeout: Duration::from_secs(600) }
+    }
+}
+
+/// Refuses a bind address outside loopback unless `allow_remote`.
+pub fn check_bind(addr: SocketAddr, allow_remote: bool) -> Result<(), ServeError> {
+    if addr.ip().is_loopback() || allow_remote { Ok(()) } else { Err(ServeError::NotLoopback(addr)) }
+}
+
+/// What every handler shares.
+pub struct AppState {
+    worker: Worker,
+    limits: Limits,
+    suite: Suite,
+    next_id: AtomicU64,
+}
+
+impl AppState {
+    /// State over a started worker.
+    pub fn new(worker: Worker, limits: Limits) -> Result<Arc<Self>, ServeError> {
+        let suite = Suite::behavior1k().map_err(|e| ServeError::Model(format!("the benchmark suite: {e}")))?;
+        Ok(Arc::new(AppState { worker, limits, suite, next_id: AtomicU64::new(1) }))
+    }
+
+    fn id(&self) -> String {
+        format!("chatcmpl-{}", self.next_id.fetch_add(1, Ordering::Relaxed))
+    }
+}
+
+/// The routes over `state`.
+pub fn router(state: Arc<AppState>) -> Router {
+    let limit = state.limits.max_body_bytes;
+    Router::new()
+        .route("/v1/chat/completions", post(chat_completions))
+        .route("/v1/bt", post(bt))
+        .route("/v1/models", get(models))
+        .fallback(not_found)
+        .method_not_allowed_fallback(method_not_allowed)
+        .layer(DefaultBodyLimit::max(limit))
+        .with_state(state)
+}
+
+/// Serves `state` on `listener` until `shutdown` resolves.
+pub async fn serve(
+    listener: tokio::net::TcpListener,
+    state: Arc<AppState>,
+    shutdown: impl std::future::Future<Output = ()> + Send + 'static,
+) -> std::io::Result<()> {
+    axum::serve(listener, router(state)).with_graceful_shutdown(shutdown).await
+}
+
+async fn not_found() -> ApiError {
+    ApiError { status: StatusCode::NOT_FOUND, ..ApiError::bad_request("no such route (POST /v1/chat/completions, POST /v1/bt, GET /v1/models)") }
+}
+
+async fn method_not_allowed() -> ApiError {
+    ApiError { status: StatusCode::METHOD_NOT_ALLOWED, ..ApiError::bad_request("method not allowed on this route") }
+}
+
+fn body_bytes(body: Result<Bytes, BytesRejection>) -> Result<Bytes, ApiError> {
+    body.map_err(|e| ApiError { status: e.status(), ..ApiError::bad_request(e.body_text()) })
+}
+
+fn now_secs() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs())
+}
+
+async fn models(State(state): State<Arc<AppState>>) -> Json<serde_json::Value> {
+    Json(json!({
+        "object": "list",
+        "data": [{ "id": state.worker.info.name, "object": "model", "created": 0, "owned_by": "mmbt" }],
+    }))
+}
+
+async fn chat_completions(State(state): State<Arc<AppState>>, body: Result<Bytes, BytesRejection>) -> Response {
+    match chat_inner(state, body).await {
+        Ok(response) => response,
+        Err(e) => e.into_response(),
+    }
+}
+
+async fn chat_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -> Result<Response, ApiError> {
+    let body: ChatBody = api::parse_json(&body_bytes(body)?)?;
+    let (messages, image) = api::messages(&body.messages, state.worker.info.takes_images)?;
+    let max_new_tokens = api::max_tokens(body.max_completion_tokens.or(body.max_tokens), 512)?;
+    let (temperature, top_p) = api::sampling_params(body.temperature, body.top_p)?;
+    let temperature = temperature.unwrap_or(1.0);
+    let sampling = if temperature == 0.0 {
+        Sampling::Greedy
+    } else {
+        Sampling::TopP { temperature, top_p: top_p.unwrap_or(1.0), seed: body.seed.unwrap_or(0) }
+    };
+    let request = ChatRequest { messages, image, max_new_tokens, sampling };
+    let (events, mut rx) = mpsc::unbounded_channel();
+    let cancel = Cancel::default();
+    let guard = CancelOnDrop(cancel.clone());
+    let limit = state.limits.request_timeout;
+    let deadline = Instant::now() + limit;
+    state.worker.submit(Job::Chat { request, events, cancel, deadline, limit })?;
+    let (id, created, model) = (state.id(), now_secs(), state.worker.info.name.clone());
+    let first = tokio::time::timeout_at(deadline.into(), rx.recv()).await.map_err(|_| ApiError::timeout(limit))?;
+    let first = first.ok_or_else(|| ApiError::internal("the model worker failed on this request"))?;
+    if !body.stream {
+        let mut event = first;
+        loop {
+            match event {
+                ChatEvent::Delta(_) => {}
+                ChatEvent::Done(done) => {
+                    let done = done?;
+                    let value = api::completion(&id, created, &model, &done.text, done.finish_reason, done.prompt_tokens, done.completion_tokens);
+                    drop(guard);
+                    return Ok(Json(value).into_response());
+                }
+            }
+            event = tokio::time::timeout_at(deadline.into(), rx.recv())
+                .await
+                .map_err(|_| ApiError::timeout(limit))?
+                .ok_or_else(|| ApiError::internal("the model worker failed on this request"))?;
+        }
+    }
+    // An error before the first token is still a proper status; after it, an error event.
+    let first = match first {
+        ChatEvent::Done(Err(e)) => return Err(e),
+        other => other,
+    };
+    let role = api::chunk(&id, created, &model, json!({ "role": "assistant", "content": "" }), None);
+    let start = futures_util::stream::iter([Ok::<_, Infallible>(SseEvent::default().data(role.to_string()))]);
+    struct Stream {
+        rx: mpsc::UnboundedReceiver<ChatEvent>,
+        pending: Option<ChatEvent>,
+        finished: bool,
+        _guard: CancelOnDrop,
+        id: String,
+        created: u64,
+        model: String,
+    }
+    let stream = Stream { rx, pending: Some(first), finished: false, _guard: guard, id, created, model };
+    let rest = futures_util::stream::unfold(stream, |mut s| async move {
+        if s.finished {
+            return None;
+        }
+        let event = match s.pending.take() {
+            Some(e) => Some(e),
+            None => s.rx.recv().await,
+        };
+        let sse = match event {
+            Some(ChatEvent::Delta(text)) => api::chunk(&s.id, s.created, &s.model, json!({ "content": text }), None).to_string(),
+            Some(ChatEvent::Done(Ok(done))) => {
+                let last = api::chunk(&s.id, s.created, &s.model, json!({}), Some(done.finish_reason)).to_string();
+                s.pending = None;
+                s.finished = true;
+                // The final chunk, then [DONE].
+                return Some((futures_util::stream::iter(vec![Ok(SseEvent::default().data(last)), Ok(SseEvent::default().data("[DONE]"))]), s));
+            }
+            Some(ChatEvent::Done(Err(e))) => {
+                s.finished = true;
+                e.body().to_string()
+            }
+            None => {
+                s.finished = true;
+                ApiError::internal("the model worker failed on this request").body().to_string()
+            }
+        };
+        Some((futures_util::stream::iter(vec![Ok(SseEvent::default().data(sse))]), s))
+    });
+    use futures_util::StreamExt;
+    Ok(Sse::new(start.chain(rest.flatten())).into_response())
+}
+
+async fn bt(State(state): State<Arc<AppState>>, body: Result<Bytes, BytesRejection>) -> Response {
+    match bt_inner(state, body).await {
+        Ok(value) => Json(value).into_response(),
+        Err(e) => e.into_response(),
+    }
+}
+
+/// The prompt, verifier and settings of a `/v1/bt` body.
+pub fn plan_request(body: BtBody, suite: &Suite, takes_images: bool) -> Result<(PlanRequest, Verifier), ApiError> {
+    let (prompt, scene) = match &body.task {
+        Some(name) => {
+            if body.instruction.is_some() || body.actions.is_some() || body.objects.is_some() || body.conditions.is_some() {
+                return Err(ApiError::bad_param("task", "give either `task` or `instruction`/`actions`/`objects`/`conditions`, not both"));
+            }
+            let task = find_task(suite, name).map_err(|e| ApiError::bad_param("task", e.to_string()))?;
+            let kind = match body.prompt.as_deref() {
+                None => BenchmarkPrompt::Cot,
+                Some(p) => BenchmarkPrompt::parse(p).ok_or_else(|| ApiError::bad_param("prompt", "prompt must be `cot` or `zs`"))?,
+            };
+            (PromptSpec::benchmark(task, kind)?, Some(Scene::from_task(task)))
+        }
+        None => {
+            if body.prompt.is_some() {
+                return Err(ApiError::bad_param("prompt", "`prompt` selects a benchmark task's prompt: give `task` too"));
+            }
+            let instruction = body.instruction.as_deref().ok_or_else(|| ApiError::bad_param("instruction", "instruction is required (or give `task`)"))?;
+            let actions = body.actions.as_deref().ok_or_else(|| ApiError::bad_param("actions", "actions is required (or give `task`)"))?;
+            let prompt = PromptSpec::student(instruction, actions, body.conditions.as_deref().unwrap_or_default(), body.objects.as_deref().unwrap_or_default())?;
+            (prompt, None)
+        }
+    };
+    let image = match &body.image {
+        Some(_) if !takes_images => return Err(ApiError::bad_param("image", "this model is text-only: it takes no image")),
+        Some(url) => Some(api::decode_data_url(url, "image")?),
+        None => None,
+    };
+    let (temperature, top_p) = api::sampling_params(body.temperature, body.top_p)?;
+    let defaults = Settings::default();
+    let settings = Settings {
+        samples: body.samples.unwrap_or(1),
+        repair: body.repair.unwrap_or(false),
+        constrain: body.constrain.unwrap_or(true),
+        max_new_tokens: api::max_tokens(body.max_tokens, defaults.max_new_tokens)?,
+        temperature,
+        top_p: top_p.unwrap_or(defaults.top_p),
+        seed: body.seed.unwrap_or(0),
+    };
+    let verifier = Verifier::new(&prompt, scene);
+    Ok((PlanRequest { prompt, image, settings }, verifier))
+}
+
+async fn bt_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -> Result<serde_json::Value, ApiError> {
+    let body: BtBody = api::parse_json(&body_bytes(body)?)?;
+    let (request, verifier) = plan_request(body, &state.suite, state.worker.info.takes_images)?;
+    let (reply, rx) = oneshot::channel();
+    let cancel = Cancel::default();
+    let _guard = CancelOnDrop(cancel.clone());
+    let limit = state.limits.request_timeout;
+    let deadline = Instant::now() + limit;
+    state.worker.submit(Job::Plan { request: Box::new(request), verifier: Box::new(verifier), reply, cancel, deadline, limit })?;
+    // The worker stops at the deadline itself; the grace covers its last step.
+    let outcome = tokio::time::timeout(limit + Duration::from_secs(5), rx)
+        .await
+        .map_err(|_| ApiError::timeout(limit))?
+        .map_err(|_| ApiError::internal("the model worker failed on this request"))??;
+    let chosen = outcome.chosen();
+    Ok(json!({
+        "scene_analysis": chosen.scene_analysis,
+        "xml": chosen.xml,
+        "raw": chosen.raw,
+        "validation": chosen.verdict.validation,
+        "verification": {
+            "passes": chosen.passes,
+            "chosen": outcome.chosen,
+            "reason": outcome.reason,
+            "explanation": outcome.explanation(),
+            "candidates": outcome.candidates.iter().map(|c| json!({
+                "index": c.index,
+                "repair_of": c.repair_of,
+                "seed": c.seed,
+                "temperature": c.temperature,
+                "constrained": c.constrained,
+                "passes": c.passes,
+                "summary": c.verdict.summary(),
+                "score": c.score,
+                "verdict": c.verdict,
+                "xml": c.xml,
+                "tokens": c.token_ids.len(),
+            })).collect::<Vec<_>>(),
+        },
+    }))
+}
+
+/// Runs the server until Ctrl-C: binds `addr` (refused outside loopback unless `allow_remote`),
+/// loads the model on its thread with `open`, calls `on_ready` with the bound address.
+pub fn run(
+    addr: SocketAddr,
+    allow_remote: bool,
+    limits: Limits,
+    queue: usize,
+    name: String,
+    open: impl FnOnce() -> Result<bt_plan::Planner, String> + Send + 'static,
+    on_ready: impl FnOnce(SocketAddr),
+) -> Result<(), ServeError> {
+    check_bind(addr, allow_remote)?;
+    let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    runtime.block_on(async move {
+        let listener = tokio::net::TcpListener::bind(addr).await?;
+        let worker = Worker::start(name, queue, open)?;
+        let state = AppState::new(worker, limits)?;
+        on_ready(listener.local_addr()?);
+        serve(listener, state, async {
+            let _ = tokio::signal::ctrl_c().await;
+        })
+        .await?;
+        Ok(())
+    })
+}
