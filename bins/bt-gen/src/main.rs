@@ -1,15 +1,20 @@
-//! `bt-gen`: ask a local vision-language model for a scene analysis and a BehaviorTree.CPP tree.
+//! `bt-gen`: ask a local vision-language model for a scene analysis and a verified
+//! BehaviorTree.CPP tree, or serve the model over HTTP (`bt-gen serve`).
 
 mod args;
-mod constrain;
 mod run;
+mod serve;
 
 use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let args = args::Args::parse();
-    match run::run(&args) {
+    let result = match &args.command {
+        Some(args::Command::Serve(serve)) => serve::run(serve).map(|()| ExitCode::SUCCESS),
+        None => run::run(&args.generate),
+    };
+    match result {
         Ok(status) => status,
         Err(error) => {
             eprintln!("bt-gen: error: {error:#}");

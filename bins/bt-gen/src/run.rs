@@ -1,183 +1,189 @@
-//! One generation: build the prompt, generate, extract, validate, print.
+//! One generation: resolve the prompt and scene, plan (draw, verify, repair, choose), print.
 
-use std::collections::BTreeSet;
 use std::ops::ControlFlow;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use bt_core::extract::{extract_scene_analysis, extract_tree};
-use bt_core::library::PrimitiveLibrary;
-use bt_core::prompt::{episode_prompt, student_user_text};
-use bt_core::Registry;
-use bt_validate::render::json::JsonReport;
-use bt_validate::{Options, Validator};
+use bddl_sim::benchmark::Suite;
+use bt_plan::{find_task, BenchmarkPrompt, Event, PlanOutcome, PlanRequest, Planner, PromptSpec, Scene, Settings, Verifier};
 use burn::tensor::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
-use vlm_burn::checkpoint::{ChatModel, ChatRequest};
-use vlm_burn::generate::Sampling;
+use vlm_burn::checkpoint::ChatModel;
 use vlm_burn::processing::image::load_image;
-use vlm_burn::processing::{ChatMessage, ContentPart};
 
-use crate::args::Args;
-use crate::constrain::Constrained;
+use crate::args::{GenerateArgs, PromptArg};
 
-/// Runs the command; the exit status says whether the tree is usable.
-pub fn run(args: &Args) -> Result<ExitCode> {
-    let library = PrimitiveLibrary::pal_v1();
-    check_primitives(&library, args)?;
+/// Runs the command; the exit status says whether the chosen tree passes verification.
+pub fn run(args: &GenerateArgs) -> Result<ExitCode> {
+    let Some(model_path) = &args.model else { bail!("--model is required (or set MMBT_MODEL)") };
+    let (prompt, scene) = resolve_prompt(args)?;
+    let settings = Settings {
+        samples: args.samples,
+        repair: args.repair,
+        constrain: !args.no_constrain && !args.raw,
+        max_new_tokens: args.max_new_tokens,
+        temperature: args.temperature,
+        top_p: args.top_p,
+        seed: args.seed,
+    };
     let image = args.image.as_deref().map(load_image).transpose()?;
     let spinner = spinner(args, "loading model");
     let load_start = Instant::now();
-    let model = ChatModel::open(&args.model, Device::flex())
-        .with_context(|| format!("cannot load the model at {}", args.model.display()))?;
+    let model = ChatModel::open(model_path, Device::flex())
+        .with_context(|| format!("cannot load the model at {}", model_path.display()))?;
     let load_time = load_start.elapsed();
     if image.is_some() && !model.takes_images() {
-        bail!("{} is a text-only model ({}); drop --image", args.model.display(), model.kind);
+        bail!("{} is a text-only model ({}); drop --image", model_path.display(), model.kind);
     }
-    let user_text = if args.raw {
-        args.instruction.clone()
-    } else {
-        let actions: Vec<&str> = args.actions.iter().map(String::as_str).collect();
-        let conditions: Vec<&str> = args.conditions.iter().map(String::as_str).collect();
-        student_user_text(&episode_prompt(&library, &args.instruction, &actions, &conditions))
-    };
-    let mut content = vec![ContentPart::Text(user_text)];
-    if image.is_some() {
-        content.push(ContentPart::Image);
-    }
-    let request = ChatRequest {
-        messages: vec![ChatMessage { role: "user".into(), content }],
-        image,
-        max_new_tokens: args.max_new_tokens,
-        sampling: match args.temperature {
-            Some(temperature) => Sampling::TopP { temperature, top_p: args.top_p, seed: args.seed },
-            None => Sampling::Greedy,
-        },
-    };
-    let mut constraint = if args.no_constrain || args.raw {
-        None
-    } else {
-        Some(Constrained::new(&model, &args.actions, &args.conditions, &args.objects)?)
-    };
-    spinner.set_message("generating");
-    let mut count = 0usize;
-    let filter = constraint.as_mut().map(|c| c as &mut dyn vlm_burn::generate::LogitsFilter);
-    let mut output = model.chat(&request, filter, |token| {
-        count += 1;
-        spinner.set_message(format!("generating: {count} tokens"));
-        if args.verbose {
-            if let Ok(piece) = model.tokenizer.decode(&[token], true) {
-                spinner.suspend(|| eprint!("{piece}"));
+    let planner = Planner::new(model);
+    let verifier = Verifier::new(&prompt, scene);
+    let request = PlanRequest { prompt, image, settings };
+    let mut on_event = |event: Event<'_>| {
+        match event {
+            Event::Started { index, repair } => {
+                let what = if repair { "repairing" } else { "generating" };
+                spinner.set_message(format!("candidate {index}: {what}"));
+                if args.verbose {
+                    spinner.suspend(|| eprintln!("--- candidate {index}{} ---", if repair { " (repair)" } else { "" }));
+                }
+            }
+            Event::Token { index, count, token } => {
+                spinner.set_message(format!("candidate {index}: {count} tokens"));
+                if args.verbose {
+                    if let Ok(piece) = planner.model().tokenizer.decode(&[token], true) {
+                        spinner.suspend(|| eprint!("{piece}"));
+                    }
+                }
+            }
+            Event::Verified { index, verdict } => {
+                if args.verbose {
+                    spinner.suspend(|| eprintln!("\ncandidate {index}: {}", verdict.summary()));
+                }
             }
         }
         ControlFlow::Continue(())
-    })?;
+    };
+    let outcome = planner.plan(&request, &verifier, &mut on_event)?;
     spinner.finish_and_clear();
-    if args.verbose {
-        eprintln!();
-    }
-    if let Some(c) = constraint.as_mut() {
-        let completion = c.complete()?;
-        if !completion.is_empty() {
-            output.generation.tokens.extend(completion.iter().filter(|t| !model.stop_tokens.contains(t)));
-            output.text = model.tokenizer.decode(&output.generation.tokens, true)?;
-        }
-    }
-    let raw = output.text.trim().to_string();
-    let allowed: Option<BTreeSet<String>> = (!args.raw).then(|| args.actions.iter().cloned().collect());
-    let allowed_conditions = (!args.conditions.is_empty()).then(|| args.conditions.iter().cloned().collect());
-    let validator = Validator::new(Registry::pal_v1(), Options { allowed_actions: allowed, allowed_conditions });
-    let report = validator.validate_model_output(&raw);
-    let scene = extract_scene_analysis(&raw).ok();
-    let tree = extract_tree(&raw).ok();
-    let unlisted = unlisted_objects(tree.as_ref().map(|t| t.xml.as_str()), &args.objects);
-    let usable = report.btcpp_valid && report.conformant && unlisted.is_empty();
-    let generation = &output.generation;
-    if args.json {
-        let value = json!({
-            "scene_analysis": scene,
-            "xml": tree.as_ref().map(|t| &t.xml),
-            "raw": raw,
-            "token_ids": generation.tokens,
-            "prompt_tokens": generation.prompt_tokens,
-            "stop_reason": generation.stop_reason,
-            "constrained": constraint.is_some(),
-            "timings": {
-                "load_s": secs(load_time),
-                "prefill_s": secs(generation.prefill_time),
-                "decode_s": secs(generation.decode_time),
-                "prefill_tokens_per_s": generation.prefill_tokens_per_s(),
-                "decode_tokens_per_s": generation.decode_tokens_per_s(),
-            },
-            "validation": JsonReport::new(&args.model.display().to_string(), &report),
-            "unlisted_objects": unlisted,
-        });
-        println!("{}", serde_json::to_string_pretty(&value)?);
-    } else {
-        println!("{raw}");
-        eprintln!(
-            "\n{} tokens in {:.1} s ({:.1} tokens/s after a {:.2} s prefill of {} tokens); xml_valid={} btcpp_valid={} conformant={}",
-            generation.tokens.len(),
-            secs(generation.prefill_time + generation.decode_time),
-            generation.decode_tokens_per_s(),
-            secs(generation.prefill_time),
-            generation.prompt_tokens,
-            report.xml_valid,
-            report.btcpp_valid,
-            report.conformant,
-        );
-        for d in report.diagnostics.iter().filter(|d| d.is_error()) {
-            eprintln!("  {}: {}", d.code.as_str(), d.message);
-        }
-        if !unlisted.is_empty() {
-            eprintln!("  objects not in --objects: {}", unlisted.join(", "));
-        }
-    }
-    Ok(if usable { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    print(args, model_path, &outcome, load_time, verifier.scene().map(|s| s.name.as_str()))?;
+    Ok(if outcome.chosen().passes { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
-/// Refuses empty or unknown action lists before loading a model.
-fn check_primitives(library: &PrimitiveLibrary, args: &Args) -> Result<()> {
-    if args.raw {
+/// The prompt and, when the symbolic state is known, the scene.
+fn resolve_prompt(args: &GenerateArgs) -> Result<(PromptSpec, Option<Scene>)> {
+    if let Some(name) = &args.task {
+        let suite = Suite::behavior1k().context("loading the embedded BEHAVIOR-1K suite")?;
+        let task = find_task(&suite, name)?;
+        let kind = match args.prompt {
+            PromptArg::Cot => BenchmarkPrompt::Cot,
+            PromptArg::Zs => BenchmarkPrompt::Zs,
+        };
+        return Ok((PromptSpec::benchmark(task, kind)?, Some(Scene::from_task(task))));
+    }
+    let instruction = args.instruction.as_deref().unwrap_or_default();
+    let prompt = if args.raw {
+        if instruction.trim().is_empty() {
+            bail!("--instruction is empty");
+        }
+        PromptSpec::raw(instruction)
+    } else {
+        PromptSpec::student(instruction, &args.actions, &args.conditions, &args.objects)?
+    };
+    let scene = match &args.scene {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+            Some(Scene::from_json(&path.display().to_string(), &text)?)
+        }
+        None => None,
+    };
+    Ok((prompt, scene))
+}
+
+fn print(args: &GenerateArgs, model: &std::path::Path, outcome: &PlanOutcome, load_time: Duration, scene: Option<&str>) -> Result<()> {
+    let chosen = outcome.chosen();
+    if args.json {
+        let candidates: Vec<_> = outcome
+            .candidates
+            .iter()
+            .map(|c| {
+                json!({
+                    "index": c.index,
+                    "repair_of": c.repair_of,
+                    "seed": c.seed,
+                    "temperature": c.temperature,
+                    "passes": c.passes,
+                    "summary": c.verdict.summary(),
+                    "score": c.score,
+                    "verdict": c.verdict,
+                    "xml": c.xml,
+                    "tokens": c.token_ids.len(),
+                    "stop_reason": c.stop_reason,
+                    "prefill_s": c.prefill_s,
+                    "decode_s": c.decode_s,
+                })
+            })
+            .collect();
+        let mut validation = chosen.verdict.validation.clone();
+        if let Some(id) = validation.get_mut("id") {
+            *id = json!(model.display().to_string());
+        }
+        let value = json!({
+            "scene_analysis": chosen.scene_analysis,
+            "xml": chosen.xml,
+            "raw": chosen.raw,
+            "token_ids": chosen.token_ids,
+            "prompt_tokens": chosen.prompt_tokens,
+            "stop_reason": chosen.stop_reason,
+            "constrained": chosen.constrained,
+            "timings": {
+                "load_s": load_time.as_secs_f64(),
+                "prefill_s": chosen.prefill_s,
+                "decode_s": chosen.decode_s,
+                "decode_tokens_per_s": chosen.decode_tokens_per_s(),
+            },
+            "validation": validation,
+            "unlisted_objects": chosen.verdict.unlisted_objects,
+            "verification": {
+                "scene": scene,
+                "passes": chosen.passes,
+                "chosen": outcome.chosen,
+                "reason": outcome.reason,
+                "explanation": outcome.explanation(),
+                "candidates": candidates,
+            },
+        });
+        println!("{}", serde_json::to_string_pretty(&value)?);
         return Ok(());
     }
-    if args.actions.iter().all(|a| a.trim().is_empty()) {
-        bail!("--actions is empty: give the allowed primitives, e.g. --actions NAVIGATE_TO,GRASP,RELEASE");
+    println!("{}", chosen.raw);
+    eprintln!();
+    for c in &outcome.candidates {
+        let how = match (c.seed, c.temperature) {
+            (Some(seed), Some(t)) => format!("seed {seed}, T={t}"),
+            _ => "greedy".to_owned(),
+        };
+        let repair = c.repair_of.map(|i| format!(", repair of {i}")).unwrap_or_default();
+        eprintln!(
+            "candidate {} ({how}{repair}): {} tokens in {:.1} s ({:.1} tokens/s): {}",
+            c.index,
+            c.token_ids.len(),
+            c.prefill_s + c.decode_s,
+            c.decode_tokens_per_s(),
+            c.verdict.summary()
+        );
     }
-    for action in &args.actions {
-        if !library.primitives.contains_key(action) {
-            let known: Vec<&str> = library.primitives.keys().map(String::as_str).collect();
-            bail!("`{action}` is not an action of the primitive library (known: {})", known.join(", "));
-        }
-    }
-    for condition in &args.conditions {
-        if !library.conditions.contains_key(condition) {
-            bail!("`{condition}` is not a condition of the primitive library");
-        }
+    eprintln!("chose candidate {}: {}", outcome.chosen, outcome.explanation());
+    let v = &chosen.verdict;
+    eprintln!("xml_valid={} btcpp_valid={} conformant={}", v.xml_valid, v.btcpp_valid, v.conformant);
+    for problem in v.problems() {
+        eprintln!("  {problem}");
     }
     Ok(())
 }
 
-/// `obj` values of the tree's actions that are not in `objects` (nothing when no list is given).
-fn unlisted_objects(xml: Option<&str>, objects: &[String]) -> Vec<String> {
-    let (Some(xml), false) = (xml, objects.is_empty()) else { return Vec::new() };
-    let mut out = Vec::new();
-    for part in xml.split("obj=\"").skip(1) {
-        let value = part.split('"').next().unwrap_or_default().to_string();
-        if !objects.contains(&value) && !out.contains(&value) {
-            out.push(value);
-        }
-    }
-    out
-}
-
-fn secs(d: Duration) -> f64 {
-    d.as_secs_f64()
-}
-
-fn spinner(args: &Args, message: &'static str) -> ProgressBar {
+fn spinner(args: &GenerateArgs, message: &'static str) -> ProgressBar {
     if args.json && !args.verbose {
         return ProgressBar::hidden();
     }

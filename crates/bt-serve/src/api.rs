@@ -32,6 +32,8 @@ pub struct ChatBody {
     pub top_p: Option<f32>,
     /// Sampling seed (default 0).
     pub seed: Option<u64>,
+    /// Stop tokens are masked until this many tokens exist (vLLM's extension; default 0).
+    pub min_tokens: Option<usize>,
 }
 
 /// One message.

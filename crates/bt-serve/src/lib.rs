@@ -3,7 +3,8 @@
 //! An HTTP server over one local model (`bt-gen serve`):
 //!
 //! * `POST /v1/chat/completions` — OpenAI's Chat Completions: messages with text and `image_url`
-//!   parts (`data:` URLs only), `max_tokens`, `temperature` (0: greedy), `top_p`, `seed`;
+//!   parts (`data:` URLs only), `max_tokens`, `temperature` (0: greedy), `top_p`, `seed`, and
+//!   vLLM's `min_tokens` (stop tokens masked until then);
 //!   `stream: true` answers with server-sent `chat.completion.chunk` events ending in
 //!   `data: [DONE]`.
 //! * `POST /v1/bt` — a behaviour tree through [`bt_plan::Planner::plan`]: `{instruction, actions,
@@ -150,13 +151,14 @@ async fn chat_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -
     } else {
         Sampling::TopP { temperature, top_p: top_p.unwrap_or(1.0), seed: body.seed.unwrap_or(0) }
     };
+    let min_tokens = body.min_tokens.unwrap_or(0).min(max_new_tokens);
     let request = ChatRequest { messages, image, max_new_tokens, sampling };
     let (events, mut rx) = mpsc::unbounded_channel();
     let cancel = Cancel::default();
     let guard = CancelOnDrop(cancel.clone());
     let limit = state.limits.request_timeout;
     let deadline = Instant::now() + limit;
-    state.worker.submit(Job::Chat { request, events, cancel, deadline, limit })?;
+    state.worker.submit(Job::Chat { request, min_tokens, events, cancel, deadline, limit })?;
     let (id, created, model) = (state.id(), now_secs(), state.worker.info.name.clone());
     let first = tokio::time::timeout_at(deadline.into(), rx.recv()).await.map_err(|_| ApiError::timeout(limit))?;
     let first = first.ok_or_else(|| ApiError::internal("the model worker failed on this request"))?;

@@ -13,7 +13,7 @@ use std::time::Instant;
 use bt_plan::{Event, PlanError, PlanOutcome, PlanRequest, Planner, Verifier};
 use tokio::sync::{mpsc, oneshot};
 use vlm_burn::checkpoint::ChatRequest;
-use vlm_burn::generate::StopReason;
+use vlm_burn::generate::{LogitsFilter, StopReason};
 
 use crate::error::{ApiError, ServeError};
 
@@ -80,6 +80,8 @@ pub enum Job {
     Chat {
         /// The generation.
         request: ChatRequest,
+        /// Stop tokens are masked until this many tokens exist.
+        min_tokens: usize,
         /// Where deltas and the end go.
         events: mpsc::UnboundedSender<ChatEvent>,
         /// Set when the client is gone.
@@ -158,8 +160,8 @@ impl Worker {
 
 fn run(planner: &Planner, job: Job) {
     match job {
-        Job::Chat { request, events, cancel, deadline, limit } => {
-            let done = chat(planner, &request, &events, &cancel, deadline, limit);
+        Job::Chat { request, min_tokens, events, cancel, deadline, limit } => {
+            let done = chat(planner, &request, min_tokens, &events, &cancel, deadline, limit);
             let _ = events.send(ChatEvent::Done(done));
         }
         Job::Plan { request, verifier, reply, cancel, deadline, limit } => {
@@ -182,9 +184,39 @@ fn run(planner: &Planner, job: Job) {
     }
 }
 
+/// Masks the stop tokens until `min` tokens were generated.
+struct MinTokens<'a> {
+    stop: &'a [u32],
+    min: usize,
+    count: usize,
+}
+
+impl LogitsFilter for MinTokens<'_> {
+    fn apply(&mut self, logits: &mut [f32]) -> vlm_burn::Result<()> {
+        if self.count < self.min {
+            for &t in self.stop {
+                if let Some(l) = logits.get_mut(t as usize) {
+                    *l = f32::NEG_INFINITY;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn commit(&mut self, _token: u32) -> vlm_burn::Result<()> {
+        self.count += 1;
+        Ok(())
+    }
+
+    fn is_finished(&self) -> bool {
+        false
+    }
+}
+
 fn chat(
     planner: &Planner,
     request: &ChatRequest,
+    min_tokens: usize,
     events: &mpsc::UnboundedSender<ChatEvent>,
     cancel: &Cancel,
     deadline: Instant,
@@ -196,20 +228,30 @@ fn chat(
         return Err(ApiError::internal("cancelled before it started"));
     }
     let mut tokens: Vec<u32> = Vec::new();
-    let mut sent = 0usize;
-    let output = model.chat(request, None, |token| {
+    // Incremental detokenisation (as text-generation-inference does): decode a short window
+    // from `prefix` and send what it adds beyond the window up to `read`, whole characters only
+    // (a byte-fallback token may end mid-character).
+    let (mut prefix, mut read) = (0usize, 0usize);
+    let mut sent_text = String::new();
+    let mut min = MinTokens { stop: &model.stop_tokens, min: min_tokens, count: 0 };
+    let filter = (min_tokens > 0).then_some(&mut min as &mut dyn LogitsFilter);
+    let output = model.chat(request, filter, |token| {
         if cancel.is_cancelled() || limit_passed() {
             return ControlFlow::Break(());
         }
         tokens.push(token);
-        // Send whole characters only: a byte-fallback token may end mid-character.
-        if let Ok(text) = model.tokenizer.decode(&tokens, true) {
-            if text.len() > sent && text.is_char_boundary(sent) && !text.ends_with('\u{FFFD}') {
-                if events.send(ChatEvent::Delta(text[sent..].to_owned())).is_err() {
-                    return ControlFlow::Break(());
-                }
-                sent = text.len();
+        let (Ok(before), Ok(now)) = (model.tokenizer.decode(&tokens[prefix..read], true), model.tokenizer.decode(&tokens[prefix..], true))
+        else {
+            return ControlFlow::Continue(());
+        };
+        if now.len() > before.len() && now.is_char_boundary(before.len()) && !now.ends_with('\u{FFFD}') {
+            let delta = now[before.len()..].to_owned();
+            sent_text.push_str(&delta);
+            if events.send(ChatEvent::Delta(delta)).is_err() {
+                return ControlFlow::Break(());
             }
+            prefix = read;
+            read = tokens.len();
         }
         ControlFlow::Continue(())
     })?;
@@ -221,11 +263,15 @@ fn chat(
             ApiError::internal("cancelled: the client went away")
         });
     }
-    if output.text.len() > sent && output.text.is_char_boundary(sent) {
-        let _ = events.send(ChatEvent::Delta(output.text[sent..].to_owned()));
+    // The whole text is the concatenation of the deltas, so streamed and plain answers agree.
+    if let Some(rest) = output.text.strip_prefix(sent_text.as_str()) {
+        if !rest.is_empty() {
+            sent_text.push_str(rest);
+            let _ = events.send(ChatEvent::Delta(rest.to_owned()));
+        }
     }
     Ok(ChatDone {
-        text: output.text.clone(),
+        text: sent_text,
         prompt_tokens: generation.prompt_tokens,
         completion_tokens: generation.tokens.len(),
         finish_reason: if generation.stop_reason == StopReason::MaxTokens { "length" } else { "stop" },

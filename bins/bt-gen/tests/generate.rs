@@ -1,0 +1,138 @@
+//! `bt-gen` on the tiny random SmolVLM2: sampling several candidates, verification against a
+//! benchmark task's strict dry run, the documented choice rule, and bad input.
+
+mod common;
+
+use common::{bt_gen, tiny_model};
+use serde_json::Value;
+
+fn run_json(args: &[&str]) -> (i32, Value) {
+    let model = tiny_model();
+    let out = bt_gen().arg("--model").arg(model.path()).args(args).arg("--json").output().expect("run bt-gen");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let value = serde_json::from_str(&stdout)
+        .unwrap_or_else(|e| panic!("not JSON ({e}); stderr: {}", String::from_utf8_lossy(&out.stderr)));
+    (out.status.code().expect("exit code"), value)
+}
+
+/// The documented rule, restated: the first candidate that passes, else the best score
+/// (valid, conformant, loads, completes, fewer failed steps, more successful steps), ties to the
+/// earlier.
+fn expected_choice(candidates: &[Value]) -> usize {
+    if let Some(i) = candidates.iter().position(|c| c["passes"] == true) {
+        return i;
+    }
+    let key = |c: &Value| {
+        let s = &c["score"];
+        let b = |k: &str| s[k].as_bool().unwrap();
+        let n = |k: &str| s[k].as_u64().unwrap() as i64;
+        (b("valid"), b("conformant"), b("loads"), b("completed"), -n("failed_steps"), n("succeeded_steps"))
+    };
+    let mut best = 0;
+    for (i, c) in candidates.iter().enumerate() {
+        if key(c) > key(&candidates[best]) {
+            best = i;
+        }
+    }
+    best
+}
+
+#[test]
+fn samples_are_seeded_verified_and_chosen_by_the_documented_rule() {
+    let (code, out) = run_json(&["--task", "12_preparing_lunch_box", "--samples", "3", "--seed", "5", "--max-new-tokens", "160"]);
+    let verification = &out["verification"];
+    let candidates = verification["candidates"].as_array().unwrap();
+    assert!(!candidates.is_empty() && candidates.len() <= 3);
+    for (i, c) in candidates.iter().enumerate() {
+        assert_eq!(c["index"], i);
+        assert_eq!(c["seed"], 5 + i as u64, "candidate i uses seed + i");
+        assert_eq!(c["temperature"].as_f64().unwrap() as f32, 0.7, "several samples default to T=0.7");
+        // Constrained output is always a valid, conformant tree, and every candidate is dry-run.
+        assert_eq!((c["verdict"]["btcpp_valid"].as_bool(), c["verdict"]["conformant"].as_bool()), (Some(true), Some(true)), "{c}");
+        let run = &c["verdict"]["dry_run"];
+        assert_eq!(run["rules"], "strict");
+        assert_eq!(run["scene"], "12_preparing_lunch_box");
+        let failed = run["failed_steps"].as_u64().unwrap();
+        assert_eq!(failed as usize, run["failures"].as_array().unwrap().len());
+        if failed > 0 {
+            assert_eq!(c["passes"], false, "a failed precondition rejects the tree: {c}");
+            assert!(c["summary"].as_str().unwrap().starts_with("fails: this action fails in the scene"), "{c}");
+        }
+        // Drawing stops at the first candidate that passes.
+        if c["passes"] == true {
+            assert_eq!(i, candidates.len() - 1);
+        }
+    }
+    assert_eq!(verification["chosen"], expected_choice(candidates));
+    let chosen = &candidates[verification["chosen"].as_u64().unwrap() as usize];
+    assert_eq!(out["xml"], chosen["xml"]);
+    assert_eq!(code, if chosen["passes"] == true { 0 } else { 1 });
+    let reason = if chosen["passes"] == true { "first_passing" } else { "best_score" };
+    assert_eq!(verification["reason"], reason);
+}
+
+/// A scene description: a mug on a table, far from the robot; `cup` and `table` are aliases.
+const CUP_SCENE: &str = r#"{"problem": "(define (problem cup-0) (:domain omnigibson) (:objects mug.n.04_1 - mug.n.04 table.n.02_1 - table.n.02 floor.n.01_1 - floor.n.01 agent.n.01_1 - agent.n.01) (:init (ontop mug.n.04_1 table.n.02_1) (inroom table.n.02_1 kitchen) (inroom floor.n.01_1 kitchen) (ontop agent.n.01_1 floor.n.01_1)) (:goal (and (ontop ?mug.n.04_1 ?floor.n.01_1))))",
+  "aliases": {"cup": "mug.n.04_1", "table": "table.n.02_1"}}"#;
+
+#[test]
+fn a_tree_that_violates_strict_preconditions_is_rejected_and_repaired_once() {
+    // The random model spends its budget in the scene analysis, so the grammar completes the
+    // tree with the first allowed action on the first object: GRASP cup, without navigating to
+    // it first, which the strict rules refuse. No candidate passes: all three are drawn, the
+    // choice is the best score with ties to the earliest, and --repair adds one more turn.
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("cup.json");
+    std::fs::write(&scene, CUP_SCENE).unwrap();
+    let scene = scene.to_str().unwrap();
+    let args = ["--instruction", "put the cup on the floor", "--actions", "GRASP,NAVIGATE_TO", "--objects", "cup,table"];
+    let (code, out) = run_json(&[&args[..], &["--scene", scene, "--samples", "3", "--seed", "7", "--max-new-tokens", "60", "--repair"]].concat());
+    assert_eq!(code, 1, "the chosen tree does not pass");
+    let verification = &out["verification"];
+    let candidates = verification["candidates"].as_array().unwrap();
+    assert_eq!(candidates.len(), 4, "three samples and one repair");
+    for (i, c) in candidates.iter().enumerate() {
+        assert_eq!(c["seed"], 7 + i as u64);
+        assert_eq!(c["passes"], false);
+        let run = &c["verdict"]["dry_run"];
+        assert_eq!((run["loads"].as_bool(), run["completed"].as_bool()), (Some(true), Some(false)), "{c}");
+        assert!(run["failures"][0].as_str().unwrap().starts_with("GRASP cup: "), "{run}");
+    }
+    assert_eq!(candidates[3]["repair_of"], 0);
+    assert_eq!(verification["reason"], "best_score");
+    assert_eq!(verification["chosen"], expected_choice(candidates));
+    assert_eq!(verification["chosen"], 0, "equal scores: the earliest");
+}
+
+#[test]
+fn one_greedy_sample_without_repair_is_one_candidate() {
+    let (_, out) = run_json(&["--task", "01", "--prompt", "zs", "--max-new-tokens", "80", "--no-constrain"]);
+    let candidates = out["verification"]["candidates"].as_array().unwrap();
+    assert_eq!(candidates.len(), 1);
+    assert!(candidates[0]["seed"].is_null(), "one sample without a temperature is greedy");
+    assert_eq!(out["constrained"], false);
+}
+
+fn fails_with(args: &[&str], needle: &str) {
+    let model = tiny_model();
+    let out = bt_gen().arg("--model").arg(model.path()).args(args).output().expect("run bt-gen");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+    assert!(stderr.contains(needle), "{args:?}: {stderr}");
+}
+
+#[test]
+fn bad_input_is_a_clear_error() {
+    fails_with(&["--instruction", "x", "--actions", ""], "action list is empty");
+    fails_with(&["--instruction", "x", "--actions", "NAVIGATE_TO,FLY"], "'FLY' is not in the primitive library");
+    fails_with(&["--instruction", "x", "--actions", "GRASP", "--objects", "cup,the mug"], "object name \"the mug\" is invalid");
+    fails_with(&["--task", "no_such_task"], "known tasks: 00_turning_on_radio, 01_picking_up_trash");
+    fails_with(&["--instruction", "x", "--actions", "GRASP", "--samples", "0"], "samples must be between 1 and");
+    let dir = tempfile::tempdir().unwrap();
+    let broken = dir.path().join("broken.png");
+    std::fs::write(&broken, b"\x89PNG\r\n\x1a\nnot really").unwrap();
+    fails_with(&["--instruction", "x", "--actions", "GRASP", "--image", broken.to_str().unwrap()], "broken.png");
+    let scene = dir.path().join("scene.json");
+    std::fs::write(&scene, r#"{"problem": "(define"}"#).unwrap();
+    fails_with(&["--instruction", "x", "--actions", "GRASP", "--scene", scene.to_str().unwrap()], "scene description");
+}
