@@ -50,6 +50,9 @@ pub enum Command {
     Sim(SimArgs),
     /// Run a planner on all 15 tasks × both prompts through the symbolic world and print the same
     /// tables as `sim`.
+    ///
+    /// `--planner vlm --model PATH` generates every tree with the model (constrained by default;
+    /// `--samples`, `--repair`, `--max-new-tokens`, `--tasks` for a quick run).
     Bench(BenchArgs),
 }
 
@@ -121,15 +124,49 @@ pub struct BenchArgs {
     /// Attempts per task and prompt.
     #[arg(long, value_name = "N", default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
     pub attempts: u32,
-    /// The seed of the random planner (the symbolic planner is deterministic without one).
+    /// The seed of the random planner and of the model's sampling (the symbolic planner is
+    /// deterministic without one).
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub seed: u64,
+    /// Only these tasks (ids, activities or numbers, comma-separated); all 15 by default.
+    #[arg(long, value_name = "TASK,..", value_delimiter = ',')]
+    pub tasks: Vec<String>,
+    /// Model options (`--planner vlm`).
+    #[command(flatten)]
+    pub vlm: VlmArgs,
     /// Simulation options.
     #[command(flatten)]
     pub sim: SimOptions,
     /// Output options.
     #[command(flatten)]
     pub output: OutputArgs,
+}
+
+/// `bt-eval bench --planner vlm`: the model and how it generates (the same path as bt-gen).
+#[derive(Debug, clap::Args)]
+pub struct VlmArgs {
+    /// A Hugging Face model directory or a .gguf file (required by `--planner vlm`).
+    #[arg(long, value_name = "PATH", env = "MMBT_MODEL")]
+    pub model: Option<PathBuf>,
+    /// Grammar-constrained decoding (the default).
+    #[arg(long, overrides_with = "no_constrain")]
+    pub constrain: bool,
+    /// Unconstrained decoding.
+    #[arg(long)]
+    pub no_constrain: bool,
+    /// Candidates per attempt, each verified (validation + strict dry run in the task's scene);
+    /// the first that passes is run, else the best.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub samples: usize,
+    /// Repair once with the diagnostics when no candidate passes.
+    #[arg(long)]
+    pub repair: bool,
+    /// Most tokens per candidate.
+    #[arg(long, value_name = "N", default_value_t = 768)]
+    pub max_new_tokens: usize,
+    /// Sampling temperature; default greedy for one attempt and one sample, else 0.7 (0: greedy).
+    #[arg(long)]
+    pub temperature: Option<f32>,
 }
 
 /// Options of the simulated episodes.
@@ -193,6 +230,9 @@ pub enum PlannerArg {
     /// A seeded random baseline: 1–12 actions drawn from the prompt's Allowed Actions and
     /// Available Objects.
     Random,
+    /// A local model (`--model`) on each task's own prompt, through bt-gen's generation,
+    /// verification and choice (bt-plan).
+    Vlm,
 }
 
 /// Which rule set.

@@ -7,13 +7,24 @@
 //! * `random`: a baseline that draws 1–12 actions from the prompt's Allowed Actions, each on one
 //!   of its Available Objects (RELEASE on none), from a SplitMix64 generator seeded with
 //!   `--seed`, the task, the prompt and the attempt: the same arguments give the same trees.
+//! * `vlm`: a local model (`--model`) answers each task's own prompt through bt-plan — the path
+//!   `bt-gen --task` takes: grammar-constrained unless `--no-constrain`, `--samples` candidates
+//!   verified by validation and a strict dry run in the task's scene (the first that passes is
+//!   run, else the best), `--repair` once. Attempt *a* samples with seed
+//!   `seed + (a − 1) · (samples + repair)`; the temperature is greedy for one attempt and one
+//!   sample, else 0.7 unless `--temperature` says otherwise. The tree is then scored like any
+//!   other under `--rules` (OmniGibson by default), and the episode's time is the generation's.
 
-use crate::args::{BenchArgs, PlannerArg};
+use crate::args::{BenchArgs, PlannerArg, VlmArgs};
 use crate::episodes::{Episode, Prompting, Runner, failure_words};
 use crate::output::{self, Exit};
 use crate::report;
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use bddl_sim::benchmark::{Suite, Task};
+use bt_plan::{BenchmarkPrompt, Event, Planner, PlanRequest, PromptSpec, Scene, Settings, Verifier};
+use indicatif::ProgressBar;
+use std::ops::ControlFlow;
+use std::time::Instant;
 use bddl_sim::planner::{self, Plan, PlanOptions};
 use bddl_sim::primitives::Primitive;
 use serde_json::{Map, json};
@@ -78,19 +89,91 @@ fn random_tree(task: &Task, prompting: Prompting, attempt: u32, seed: u64) -> St
     Plan { steps, expanded: 0 }.to_xml()
 }
 
+/// The model planner of `--planner vlm`.
+struct VlmPlanner {
+    planner: Planner,
+    settings: Settings,
+    name: String,
+}
+
+impl VlmPlanner {
+    fn open(args: &VlmArgs, attempts: u32, seed: u64) -> Result<VlmPlanner> {
+        let Some(path) = &args.model else { bail!("--planner vlm needs --model PATH (a model directory or a .gguf file)") };
+        let model = vlm_burn::checkpoint::ChatModel::open(path, burn::tensor::Device::flex())
+            .with_context(|| format!("cannot load the model at {}", path.display()))?;
+        let constrain = !args.no_constrain;
+        let temperature = match args.temperature {
+            None if attempts > 1 => Some(bt_plan::planner::DEFAULT_SAMPLING_TEMPERATURE),
+            t => t,
+        };
+        let settings = Settings {
+            samples: args.samples,
+            repair: args.repair,
+            constrain,
+            max_new_tokens: args.max_new_tokens,
+            temperature,
+            seed,
+            ..Settings::default()
+        };
+        let stem = path.file_stem().map_or_else(|| "model".into(), |s| s.to_string_lossy().into_owned());
+        let name = format!("{stem} ({})", if constrain { "constrained" } else { "unconstrained" });
+        Ok(VlmPlanner { planner: Planner::new(model), settings, name })
+    }
+
+    /// The tree for one attempt and the seconds it took.
+    fn tree(&self, task: &Task, prompting: Prompting, attempt: u32, bar: &ProgressBar) -> Result<(String, f64)> {
+        let kind = match prompting {
+            Prompting::Cot => BenchmarkPrompt::Cot,
+            Prompting::ZeroShot => BenchmarkPrompt::Zs,
+        };
+        let prompt = PromptSpec::benchmark(task, kind)?;
+        let verifier = Verifier::new(&prompt, Some(Scene::from_task(task)));
+        let per_attempt = (self.settings.samples + usize::from(self.settings.repair)) as u64;
+        let settings = Settings {
+            seed: self.settings.seed.wrapping_add(u64::from(attempt - 1) * per_attempt),
+            ..self.settings.clone()
+        };
+        let request = PlanRequest { prompt, image: None, settings };
+        let label = format!("{} {} #{attempt}", task.id, prompting.key());
+        let start = Instant::now();
+        let outcome = self.planner.plan(&request, &verifier, &mut |event| {
+            if let Event::Token { index, count, .. } = event {
+                bar.set_message(format!("{label}: candidate {index}, {count} tokens"));
+            }
+            ControlFlow::Continue(())
+        })?;
+        Ok((outcome.chosen().raw.clone(), start.elapsed().as_secs_f64()))
+    }
+}
+
 /// `bt-eval bench`.
 pub fn run(args: &BenchArgs) -> Result<Exit> {
     let suite = Suite::behavior1k().context("loading the embedded BEHAVIOR-1K suite")?;
     let runner = Runner::new(crate::offline::validator(None)?, &args.sim);
-    let model = match args.planner {
-        PlannerArg::Symbolic => "symbolic",
-        PlannerArg::Random => "random",
+    let mut tasks: Vec<&Task> = Vec::new();
+    for name in &args.tasks {
+        let task = bt_plan::find_task(&suite, name)?;
+        if !tasks.iter().any(|t| t.id == task.id) {
+            tasks.push(task);
+        }
+    }
+    if args.tasks.is_empty() {
+        tasks = suite.tasks().iter().collect();
+    }
+    let vlm = match args.planner {
+        PlannerArg::Vlm => Some(VlmPlanner::open(&args.vlm, args.attempts, args.seed)?),
+        _ => None,
     };
-    let total = suite.tasks().len() * Prompting::ALL.len() * args.attempts as usize;
+    let model = match (&args.planner, &vlm) {
+        (_, Some(vlm)) => vlm.name.as_str(),
+        (PlannerArg::Random, _) => "random",
+        _ => "symbolic",
+    };
+    let total = tasks.len() * Prompting::ALL.len() * args.attempts as usize;
     let bar = output::progress(total, args.output.quiet, "bench");
     let mut episodes = Vec::with_capacity(total);
     let mut unplanned = 0usize;
-    for task in suite.tasks() {
+    for task in tasks.iter().copied() {
         bar.set_message(task.id.clone());
         // The symbolic planner ignores the prompt and the attempt: plan once per task.
         let symbolic = match args.planner {
@@ -106,15 +189,19 @@ pub fn run(args: &BenchArgs) -> Result<Exit> {
                     }
                 }
             }
-            PlannerArg::Random => None,
+            PlannerArg::Random | PlannerArg::Vlm => None,
         };
         for prompting in Prompting::ALL {
             for attempt in 1..=args.attempts {
-                bar.inc(1);
-                let xml = match &symbolic {
-                    Some(xml) => xml.clone(),
-                    None => random_tree(task, prompting, attempt, args.seed),
+                let (xml, time) = match (&symbolic, &vlm) {
+                    (Some(xml), _) => (xml.clone(), None),
+                    (None, Some(vlm)) => {
+                        let (text, secs) = vlm.tree(task, prompting, attempt, &bar)?;
+                        (text, Some(secs))
+                    }
+                    (None, None) => (random_tree(task, prompting, attempt, args.seed), None),
                 };
+                bar.inc(1);
                 let run = runner.run(task, &xml, None).map_err(anyhow::Error::msg)?;
                 episodes.push(Episode {
                     task: task.id.clone(),
@@ -127,7 +214,7 @@ pub fn run(args: &BenchArgs) -> Result<Exit> {
                     success: run.result.success,
                     failure: failure_words(&run.result),
                     recorded: None,
-                    time: None,
+                    time,
                 });
             }
         }
@@ -138,10 +225,23 @@ pub fn run(args: &BenchArgs) -> Result<Exit> {
         match args.planner {
             PlannerArg::Symbolic => " (it does not read the prompt: both prompts get the same tree)".to_owned(),
             PlannerArg::Random => format!(" (seed {})", args.seed),
+            PlannerArg::Vlm => {
+                let v = &args.vlm;
+                format!(
+                    " on each task's own prompt ({} sample(s){}, at most {} new tokens, seed {}; candidates verified under the strict rules)",
+                    v.samples,
+                    if v.repair { ", one repair" } else { "" },
+                    v.max_new_tokens,
+                    args.seed
+                )
+            }
         },
         args.attempts,
         runner.rules(),
     )];
+    if tasks.len() < suite.tasks().len() {
+        notes.push(format!("Only {} of the {} tasks were run.", tasks.len(), suite.tasks().len()));
+    }
     if unplanned > 0 {
         notes.push(format!("{unplanned} task(s) had no plan and were run with an empty tree."));
     }
@@ -151,7 +251,15 @@ pub fn run(args: &BenchArgs) -> Result<Exit> {
     }
     let mut extra = Map::new();
     extra.insert("command".into(), json!("bench"));
-    extra.insert("planner".into(), json!(model));
+    extra.insert(
+        "planner".into(),
+        json!(match args.planner {
+            PlannerArg::Symbolic => "symbolic",
+            PlannerArg::Random => "random",
+            PlannerArg::Vlm => "vlm",
+        }),
+    );
+    extra.insert("model".into(), json!(model));
     extra.insert("rules".into(), json!(runner.rules()));
     extra.insert("attempts".into(), json!(args.attempts));
     extra.insert("k".into(), json!(args.sim.k));

@@ -231,3 +231,47 @@ fn figures_are_written() {
     assert!(svg.contains("19_outfit_a_basic_toolbox (medium)") && svg.contains("1/1"), "the heatmap has labels");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The tiny random SmolVLM2 fixture with its text context raised from 512 to 8192 positions (the
+/// benchmark prompts are longer than 512 of its tokens; RoPE has no learned positions).
+fn tiny_model(name: &str) -> PathBuf {
+    let source = root().join("data/fixtures/tiny_vlms/smolvlm2_tiny");
+    let dir = temp_dir(name);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    for file in ["chat_template.jinja", "generation_config.json", "model.safetensors", "preprocessor_config.json", "processor_config.json", "tokenizer.json", "tokenizer_config.json"] {
+        std::fs::copy(source.join(file), dir.join(file)).expect(file);
+    }
+    let mut config: Value = serde_json::from_str(&std::fs::read_to_string(source.join("config.json")).expect("config")).expect("JSON");
+    config["text_config"]["max_position_embeddings"] = serde_json::json!(8192);
+    std::fs::write(dir.join("config.json"), config.to_string()).expect("write config");
+    dir
+}
+
+#[test]
+fn bench_with_a_model_planner() {
+    let model = tiny_model("vlm");
+    let model = model.to_str().expect("utf-8 path");
+    let args = ["bench", "--planner", "vlm", "--model", model, "--max-new-tokens", "40", "--format", "json", "-q"];
+    let out = bt_eval(&[&args[..], &["--tasks", "00,turning_on_radio,01", "--attempts", "2"]].concat());
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let doc = json(&out);
+    assert_eq!(doc["planner"], "vlm");
+    assert_eq!(doc["scored"], 8, "2 tasks (00 named twice) × 2 prompts × 2 attempts");
+    for e in doc["episodes"].as_array().expect("episodes") {
+        assert!(e["model"].as_str().expect("model").ends_with("-vlm (constrained)"), "{e}");
+        assert_eq!(e["bt_valid"], true, "constrained trees load: {e}");
+        assert!(e["time"].as_f64().expect("timed") > 0.0);
+    }
+    let out = bt_eval(&[&args[..], &["--tasks", "05", "--attempts", "1", "--no-constrain"]].concat());
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let doc = json(&out);
+    assert_eq!(doc["scored"], 2);
+    assert!(doc["episodes"][0]["model"].as_str().expect("model").ends_with("(unconstrained)"));
+
+    let out = Command::new(env!("CARGO_BIN_EXE_bt-eval")).args(["bench", "--planner", "vlm"]).env_remove("MMBT_MODEL").output().expect("runs");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("--planner vlm needs --model"), "{}", text(&out.stderr));
+    let out = bt_eval(&[&args[..], &["--tasks", "nope"]].concat());
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("known tasks: 00_turning_on_radio"), "{}", text(&out.stderr));
+}
