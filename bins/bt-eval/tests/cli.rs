@@ -249,8 +249,8 @@ fn tiny_model(name: &str) -> PathBuf {
 
 #[test]
 fn bench_with_a_model_planner() {
-    let model = tiny_model("vlm");
-    let model = model.to_str().expect("utf-8 path");
+    let dir = tiny_model("vlm");
+    let model = dir.to_str().expect("utf-8 path");
     let args = ["bench", "--planner", "vlm", "--model", model, "--max-new-tokens", "40", "--format", "json", "-q"];
     let out = bt_eval(&[&args[..], &["--tasks", "00,turning_on_radio,01", "--attempts", "2"]].concat());
     assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
@@ -274,4 +274,5 @@ fn bench_with_a_model_planner() {
     let out = bt_eval(&[&args[..], &["--tasks", "nope"]].concat());
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out.stderr).contains("known tasks: 00_turning_on_radio"), "{}", text(&out.stderr));
+    let _ = std::fs::remove_dir_all(&dir);
 }
