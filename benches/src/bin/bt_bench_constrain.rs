@@ -17,10 +17,10 @@ use bt_core::Registry;
 use bt_plan::{BenchmarkPrompt, PromptSpec};
 use burn::tensor::Device;
 use clap::Parser;
+use vlm_burn::VlmError;
 use vlm_burn::checkpoint::{ChatModel, ChatRequest};
 use vlm_burn::generate::{LogitsFilter, Sampling};
 use vlm_burn::processing::{ChatMessage, ContentPart};
-use vlm_burn::VlmError;
 
 /// Time the constraint against the decode step.
 #[derive(Debug, Parser)]
@@ -70,7 +70,8 @@ impl LogitsFilter for Timed {
 
 fn main() -> Result<()> {
     let args = Args::parse();
-    let model = ChatModel::open(&args.model, Device::flex()).with_context(|| format!("loading {}", args.model.display()))?;
+    let model =
+        ChatModel::open(&args.model, Device::flex()).with_context(|| format!("loading {}", args.model.display()))?;
     let suite = Suite::behavior1k()?;
     let task = bt_plan::find_task(&suite, &args.task)?;
     let prompt = PromptSpec::benchmark(task, BenchmarkPrompt::Cot)?;

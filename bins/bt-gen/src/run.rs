@@ -4,9 +4,11 @@ use std::ops::ControlFlow;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use bddl_sim::benchmark::Suite;
-use bt_plan::{find_task, BenchmarkPrompt, Event, PlanOutcome, PlanRequest, Planner, PromptSpec, Scene, Settings, Verifier};
+use bt_plan::{
+    BenchmarkPrompt, Event, PlanOutcome, PlanRequest, Planner, PromptSpec, Scene, Settings, Verifier, find_task,
+};
 use burn::tensor::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
@@ -51,10 +53,10 @@ pub fn run(args: &GenerateArgs) -> Result<ExitCode> {
             }
             Event::Token { index, count, token } => {
                 spinner.set_message(format!("candidate {index}: {count} tokens"));
-                if args.verbose {
-                    if let Ok(piece) = planner.model().tokenizer.decode(&[token], true) {
-                        spinner.suspend(|| eprint!("{piece}"));
-                    }
+                if args.verbose
+                    && let Ok(piece) = planner.model().tokenizer.decode(&[token], true)
+                {
+                    spinner.suspend(|| eprint!("{piece}"));
                 }
             }
             Event::Verified { index, verdict } => {
@@ -101,7 +103,13 @@ fn resolve_prompt(args: &GenerateArgs) -> Result<(PromptSpec, Option<Scene>)> {
     Ok((prompt, scene))
 }
 
-fn print(args: &GenerateArgs, model: &std::path::Path, outcome: &PlanOutcome, load_time: Duration, scene: Option<&str>) -> Result<()> {
+fn print(
+    args: &GenerateArgs,
+    model: &std::path::Path,
+    outcome: &PlanOutcome,
+    load_time: Duration,
+    scene: Option<&str>,
+) -> Result<()> {
     let chosen = outcome.chosen();
     if args.json {
         let candidates: Vec<_> = outcome

@@ -25,9 +25,7 @@ pub fn run(args: &ServeArgs) -> Result<()> {
         args.queue,
         name,
         move || {
-            ChatModel::open(&path, Device::flex())
-                .map(Planner::new)
-                .map_err(|e| format!("{}: {e}", path.display()))
+            ChatModel::open(&path, Device::flex()).map(Planner::new).map_err(|e| format!("{}: {e}", path.display()))
         },
         |addr| eprintln!("bt-gen: listening on http://{addr}"),
     )?;

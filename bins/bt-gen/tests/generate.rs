@@ -39,7 +39,8 @@ fn expected_choice(candidates: &[Value]) -> usize {
 
 #[test]
 fn samples_are_seeded_verified_and_chosen_by_the_documented_rule() {
-    let (code, out) = run_json(&["--task", "12_preparing_lunch_box", "--samples", "3", "--seed", "5", "--max-new-tokens", "160"]);
+    let (code, out) =
+        run_json(&["--task", "12_preparing_lunch_box", "--samples", "3", "--seed", "5", "--max-new-tokens", "160"]);
     let verification = &out["verification"];
     let candidates = verification["candidates"].as_array().unwrap();
     assert!(!candidates.is_empty() && candidates.len() <= 3);
@@ -48,7 +49,11 @@ fn samples_are_seeded_verified_and_chosen_by_the_documented_rule() {
         assert_eq!(c["seed"], 5 + i as u64, "candidate i uses seed + i");
         assert_eq!(c["temperature"].as_f64().unwrap() as f32, 0.7, "several samples default to T=0.7");
         // Constrained output is always a valid, conformant tree, and every candidate is dry-run.
-        assert_eq!((c["verdict"]["btcpp_valid"].as_bool(), c["verdict"]["conformant"].as_bool()), (Some(true), Some(true)), "{c}");
+        assert_eq!(
+            (c["verdict"]["btcpp_valid"].as_bool(), c["verdict"]["conformant"].as_bool()),
+            (Some(true), Some(true)),
+            "{c}"
+        );
         let run = &c["verdict"]["dry_run"];
         assert_eq!(run["rules"], "strict");
         assert_eq!(run["scene"], "12_preparing_lunch_box");
@@ -85,8 +90,12 @@ fn a_tree_that_violates_strict_preconditions_is_rejected_and_repaired_once() {
     let scene = dir.path().join("cup.json");
     std::fs::write(&scene, CUP_SCENE).unwrap();
     let scene = scene.to_str().unwrap();
-    let args = ["--instruction", "put the cup on the floor", "--actions", "GRASP,NAVIGATE_TO", "--objects", "cup,table"];
-    let (code, out) = run_json(&[&args[..], &["--scene", scene, "--samples", "3", "--seed", "7", "--max-new-tokens", "60", "--repair"]].concat());
+    let args =
+        ["--instruction", "put the cup on the floor", "--actions", "GRASP,NAVIGATE_TO", "--objects", "cup,table"];
+    let (code, out) = run_json(
+        &[&args[..], &["--scene", scene, "--samples", "3", "--seed", "7", "--max-new-tokens", "60", "--repair"]]
+            .concat(),
+    );
     assert_eq!(code, 1, "the chosen tree does not pass");
     let verification = &out["verification"];
     let candidates = verification["candidates"].as_array().unwrap();
@@ -125,7 +134,10 @@ fn fails_with(args: &[&str], needle: &str) {
 fn bad_input_is_a_clear_error() {
     fails_with(&["--instruction", "x", "--actions", ""], "action list is empty");
     fails_with(&["--instruction", "x", "--actions", "NAVIGATE_TO,FLY"], "'FLY' is not in the primitive library");
-    fails_with(&["--instruction", "x", "--actions", "GRASP", "--objects", "cup,the mug"], "object name \"the mug\" is invalid");
+    fails_with(
+        &["--instruction", "x", "--actions", "GRASP", "--objects", "cup,the mug"],
+        "object name \"the mug\" is invalid",
+    );
     fails_with(&["--task", "no_such_task"], "known tasks: 00_turning_on_radio, 01_picking_up_trash");
     fails_with(&["--instruction", "x", "--actions", "GRASP", "--samples", "0"], "samples must be between 1 and");
     let dir = tempfile::tempdir().unwrap();

@@ -8,8 +8,8 @@ use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
-use common::{png_data_url, request, sse_data, Server};
-use serde_json::{json, Value};
+use common::{Server, png_data_url, request, sse_data};
+use serde_json::{Value, json};
 
 fn chat_body(stream: bool, max_tokens: usize) -> String {
     json!({
@@ -47,7 +47,10 @@ fn server_serves_chat_streams_plans_and_survives_bad_clients() {
     assert_eq!(plain["choices"][0]["message"]["role"], "assistant");
     let usage = &plain["usage"];
     assert!(usage["completion_tokens"].as_u64().unwrap() <= 12);
-    assert_eq!(usage["total_tokens"].as_u64(), Some(usage["prompt_tokens"].as_u64().unwrap() + usage["completion_tokens"].as_u64().unwrap()));
+    assert_eq!(
+        usage["total_tokens"].as_u64(),
+        Some(usage["prompt_tokens"].as_u64().unwrap() + usage["completion_tokens"].as_u64().unwrap())
+    );
 
     // Streamed with the same seed: role chunk, content deltas, a finish chunk, [DONE]; the
     // deltas concatenate to the non-streamed text.
@@ -82,9 +85,21 @@ fn server_serves_chat_streams_plans_and_survives_bad_clients() {
     assert_error(&request(&addr, "POST", "/v1/chat/completions", &broken.to_string()), 400, "cannot be used");
     let remote = json!({ "messages": [{ "role": "user", "content": [{ "type": "image_url", "image_url": { "url": "https://example.com/a.png" } }] }] });
     assert_error(&request(&addr, "POST", "/v1/chat/completions", &remote.to_string()), 400, "only data: URLs");
-    assert_error(&request(&addr, "POST", "/v1/bt", r#"{"instruction": "x", "actions": []}"#), 400, "action list is empty");
-    assert_error(&request(&addr, "POST", "/v1/bt", r#"{"instruction": "x", "actions": ["FLY"]}"#), 400, "'FLY' is not in the primitive library");
-    assert_error(&request(&addr, "POST", "/v1/bt", r#"{"instruction": "x", "actions": ["GRASP"], "objects": ["a cup"]}"#), 400, "is invalid");
+    assert_error(
+        &request(&addr, "POST", "/v1/bt", r#"{"instruction": "x", "actions": []}"#),
+        400,
+        "action list is empty",
+    );
+    assert_error(
+        &request(&addr, "POST", "/v1/bt", r#"{"instruction": "x", "actions": ["FLY"]}"#),
+        400,
+        "'FLY' is not in the primitive library",
+    );
+    assert_error(
+        &request(&addr, "POST", "/v1/bt", r#"{"instruction": "x", "actions": ["GRASP"], "objects": ["a cup"]}"#),
+        400,
+        "is invalid",
+    );
     assert_error(&request(&addr, "POST", "/v1/bt", r#"{"task": "nope"}"#), 400, "known tasks");
     assert_error(&request(&addr, "POST", "/v1/bt", r#"{"task": "01", "bogus": 1}"#), 400, "unknown field");
     assert_error(&request(&addr, "GET", "/v1/nothing", ""), 404, "no such route");
@@ -109,7 +124,11 @@ fn server_serves_chat_streams_plans_and_survives_bad_clients() {
     let start = Instant::now();
     let after = request(&addr, "POST", "/v1/chat/completions", &chat_body(false, 3));
     assert_eq!(after.status, 200, "{}", after.body);
-    assert!(start.elapsed() < Duration::from_secs(10), "the dropped generation was not cancelled: {:?}", start.elapsed());
+    assert!(
+        start.elapsed() < Duration::from_secs(10),
+        "the dropped generation was not cancelled: {:?}",
+        start.elapsed()
+    );
 
     // /v1/bt on a benchmark task: the chosen tree, its validation and every candidate's verdict.
     let plan = request(&addr, "POST", "/v1/bt", r#"{"task": "01_picking_up_trash", "samples": 2, "max_tokens": 100}"#);

@@ -1,8 +1,8 @@
 //! The grammar constraint (bt-constrain) as vlm-burn's logits filter.
 
 use bt_constrain::TokenConstraint;
-use vlm_burn::generate::LogitsFilter;
 use vlm_burn::VlmError;
+use vlm_burn::generate::LogitsFilter;
 
 /// A per-generation grammar state that masks logits.
 pub(crate) struct Constrained(pub(crate) TokenConstraint);

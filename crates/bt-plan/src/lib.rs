@@ -29,6 +29,6 @@ pub mod verify;
 
 pub use error::{PlanError, Result};
 pub use planner::{Candidate, Event, PlanOutcome, PlanRequest, Planner, Settings};
-pub use prompt::{find_task, BenchmarkPrompt, PromptSpec};
+pub use prompt::{BenchmarkPrompt, PromptSpec, find_task};
 pub use scene::Scene;
-pub use verify::{choose, ChoiceReason, DryRun, Score, Verdict, Verifier};
+pub use verify::{ChoiceReason, DryRun, Score, Verdict, Verifier, choose};

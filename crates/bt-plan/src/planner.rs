@@ -13,8 +13,8 @@ use std::sync::{Arc, OnceLock};
 use std::time::Duration;
 
 use bt_constrain::{ConstraintFactory, Vocabulary};
-use bt_core::extract::{extract_scene_analysis, extract_tree, SceneAnalysis};
 use bt_core::Registry;
+use bt_core::extract::{SceneAnalysis, extract_scene_analysis, extract_tree};
 use image::RgbImage;
 use serde::Serialize;
 use vlm_burn::checkpoint::{ChatModel, ChatRequest};
@@ -24,7 +24,7 @@ use vlm_burn::processing::{ChatMessage, ContentPart};
 use crate::constrain::Constrained;
 use crate::error::{PlanError, Result};
 use crate::prompt::PromptSpec;
-use crate::verify::{choose, ChoiceReason, Score, Verdict, Verifier};
+use crate::verify::{ChoiceReason, Score, Verdict, Verifier, choose};
 
 /// The temperature candidates are sampled at when several are drawn and none is given.
 pub const DEFAULT_SAMPLING_TEMPERATURE: f32 = 0.7;
@@ -54,7 +54,15 @@ pub struct Settings {
 
 impl Default for Settings {
     fn default() -> Self {
-        Settings { samples: 1, repair: false, constrain: true, max_new_tokens: 768, temperature: None, top_p: 0.9, seed: 0 }
+        Settings {
+            samples: 1,
+            repair: false,
+            constrain: true,
+            max_new_tokens: 768,
+            temperature: None,
+            top_p: 0.9,
+            seed: 0,
+        }
     }
 }
 
@@ -72,14 +80,19 @@ impl Settings {
     /// The sampling of candidate `index`.
     pub fn sampling(&self, index: usize) -> Sampling {
         match self.temperature() {
-            Some(temperature) => Sampling::TopP { temperature, top_p: self.top_p, seed: self.seed.wrapping_add(index as u64) },
+            Some(temperature) => {
+                Sampling::TopP { temperature, top_p: self.top_p, seed: self.seed.wrapping_add(index as u64) }
+            }
             None => Sampling::Greedy,
         }
     }
 
     fn check(&self) -> Result<()> {
         if self.samples == 0 || self.samples > MAX_SAMPLES {
-            return Err(PlanError::BadRequest(format!("samples must be between 1 and {MAX_SAMPLES}, not {}", self.samples)));
+            return Err(PlanError::BadRequest(format!(
+                "samples must be between 1 and {MAX_SAMPLES}, not {}",
+                self.samples
+            )));
         }
         if self.max_new_tokens == 0 {
             return Err(PlanError::BadRequest("max_new_tokens must be at least 1".into()));
@@ -246,7 +259,8 @@ impl Planner {
             return Ok(Arc::clone(factory));
         }
         let model = &self.model;
-        let vocabulary = Vocabulary::new(model.tokenizer.inner(), &model.stop_tokens, Some(model.network.vocab_size()))?;
+        let vocabulary =
+            Vocabulary::new(model.tokenizer.inner(), &model.stop_tokens, Some(model.network.vocab_size()))?;
         let factory = ConstraintFactory::new(vocabulary, Registry::pal_v1())?;
         Ok(Arc::clone(self.factory.get_or_init(|| factory)))
     }
@@ -262,7 +276,10 @@ impl Planner {
         let settings = &request.settings;
         settings.check()?;
         if request.image.is_some() && !self.model.takes_images() {
-            return Err(PlanError::BadRequest(format!("the model is text-only ({}): it takes no image", self.model.kind)));
+            return Err(PlanError::BadRequest(format!(
+                "the model is text-only ({}): it takes no image",
+                self.model.kind
+            )));
         }
         let mut content = vec![ContentPart::Text(request.prompt.user_text.clone())];
         if request.image.is_some() {
@@ -282,15 +299,22 @@ impl Planner {
             let verdicts: Vec<&Verdict> = candidates.iter().map(|c| &c.verdict).collect();
             if let Some((best, _)) = choose(&verdicts) {
                 let mut messages = first_turn;
-                messages.push(ChatMessage { role: "assistant".into(), content: vec![ContentPart::Text(candidates[best].raw.clone())] });
+                messages.push(ChatMessage {
+                    role: "assistant".into(),
+                    content: vec![ContentPart::Text(candidates[best].raw.clone())],
+                });
                 let problems = candidates[best].verdict.problems();
-                messages.push(ChatMessage { role: "user".into(), content: vec![ContentPart::Text(repair_text(&problems))] });
+                messages.push(ChatMessage {
+                    role: "user".into(),
+                    content: vec![ContentPart::Text(repair_text(&problems))],
+                });
                 let index = candidates.len().max(settings.samples);
                 candidates.push(self.candidate(request, verifier, messages, index, Some(best), on_event)?);
             }
         }
         let verdicts: Vec<&Verdict> = candidates.iter().map(|c| &c.verdict).collect();
-        let (chosen, reason) = choose(&verdicts).ok_or_else(|| PlanError::BadRequest("no candidate was drawn".into()))?;
+        let (chosen, reason) =
+            choose(&verdicts).ok_or_else(|| PlanError::BadRequest("no candidate was drawn".into()))?;
         Ok(PlanOutcome { candidates, chosen, reason })
     }
 

@@ -5,9 +5,9 @@
 
 use bddl_sim::benchmark::{Suite, Task};
 use bt_constrain::{ConstraintSpec, ObjectList};
+use bt_core::Registry;
 use bt_core::library::PrimitiveLibrary;
 use bt_core::prompt::{episode_prompt, student_user_text};
-use bt_core::Registry;
 use bt_validate::{Options, Validator};
 use serde::Serialize;
 
@@ -67,7 +67,8 @@ impl PromptSpec {
         if instruction.trim().is_empty() {
             return Err(PlanError::BadRequest("the instruction is empty".into()));
         }
-        let clean = |list: &[String]| list.iter().map(|s| s.trim().to_owned()).filter(|s| !s.is_empty()).collect::<Vec<_>>();
+        let clean =
+            |list: &[String]| list.iter().map(|s| s.trim().to_owned()).filter(|s| !s.is_empty()).collect::<Vec<_>>();
         let (actions, conditions, objects) = (clean(actions), clean(conditions), clean(objects));
         let library = PrimitiveLibrary::pal_v1();
         let action_ids: Vec<&str> = actions.iter().map(String::as_str).collect();
@@ -98,7 +99,13 @@ impl PromptSpec {
 
     /// Raw text as the user message: no lists, nothing to conform to, never constrained.
     pub fn raw(text: &str) -> Self {
-        PromptSpec { user_text: text.to_owned(), actions: Vec::new(), conditions: Vec::new(), objects: Vec::new(), numbered_instances: false }
+        PromptSpec {
+            user_text: text.to_owned(),
+            actions: Vec::new(),
+            conditions: Vec::new(),
+            objects: Vec::new(),
+            numbered_instances: false,
+        }
     }
 
     /// Whether this is a [`PromptSpec::raw`] prompt.
@@ -145,9 +152,11 @@ impl PromptSpec {
     }
 
     fn check(&self) -> Result<()> {
-        let spec = self.constraint_spec().ok_or_else(|| PlanError::BadRequest(
-            "the allowed action list is empty: give at least one action, e.g. NAVIGATE_TO,GRASP,RELEASE".into(),
-        ))?;
+        let spec = self.constraint_spec().ok_or_else(|| {
+            PlanError::BadRequest(
+                "the allowed action list is empty: give at least one action, e.g. NAVIGATE_TO,GRASP,RELEASE".into(),
+            )
+        })?;
         spec.check(&Registry::pal_v1()).map_err(|e| PlanError::BadRequest(e.to_string()))
     }
 }
@@ -171,7 +180,13 @@ mod tests {
 
     #[test]
     fn student_prompt_checks_its_lists() {
-        let spec = PromptSpec::student("put the cup in the sink", &strings(&["NAVIGATE_TO", "GRASP"]), &[], &strings(&["cup"])).unwrap();
+        let spec = PromptSpec::student(
+            "put the cup in the sink",
+            &strings(&["NAVIGATE_TO", "GRASP"]),
+            &[],
+            &strings(&["cup"]),
+        )
+        .unwrap();
         assert!(spec.user_text.ends_with("Allowed Actions: [NAVIGATE_TO(obj), GRASP(obj)]"), "{}", spec.user_text);
         let empty = PromptSpec::student("x", &strings(&[" "]), &[], &[]).unwrap_err();
         assert!(empty.to_string().contains("action list is empty"), "{empty}");

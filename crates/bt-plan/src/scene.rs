@@ -25,7 +25,7 @@
 //! # Ok::<(), bt_plan::PlanError>(())
 //! ```
 
-use bddl_sim::bddl::{parse_problem, Problem};
+use bddl_sim::bddl::{Problem, parse_problem};
 use bddl_sim::benchmark::Task;
 use bddl_sim::grounding::AliasTable;
 use serde::Deserialize;
@@ -76,7 +76,10 @@ mod tests {
         for (text, needle) in [
             ("{", "EOF"),
             (r#"{"problem": "(define"}"#, "problem:"),
-            (r#"{"problem": "(define (problem p) (:domain d) (:objects) (:init) (:goal (and)))", "rooms": []}"#, "unknown field `rooms`"),
+            (
+                r#"{"problem": "(define (problem p) (:domain d) (:objects) (:init) (:goal (and)))", "rooms": []}"#,
+                "unknown field `rooms`",
+            ),
             (r#"{"aliases": {}}"#, "missing field `problem`"),
         ] {
             let err = Scene::from_json("s.json", text).unwrap_err().to_string();

@@ -19,7 +19,7 @@
 
 use std::cmp::Ordering;
 
-use bddl_sim::episode::{run_episode, EpisodeSetup};
+use bddl_sim::episode::{EpisodeSetup, run_episode};
 use bddl_sim::exec::ExecMode;
 use bddl_sim::primitives::Rules;
 use bt_core::extract::extract_tree;
@@ -190,7 +190,11 @@ impl Verifier {
     /// Verifies one answer (raw model text or a bare tree).
     pub fn verify(&self, text: &str) -> Verdict {
         let report: Report = self.validator.validate_model_output(text);
-        let xml = if text.trim_start().starts_with('<') { Some(text.to_owned()) } else { extract_tree(text).ok().map(|t| t.xml) };
+        let xml = if text.trim_start().starts_with('<') {
+            Some(text.to_owned())
+        } else {
+            extract_tree(text).ok().map(|t| t.xml)
+        };
         let unlisted = xml.as_deref().map(|x| self.unlisted_objects(x)).unwrap_or_default();
         let errors = report
             .diagnostics
@@ -224,7 +228,12 @@ impl Verifier {
 }
 
 fn dry_run(scene: &Scene, xml: &str) -> DryRun {
-    let setup = EpisodeSetup { rules: Rules::strict(), mode: ExecMode::Reference, aliases: scene.aliases.clone(), ..EpisodeSetup::default() };
+    let setup = EpisodeSetup {
+        rules: Rules::strict(),
+        mode: ExecMode::Reference,
+        aliases: scene.aliases.clone(),
+        ..EpisodeSetup::default()
+    };
     let result = run_episode(&scene.problem, xml, &setup);
     let failures: Vec<String> = result
         .trace
@@ -279,14 +288,22 @@ mod tests {
     use super::*;
     use bddl_sim::benchmark::Suite;
 
-    use crate::prompt::{find_task, BenchmarkPrompt};
+    use crate::prompt::{BenchmarkPrompt, find_task};
 
     fn tree(actions: &[(&str, &str)]) -> String {
         let body: String = actions
             .iter()
-            .map(|(id, obj)| if obj.is_empty() { format!("<Action ID=\"{id}\"/>") } else { format!("<Action ID=\"{id}\" obj=\"{obj}\"/>") })
+            .map(|(id, obj)| {
+                if obj.is_empty() {
+                    format!("<Action ID=\"{id}\"/>")
+                } else {
+                    format!("<Action ID=\"{id}\" obj=\"{obj}\"/>")
+                }
+            })
             .collect();
-        format!("<root main_tree_to_execute=\"MainTree\"><BehaviorTree ID=\"MainTree\"><Sequence>{body}</Sequence></BehaviorTree></root>")
+        format!(
+            "<root main_tree_to_execute=\"MainTree\"><BehaviorTree ID=\"MainTree\"><Sequence>{body}</Sequence></BehaviorTree></root>"
+        )
     }
 
     fn trash_verifier() -> Verifier {
@@ -319,7 +336,12 @@ mod tests {
         let verifier = Verifier::new(&prompt, Some(Scene::from_task(task)));
         let (object, container) = ("chocolate_chip_cookie".to_owned(), "electric_refrigerator".to_owned());
         assert!(prompt.lists_object(&object) && prompt.lists_object(&container));
-        let closed = [("NAVIGATE_TO", object.as_str()), ("GRASP", object.as_str()), ("NAVIGATE_TO", container.as_str()), ("PLACE_INSIDE", container.as_str())];
+        let closed = [
+            ("NAVIGATE_TO", object.as_str()),
+            ("GRASP", object.as_str()),
+            ("NAVIGATE_TO", container.as_str()),
+            ("PLACE_INSIDE", container.as_str()),
+        ];
         let verdict = verifier.verify(&tree(&closed));
         assert!(verdict.btcpp_valid && verdict.conformant, "{verdict:?}");
         assert!(!verdict.passes());

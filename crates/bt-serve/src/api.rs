@@ -5,7 +5,7 @@
 use base64::Engine;
 use image::RgbImage;
 use serde::Deserialize;
-use serde_json::{json, Value};
+use serde_json::{Value, json};
 use vlm_burn::processing::image::decode_image;
 use vlm_burn::processing::{ChatMessage, ContentPart};
 
@@ -83,9 +83,13 @@ pub struct ImageUrl {
 /// fetches nothing.
 pub fn decode_data_url(url: &str, param: &str) -> Result<RgbImage, ApiError> {
     let rest = url.strip_prefix("data:").ok_or_else(|| {
-        ApiError::bad_param(param, "only data: URLs are supported (data:image/png;base64,…); the server fetches nothing")
+        ApiError::bad_param(
+            param,
+            "only data: URLs are supported (data:image/png;base64,…); the server fetches nothing",
+        )
     })?;
-    let (meta, data) = rest.split_once(',').ok_or_else(|| ApiError::bad_param(param, "the data: URL has no ',' before its data"))?;
+    let (meta, data) =
+        rest.split_once(',').ok_or_else(|| ApiError::bad_param(param, "the data: URL has no ',' before its data"))?;
     if !meta.ends_with(";base64") {
         return Err(ApiError::bad_param(param, "the data: URL must be base64-encoded (data:image/png;base64,…)"));
     }
@@ -154,15 +158,15 @@ pub fn max_tokens(value: Option<usize>, default: usize) -> Result<usize, ApiErro
 
 /// Temperature and top-p checked as OpenAI does (temperature in [0, 2], top_p in (0, 1]).
 pub fn sampling_params(temperature: Option<f32>, top_p: Option<f32>) -> Result<(Option<f32>, Option<f32>), ApiError> {
-    if let Some(t) = temperature {
-        if !(0.0..=2.0).contains(&t) {
-            return Err(ApiError::bad_param("temperature", "temperature must be between 0 and 2"));
-        }
+    if let Some(t) = temperature
+        && !(0.0..=2.0).contains(&t)
+    {
+        return Err(ApiError::bad_param("temperature", "temperature must be between 0 and 2"));
     }
-    if let Some(p) = top_p {
-        if !(p > 0.0 && p <= 1.0) {
-            return Err(ApiError::bad_param("top_p", "top_p must be in (0, 1]"));
-        }
+    if let Some(p) = top_p
+        && !(p > 0.0 && p <= 1.0)
+    {
+        return Err(ApiError::bad_param("top_p", "top_p must be in (0, 1]"));
     }
     Ok((temperature, top_p))
 }
@@ -207,7 +211,15 @@ pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, Api
 }
 
 /// A `chat.completion` response.
-pub fn completion(id: &str, created: u64, model: &str, text: &str, finish: &str, prompt_tokens: usize, completion_tokens: usize) -> Value {
+pub fn completion(
+    id: &str,
+    created: u64,
+    model: &str,
+    text: &str,
+    finish: &str,
+    prompt_tokens: usize,
+    completion_tokens: usize,
+) -> Value {
     json!({
         "id": id,
         "object": "chat.completion",
@@ -237,7 +249,9 @@ mod tests {
     fn data_urls() {
         let png = {
             let mut bytes = Vec::new();
-            image::RgbImage::new(2, 3).write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png).unwrap();
+            image::RgbImage::new(2, 3)
+                .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+                .unwrap();
             base64::engine::general_purpose::STANDARD.encode(bytes)
         };
         let image = decode_data_url(&format!("data:image/png;base64,{png}"), "image").unwrap();

@@ -1,9 +1,9 @@
 //! Errors: why the server could not start ([`ServeError`]) and what a request gets back when it
 //! fails ([`ApiError`], OpenAI's error shape `{"error": {"message", "type", "param", "code"}}`).
 
+use axum::Json;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
-use axum::Json;
 use serde_json::json;
 
 /// Why the server could not start or stopped.
@@ -36,7 +36,12 @@ pub struct ApiError {
 impl ApiError {
     /// A 400 `invalid_request_error`.
     pub fn bad_request(message: impl Into<String>) -> Self {
-        ApiError { status: StatusCode::BAD_REQUEST, message: message.into(), kind: "invalid_request_error", param: None }
+        ApiError {
+            status: StatusCode::BAD_REQUEST,
+            message: message.into(),
+            kind: "invalid_request_error",
+            param: None,
+        }
     }
 
     /// A 400 naming the field at fault.
@@ -46,7 +51,12 @@ impl ApiError {
 
     /// A 500 `server_error`.
     pub fn internal(message: impl Into<String>) -> Self {
-        ApiError { status: StatusCode::INTERNAL_SERVER_ERROR, message: message.into(), kind: "server_error", param: None }
+        ApiError {
+            status: StatusCode::INTERNAL_SERVER_ERROR,
+            message: message.into(),
+            kind: "server_error",
+            param: None,
+        }
     }
 
     /// A 504: the request's time limit passed.
@@ -80,7 +90,9 @@ impl From<bt_plan::PlanError> for ApiError {
     fn from(e: bt_plan::PlanError) -> Self {
         use bt_plan::PlanError;
         match e {
-            PlanError::BadRequest(_) | PlanError::Scene(_) | PlanError::Constraint(_) => ApiError::bad_request(e.to_string()),
+            PlanError::BadRequest(_) | PlanError::Scene(_) | PlanError::Constraint(_) => {
+                ApiError::bad_request(e.to_string())
+            }
             PlanError::Model(v) => v.into(),
             PlanError::Cancelled => ApiError::internal("generation cancelled"),
         }

@@ -23,8 +23,8 @@ pub mod worker;
 
 use std::convert::Infallible;
 use std::net::SocketAddr;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use axum::body::Bytes;
@@ -36,7 +36,7 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
 use bddl_sim::benchmark::Suite;
-use bt_plan::{find_task, BenchmarkPrompt, PlanRequest, PromptSpec, Scene, Settings, Verifier};
+use bt_plan::{BenchmarkPrompt, PlanRequest, PromptSpec, Scene, Settings, Verifier, find_task};
 use serde_json::json;
 use tokio::sync::{mpsc, oneshot};
 use vlm_burn::checkpoint::ChatRequest;
@@ -111,7 +111,10 @@ pub async fn serve(
 }
 
 async fn not_found() -> ApiError {
-    ApiError { status: StatusCode::NOT_FOUND, ..ApiError::bad_request("no such route (POST /v1/chat/completions, POST /v1/bt, GET /v1/models)") }
+    ApiError {
+        status: StatusCode::NOT_FOUND,
+        ..ApiError::bad_request("no such route (POST /v1/chat/completions, POST /v1/bt, GET /v1/models)")
+    }
 }
 
 async fn method_not_allowed() -> ApiError {
@@ -169,7 +172,15 @@ async fn chat_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -
                 ChatEvent::Delta(_) => {}
                 ChatEvent::Done(done) => {
                     let done = done?;
-                    let value = api::completion(&id, created, &model, &done.text, done.finish_reason, done.prompt_tokens, done.completion_tokens);
+                    let value = api::completion(
+                        &id,
+                        created,
+                        &model,
+                        &done.text,
+                        done.finish_reason,
+                        done.prompt_tokens,
+                        done.completion_tokens,
+                    );
                     drop(guard);
                     return Ok(Json(value).into_response());
                 }
@@ -206,13 +217,21 @@ async fn chat_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -
             None => s.rx.recv().await,
         };
         let sse = match event {
-            Some(ChatEvent::Delta(text)) => api::chunk(&s.id, s.created, &s.model, json!({ "content": text }), None).to_string(),
+            Some(ChatEvent::Delta(text)) => {
+                api::chunk(&s.id, s.created, &s.model, json!({ "content": text }), None).to_string()
+            }
             Some(ChatEvent::Done(Ok(done))) => {
                 let last = api::chunk(&s.id, s.created, &s.model, json!({}), Some(done.finish_reason)).to_string();
                 s.pending = None;
                 s.finished = true;
                 // The final chunk, then [DONE].
-                return Some((futures_util::stream::iter(vec![Ok(SseEvent::default().data(last)), Ok(SseEvent::default().data("[DONE]"))]), s));
+                return Some((
+                    futures_util::stream::iter(vec![
+                        Ok(SseEvent::default().data(last)),
+                        Ok(SseEvent::default().data("[DONE]")),
+                    ]),
+                    s,
+                ));
             }
             Some(ChatEvent::Done(Err(e))) => {
                 s.finished = true;
@@ -240,28 +259,52 @@ async fn bt(State(state): State<Arc<AppState>>, body: Result<Bytes, BytesRejecti
 pub fn plan_request(body: BtBody, suite: &Suite, takes_images: bool) -> Result<(PlanRequest, Verifier), ApiError> {
     let (prompt, scene) = match &body.task {
         Some(name) => {
-            if body.instruction.is_some() || body.actions.is_some() || body.objects.is_some() || body.conditions.is_some() {
-                return Err(ApiError::bad_param("task", "give either `task` or `instruction`/`actions`/`objects`/`conditions`, not both"));
+            if body.instruction.is_some()
+                || body.actions.is_some()
+                || body.objects.is_some()
+                || body.conditions.is_some()
+            {
+                return Err(ApiError::bad_param(
+                    "task",
+                    "give either `task` or `instruction`/`actions`/`objects`/`conditions`, not both",
+                ));
             }
             let task = find_task(suite, name).map_err(|e| ApiError::bad_param("task", e.to_string()))?;
             let kind = match body.prompt.as_deref() {
                 None => BenchmarkPrompt::Cot,
-                Some(p) => BenchmarkPrompt::parse(p).ok_or_else(|| ApiError::bad_param("prompt", "prompt must be `cot` or `zs`"))?,
+                Some(p) => BenchmarkPrompt::parse(p)
+                    .ok_or_else(|| ApiError::bad_param("prompt", "prompt must be `cot` or `zs`"))?,
             };
             (PromptSpec::benchmark(task, kind)?, Some(Scene::from_task(task)))
         }
         None => {
             if body.prompt.is_some() {
-                return Err(ApiError::bad_param("prompt", "`prompt` selects a benchmark task's prompt: give `task` too"));
+                return Err(ApiError::bad_param(
+                    "prompt",
+                    "`prompt` selects a benchmark task's prompt: give `task` too",
+                ));
             }
-            let instruction = body.instruction.as_deref().ok_or_else(|| ApiError::bad_param("instruction", "instruction is required (or give `task`)"))?;
-            let actions = body.actions.as_deref().ok_or_else(|| ApiError::bad_param("actions", "actions is required (or give `task`)"))?;
-            let prompt = PromptSpec::student(instruction, actions, body.conditions.as_deref().unwrap_or_default(), body.objects.as_deref().unwrap_or_default())?;
+            let instruction = body
+                .instruction
+                .as_deref()
+                .ok_or_else(|| ApiError::bad_param("instruction", "instruction is required (or give `task`)"))?;
+            let actions = body
+                .actions
+                .as_deref()
+                .ok_or_else(|| ApiError::bad_param("actions", "actions is required (or give `task`)"))?;
+            let prompt = PromptSpec::student(
+                instruction,
+                actions,
+                body.conditions.as_deref().unwrap_or_default(),
+                body.objects.as_deref().unwrap_or_default(),
+            )?;
             (prompt, None)
         }
     };
     let image = match &body.image {
-        Some(_) if !takes_images => return Err(ApiError::bad_param("image", "this model is text-only: it takes no image")),
+        Some(_) if !takes_images => {
+            return Err(ApiError::bad_param("image", "this model is text-only: it takes no image"));
+        }
         Some(url) => Some(api::decode_data_url(url, "image")?),
         None => None,
     };
@@ -288,7 +331,14 @@ async fn bt_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -> 
     let _guard = CancelOnDrop(cancel.clone());
     let limit = state.limits.request_timeout;
     let deadline = Instant::now() + limit;
-    state.worker.submit(Job::Plan { request: Box::new(request), verifier: Box::new(verifier), reply, cancel, deadline, limit })?;
+    state.worker.submit(Job::Plan {
+        request: Box::new(request),
+        verifier: Box::new(verifier),
+        reply,
+        cancel,
+        deadline,
+        limit,
+    })?;
     // The worker stops at the deadline itself; the grace covers its last step.
     let outcome = tokio::time::timeout(limit + Duration::from_secs(5), rx)
         .await

@@ -5,9 +5,9 @@
 //! inside one job fails that request only.
 
 use std::ops::ControlFlow;
-use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use bt_plan::{Event, PlanError, PlanOutcome, PlanRequest, Planner, Verifier};
@@ -119,29 +119,31 @@ pub struct Worker {
 impl Worker {
     /// Starts the model thread: `open` runs on it (the model never leaves it); returns once
     /// the model is loaded, or with `open`'s error. `queue` jobs may wait.
-    pub fn start(name: String, queue: usize, open: impl FnOnce() -> Result<Planner, String> + Send + 'static) -> Result<Worker, ServeError> {
+    pub fn start(
+        name: String,
+        queue: usize,
+        open: impl FnOnce() -> Result<Planner, String> + Send + 'static,
+    ) -> Result<Worker, ServeError> {
         let (jobs, mut receiver) = mpsc::channel::<Job>(queue.max(1));
         let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<bool, String>>();
-        std::thread::Builder::new()
-            .name("bt-serve-model".into())
-            .spawn(move || {
-                let planner = match catch_unwind(AssertUnwindSafe(open)) {
-                    Ok(Ok(planner)) => planner,
-                    Ok(Err(e)) => {
-                        let _ = ready_tx.send(Err(e));
-                        return;
-                    }
-                    Err(_) => {
-                        let _ = ready_tx.send(Err("the model loader panicked".into()));
-                        return;
-                    }
-                };
-                let _ = ready_tx.send(Ok(planner.model().takes_images()));
-                while let Some(job) = receiver.blocking_recv() {
-                    // A panic fails this job (its reply channel is dropped) but not the thread.
-                    let _ = catch_unwind(AssertUnwindSafe(|| run(&planner, job)));
+        std::thread::Builder::new().name("bt-serve-model".into()).spawn(move || {
+            let planner = match catch_unwind(AssertUnwindSafe(open)) {
+                Ok(Ok(planner)) => planner,
+                Ok(Err(e)) => {
+                    let _ = ready_tx.send(Err(e));
+                    return;
                 }
-            })?;
+                Err(_) => {
+                    let _ = ready_tx.send(Err("the model loader panicked".into()));
+                    return;
+                }
+            };
+            let _ = ready_tx.send(Ok(planner.model().takes_images()));
+            while let Some(job) = receiver.blocking_recv() {
+                // A panic fails this job (its reply channel is dropped) but not the thread.
+                let _ = catch_unwind(AssertUnwindSafe(|| run(&planner, job)));
+            }
+        })?;
         match ready_rx.recv() {
             Ok(Ok(takes_images)) => Ok(Worker { jobs, info: ModelInfo { name, takes_images } }),
             Ok(Err(e)) => Err(ServeError::Model(e)),
@@ -152,7 +154,9 @@ impl Worker {
     /// Queues a job; a full queue is a 503.
     pub fn submit(&self, job: Job) -> Result<(), ApiError> {
         self.jobs.try_send(job).map_err(|e| match e {
-            mpsc::error::TrySendError::Full(_) => ApiError::busy("the server is busy: the request queue is full, retry later"),
+            mpsc::error::TrySendError::Full(_) => {
+                ApiError::busy("the server is busy: the request queue is full, retry later")
+            }
             mpsc::error::TrySendError::Closed(_) => ApiError::busy("the model worker has stopped"),
         })
     }
@@ -240,7 +244,8 @@ fn chat(
             return ControlFlow::Break(());
         }
         tokens.push(token);
-        let (Ok(before), Ok(now)) = (model.tokenizer.decode(&tokens[prefix..read], true), model.tokenizer.decode(&tokens[prefix..], true))
+        let (Ok(before), Ok(now)) =
+            (model.tokenizer.decode(&tokens[prefix..read], true), model.tokenizer.decode(&tokens[prefix..], true))
         else {
             return ControlFlow::Continue(());
         };
@@ -264,11 +269,11 @@ fn chat(
         });
     }
     // The whole text is the concatenation of the deltas, so streamed and plain answers agree.
-    if let Some(rest) = output.text.strip_prefix(sent_text.as_str()) {
-        if !rest.is_empty() {
-            sent_text.push_str(rest);
-            let _ = events.send(ChatEvent::Delta(rest.to_owned()));
-        }
+    if let Some(rest) = output.text.strip_prefix(sent_text.as_str())
+        && !rest.is_empty()
+    {
+        sent_text.push_str(rest);
+        let _ = events.send(ChatEvent::Delta(rest.to_owned()));
     }
     Ok(ChatDone {
         text: sent_text,

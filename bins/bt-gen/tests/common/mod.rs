@@ -141,7 +141,10 @@ fn dechunk(mut body: &str) -> String {
 
 /// The `data:` payloads of a server-sent event stream.
 pub fn sse_data(body: &str) -> Vec<String> {
-    body.lines().filter_map(|l| l.strip_prefix("data: ").or_else(|| l.strip_prefix("data:"))).map(str::to_owned).collect()
+    body.lines()
+        .filter_map(|l| l.strip_prefix("data: ").or_else(|| l.strip_prefix("data:")))
+        .map(str::to_owned)
+        .collect()
 }
 
 /// A `data:` URL of a small PNG.
