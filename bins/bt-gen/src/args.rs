@@ -44,6 +44,9 @@ pub struct ServeArgs {
     /// A Hugging Face model directory or a .gguf file.
     #[arg(long, env = "MMBT_MODEL")]
     pub model: PathBuf,
+    /// Adapter and quantisation.
+    #[command(flatten)]
+    pub weights: WeightArgs,
     /// Address to listen on (port 0: any free port; the address is printed).
     #[arg(long, default_value = "127.0.0.1:8080")]
     pub bind: SocketAddr,
@@ -76,6 +79,9 @@ pub struct GenerateArgs {
     /// A Hugging Face model directory (config.json, safetensors, tokenizer.json) or a .gguf file.
     #[arg(long, env = "MMBT_MODEL")]
     pub model: Option<PathBuf>,
+    /// Adapter and quantisation.
+    #[command(flatten)]
+    pub weights: WeightArgs,
     /// The scene image (PNG or JPEG); for VLMs, absent for text-only models.
     #[arg(long)]
     pub image: Option<PathBuf>,
@@ -138,4 +144,32 @@ pub struct GenerateArgs {
     /// Stream the answers to stderr as they are generated.
     #[arg(long, short)]
     pub verbose: bool,
+}
+
+/// How the model's weights are loaded.
+#[derive(Debug, Clone, clap::Args)]
+pub struct WeightArgs {
+    /// A PEFT LoRA adapter directory (adapter_config.json + adapter_model.safetensors), e.g. one
+    /// written by bt-train.
+    #[arg(long, value_name = "DIR")]
+    pub adapter: Option<PathBuf>,
+    /// Fold the adapter into the base weights at load instead of applying it beside them.
+    #[arg(long, requires = "adapter")]
+    pub merge_adapter: bool,
+    /// Quantise the linear layers to 4-bit NF4 at load (bitsandbytes' format; about 7× less
+    /// weight memory and faster decoding on CPU). Checkpoints already in NF4 load as they are.
+    #[arg(long)]
+    pub nf4: bool,
+}
+
+impl WeightArgs {
+    /// The loader's options.
+    pub fn load_options(&self) -> vlm_burn::checkpoint::LoadOptions {
+        vlm_burn::checkpoint::LoadOptions {
+            adapter: self.adapter.clone(),
+            merge_adapter: self.merge_adapter,
+            quantize: self.nf4.then(vlm_burn::quant::Nf4Params::default),
+            ..Default::default()
+        }
+    }
 }

@@ -33,7 +33,7 @@ pub fn run(args: &GenerateArgs) -> Result<ExitCode> {
     let image = args.image.as_deref().map(load_image).transpose()?;
     let spinner = spinner(args, "loading model");
     let load_start = Instant::now();
-    let model = ChatModel::open(model_path, Device::flex())
+    let model = ChatModel::open_with(model_path, Device::flex(), &args.weights.load_options())
         .with_context(|| format!("cannot load the model at {}", model_path.display()))?;
     let load_time = load_start.elapsed();
     if image.is_some() && !model.takes_images() {

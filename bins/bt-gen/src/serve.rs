@@ -16,6 +16,7 @@ pub fn run(args: &ServeArgs) -> Result<()> {
         request_timeout: Duration::from_secs(args.timeout_s.max(1)),
     };
     let path = args.model.clone();
+    let options = args.weights.load_options();
     let name = path.file_stem().map_or_else(|| "model".to_owned(), |s| s.to_string_lossy().into_owned());
     eprintln!("bt-gen: loading {}", path.display());
     bt_serve::run(
@@ -25,7 +26,9 @@ pub fn run(args: &ServeArgs) -> Result<()> {
         args.queue,
         name,
         move || {
-            ChatModel::open(&path, Device::flex()).map(Planner::new).map_err(|e| format!("{}: {e}", path.display()))
+            ChatModel::open_with(&path, Device::flex(), &options)
+                .map(Planner::new)
+                .map_err(|e| format!("{}: {e}", path.display()))
         },
         |addr| eprintln!("bt-gen: listening on http://{addr}"),
     )?;

@@ -48,6 +48,10 @@ pub struct Args {
     /// Clip the global gradient norm to this value; 0 disables clipping.
     #[arg(long, default_value_t = 1.0)]
     pub max_grad_norm: f64,
+    /// The frozen base: `nf4` is QLoRA (4-bit NF4 as bitsandbytes stores it, block 64,
+    /// double-quantised absmax), `f32` trains LoRA on the float weights.
+    #[arg(long, value_enum, default_value_t = Base::Nf4)]
+    pub base: Base,
     /// Seed of the data order and of the new adapters' initialisation.
     #[arg(long, default_value_t = 42)]
     pub seed: u64,
@@ -131,4 +135,13 @@ impl Args {
         };
         LoraConfig::new(self.rank, self.alpha, targets)
     }
+}
+
+/// The precision of the frozen base weights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Base {
+    /// 4-bit NF4 (QLoRA).
+    Nf4,
+    /// The checkpoint's float weights, computed in f32.
+    F32,
 }

@@ -10,10 +10,11 @@ use burn::tensor::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 use vlm_burn::checkpoint::{ChatModel, LoadOptions};
+use vlm_burn::quant::Nf4Params;
 use vlm_burn::lora::LoraConfig;
 use vlm_burn::train::{StepReport, TrainConfig, TrainError, TrainExample, TrainRecord, Trainer, latest_checkpoint};
 
-use crate::args::Args;
+use crate::args::{Args, Base};
 use crate::output::{self, History};
 
 /// Runs the command; the exit status says whether training finished.
@@ -26,7 +27,8 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     let eval_records = args.eval.as_deref().map(read_records).transpose()?;
 
     let bar = if args.json { ProgressBar::hidden() } else { spinner("loading the model") };
-    let options = LoadOptions { new_adapter: Some((lora.clone(), args.seed)), ..Default::default() };
+    let quantize = (args.base == Base::Nf4).then(Nf4Params::default);
+    let options = LoadOptions { new_adapter: Some((lora.clone(), args.seed)), quantize, ..Default::default() };
     let mut replicas = Vec::with_capacity(args.devices.into());
     for _ in 0..args.devices {
         let model = ChatModel::open_with(&args.model, Device::flex(), &options)

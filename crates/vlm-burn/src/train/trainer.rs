@@ -133,6 +133,12 @@ impl Trainer {
         if replicas.is_empty() || train.is_empty() || config.batch_size == 0 || config.epochs == 0 {
             return Err(VlmError::Unsupported("training needs a model, examples, a batch size and epochs".into()));
         }
+        let dropout = lora(&replicas[0])?.config().lora_dropout;
+        if dropout != 0.0 {
+            return Err(VlmError::Unsupported(format!(
+                "lora_dropout {dropout}: training with adapter dropout is not implemented (the paper uses none)"
+            )));
+        }
         let params = flatten(lora(&replicas[0])?.params());
         for r in &replicas[1..] {
             if lora(r)?.modules() != lora(&replicas[0])?.modules() {
