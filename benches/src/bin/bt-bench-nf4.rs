@@ -10,6 +10,7 @@ use anyhow::{Result, ensure};
 use burn::tensor::{Device, Tensor, TensorData};
 use clap::Parser;
 use vlm_burn::quant::{Nf4Matrix, Nf4Params, Nf4View, kernel_name, nf4_matmul};
+use mmbt_benches::values;
 
 /// Compare the NF4 GEMV with the f32 GEMV and the memory bandwidth.
 #[derive(Debug, Parser)]
@@ -35,18 +36,6 @@ struct Args {
     json: bool,
 }
 
-/// Deterministic weights in roughly N(0, 0.02²)-like shape.
-fn values(n: usize, seed: u64, scale: f32) -> Vec<f32> {
-    let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-    (0..n)
-        .map(|_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            let a = (s >> 40) as f32 / (1u64 << 24) as f32;
-            let b = ((s >> 16) & 0xFF_FFFF) as f32 / (1u64 << 24) as f32;
-            (a + b - 1.0) * scale
-        })
-        .collect()
-}
 
 fn median(mut samples: Vec<Duration>) -> Duration {
     samples.sort();
