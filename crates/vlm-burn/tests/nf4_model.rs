@@ -4,7 +4,7 @@
 
 mod common;
 
-use burn::tensor::{DType, Device, Distribution, Int, Tensor, TensorData};
+use burn::tensor::{Device, Distribution, Tensor, TensorData};
 use common::{goldens, max_abs_diff, tiny_dir};
 use vlm_burn::checkpoint::{ChatModel, LoadOptions};
 use vlm_burn::config::JsonFile;
@@ -15,8 +15,7 @@ use vlm_burn::lora::{LoraConfig, TargetModules};
 use vlm_burn::models::VlmInput;
 use vlm_burn::models::smolvlm::{SmolVlm, SmolVlmConfig};
 use vlm_burn::processing::{ChatMessage, ContentPart};
-use vlm_burn::quant::op::{Nf4Shape, nf4_linear};
-use vlm_burn::quant::{Nf4Matrix, Nf4Params};
+use vlm_burn::quant::{Nf4Matrix, Nf4Params, Nf4Tensor};
 use vlm_burn::train::{TrainConfig, TrainExample, Trainer};
 
 fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
@@ -34,20 +33,18 @@ fn op_matches_dense(rows: usize, cols: usize, m: usize) {
     let device = Device::flex();
     let w = host(Tensor::<2>::random([rows, cols], Distribution::Normal(0.0, 0.05), &device));
     let q = Nf4Matrix::quantize(&w, rows, cols, Nf4Params::default()).unwrap();
-    let packed = Tensor::<1, Int>::from_data(TensorData::new(q.packed.clone(), [q.packed.len()]), (&device, DType::U8));
-    let absmax = Tensor::<1>::from_data(TensorData::new(q.absmax_f32(), [q.n_blocks()]), &device);
+    let nf4 = Nf4Tensor::new(&q, &device);
     let dense = Tensor::<2>::from_data(TensorData::new(q.dequantize(), [rows, cols]), &device);
-    let shape = Nf4Shape { rows, cols, blocksize: 64 };
 
     let x = Tensor::<2>::random([m, cols], Distribution::Normal(0.0, 1.0), &device);
-    let y = host(nf4_linear(x.clone(), &packed, &absmax, shape));
+    let y = host(nf4.matmul_t(x.clone()));
     let want = host(x.clone().matmul(dense.clone().transpose()));
     let err = max_abs_diff("forward", &y, &want);
     assert!(err < 1e-5, "{rows}×{cols}, m = {m}: forward max |Δ| {err}");
 
     let c = Tensor::<2>::random([m, rows], Distribution::Normal(0.0, 1.0), &device);
     let xt = x.clone().autodiff().require_grad();
-    let loss = (nf4_linear(xt.clone(), &packed, &absmax, shape) * c.clone().autodiff()).sum();
+    let loss = (nf4.matmul_t(xt.clone()) * c.clone().autodiff()).sum();
     let grads = loss.backward();
     let gx = host(xt.grad(&grads).expect("x gets a gradient"));
     let err = max_abs_diff("grad_x", &gx, &host(c.matmul(dense)));

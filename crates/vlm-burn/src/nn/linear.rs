@@ -1,13 +1,12 @@
 //! `y = x Wᵀ + b (+ scaling · (x Aᵀ) Bᵀ)` with `W` dense (kept in PyTorch's `[out, in]`
 //! layout) or packed NF4, and LoRA adapters applied beside it.
 
-use burn::tensor::{DType, Device, Int, Tensor, TensorData};
+use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::error::Result;
 use crate::loading::Weights;
 use crate::lora::{LayerLora, LoraSlot};
-use crate::quant::op::{Nf4Shape, nf4_linear};
-use crate::quant::{Absmax, Nf4Matrix};
+use crate::quant::{Nf4Matrix, Nf4Tensor};
 
 /// A layer's frozen weight.
 #[derive(Debug, Clone)]
@@ -15,8 +14,8 @@ enum Weight {
     /// `Wᵀ`, shape `[in, out]` (a transposed view of the stored `[out, in]` matrix, which flex
     /// multiplies without a copy).
     Dense(Tensor<2>),
-    /// Packed NF4 codes (u8, bitsandbytes order) and the f32 absmax of every block.
-    Nf4 { packed: Tensor<1, Int>, absmax: Tensor<1>, shape: Nf4Shape },
+    /// Packed NF4 codes (bitsandbytes order) and the f32 absmax of every block.
+    Nf4(Nf4Tensor),
 }
 
 /// A linear layer, with its adapters when a LoRA plan gave it some.
@@ -43,7 +42,7 @@ impl Linear {
         // As bitsandbytes does, the output head stays float (a tied head follows its embedding).
         let quantize = w.quantization().filter(|_| prefix != "lm_head");
         let weight = match (stored, merge, quantize) {
-            (Some(nf4), None, _) => Weight::nf4(&nf4, w.device()),
+            (Some(nf4), None, _) => Weight::Nf4(Nf4Tensor::new(&nf4, w.device())),
             (stored, merge, quantize) => {
                 let mut values = match stored {
                     Some(nf4) => nf4.dequantize(),
@@ -55,7 +54,7 @@ impl Linear {
                 match quantize {
                     Some(params) => {
                         w.note_quantized(prefix);
-                        Weight::nf4(&Nf4Matrix::quantize(&values, d_out, d_in, params)?, w.device())
+                        Weight::Nf4(Nf4Tensor::new(&Nf4Matrix::quantize(&values, d_out, d_in, params)?, w.device()))
                     }
                     None => Weight::dense(values, d_out, d_in, w.device()),
                 }
@@ -76,7 +75,7 @@ impl Linear {
 
     /// Builds a layer from an NF4 matrix.
     pub fn from_nf4(weight: &Nf4Matrix, bias: Option<Tensor<1>>, device: &Device) -> Self {
-        Linear { weight: Weight::nf4(weight, device), bias, lora: Vec::new() }
+        Linear { weight: Weight::Nf4(Nf4Tensor::new(weight, device)), bias, lora: Vec::new() }
     }
 
     /// One layer computing several layers' outputs side by side (`[a | b | …]` along the last
@@ -106,13 +105,13 @@ impl Linear {
     pub fn d_out(&self) -> usize {
         match &self.weight {
             Weight::Dense(w_t) => w_t.dims()[1],
-            Weight::Nf4 { shape, .. } => shape.rows,
+            Weight::Nf4(w) => w.shape().rows,
         }
     }
 
     /// Whether the weight is packed NF4.
     pub fn is_nf4(&self) -> bool {
-        matches!(self.weight, Weight::Nf4 { .. })
+        matches!(self.weight, Weight::Nf4(_))
     }
 
     /// Applies the layer over the last dimension of `[batch, len, in]`.
@@ -127,7 +126,7 @@ impl Linear {
     pub fn forward_2d(&self, x: Tensor<2>) -> Tensor<2> {
         let mut y = match &self.weight {
             Weight::Dense(w_t) => x.clone().matmul(w_t.clone()),
-            Weight::Nf4 { packed, absmax, shape } => nf4_linear(x.clone(), packed, absmax, *shape),
+            Weight::Nf4(w) => w.matmul_t(x.clone()),
         };
         if let Some(b) = &self.bias {
             y = y + b.clone().unsqueeze();
@@ -146,51 +145,17 @@ impl Weight {
         Weight::Dense(Tensor::<2>::from_data(TensorData::new(values, [d_out, d_in]), device).transpose())
     }
 
-    fn nf4(m: &Nf4Matrix, device: &Device) -> Self {
-        let packed =
-            Tensor::<1, Int>::from_data(TensorData::new(m.packed.clone(), [m.packed.len()]), (device, DType::U8));
-        let absmax = m.absmax_f32();
-        let n = absmax.len();
-        let absmax = Tensor::<1>::from_data(TensorData::new(absmax, [n]), device);
-        Weight::Nf4 { packed, absmax, shape: Nf4Shape { rows: m.rows, cols: m.cols, blocksize: m.blocksize } }
-    }
-
     /// Stacks weights along the output dimension.
     fn concat(parts: Vec<Weight>) -> Weight {
-        let all_nf4_aligned = parts.iter().all(|p| match p {
-            Weight::Nf4 { shape, .. } => {
-                let n = shape.rows * shape.cols;
-                n % shape.blocksize == 0 && n % 2 == 0
-            }
-            Weight::Dense(_) => false,
-        });
-        let same_layout = parts.windows(2).all(|w| match (&w[0], &w[1]) {
-            (Weight::Nf4 { shape: a, .. }, Weight::Nf4 { shape: b, .. }) => {
-                a.cols == b.cols && a.blocksize == b.blocksize
-            }
-            _ => false,
-        });
-        if all_nf4_aligned && same_layout {
-            let mut packed = Vec::new();
-            let mut absmax = Vec::new();
-            let mut shape = None::<Nf4Shape>;
-            for p in parts {
-                if let Weight::Nf4 { packed: q, absmax: a, shape: s } = p {
-                    packed.push(q);
-                    absmax.push(a);
-                    shape = Some(match shape {
-                        None => s,
-                        Some(acc) => Nf4Shape { rows: acc.rows + s.rows, ..acc },
-                    });
-                }
-            }
-            let shape = shape.expect("at least one part");
-            // Joined on the host: `Tensor::cat` of u8 tensors would not keep them u8.
-            let device = absmax[0].device();
-            let bytes: Vec<u8> = packed.into_iter().flat_map(|p| u8_values(p)).collect();
-            let n = bytes.len();
-            let packed = Tensor::<1, Int>::from_data(TensorData::new(bytes, [n]), (&device, DType::U8));
-            return Weight::Nf4 { packed, absmax: Tensor::cat(absmax, 0), shape };
+        let nf4: Option<Vec<Nf4Tensor>> = parts
+            .iter()
+            .map(|p| match p {
+                Weight::Nf4(w) => Some(w.clone()),
+                Weight::Dense(_) => None,
+            })
+            .collect();
+        if let Some(stacked) = nf4.as_deref().and_then(Nf4Tensor::stack_rows) {
+            return Weight::Nf4(stacked);
         }
         // Stack the `[out, in]` matrices and view the result transposed, so the product keeps
         // the `x·Wᵀ` layout that flex multiplies fastest.
@@ -202,27 +167,13 @@ impl Weight {
     fn dense_t(self) -> Tensor<2> {
         match self {
             Weight::Dense(w_t) => w_t,
-            Weight::Nf4 { packed, absmax, shape } => {
-                let device = absmax.device();
-                let bytes = u8_values(packed);
-                let scales: Vec<f32> = absmax.into_data().convert::<f32>().try_into_vec().expect("f32 scales");
-                let m = Nf4Matrix {
-                    rows: shape.rows,
-                    cols: shape.cols,
-                    blocksize: shape.blocksize,
-                    packed: bytes,
-                    absmax: Absmax::Plain(scales),
-                    source_dtype: "float32".into(),
-                };
-                Tensor::<2>::from_data(TensorData::new(m.dequantize(), [shape.rows, shape.cols]), &device).transpose()
+            Weight::Nf4(w) => {
+                let m = w.to_matrix();
+                let device = w.device();
+                Tensor::<2>::from_data(TensorData::new(m.dequantize(), [m.rows, m.cols]), &device).transpose()
             }
         }
     }
-}
-
-/// The bytes of a u8 tensor.
-fn u8_values(t: Tensor<1, Int>) -> Vec<u8> {
-    t.into_data().convert::<u8>().try_into_vec().expect("a u8 tensor converts to u8")
 }
 
 /// `[rows, n]` placed at columns `offset..offset + n` of a zero `[rows, width]` matrix.

@@ -1,8 +1,9 @@
 //! NF4 matmul as a burn backend extension: `y = x · dequant(W)ᵀ` without ever materialising
 //! the float weight. The flex implementation runs the CPU kernels of [`super::kernel`]
-//! directly on flex's storage (no copies of the packed weight); the autodiff implementation
-//! gives the input gradient `g · dequant(W)` (the base stays frozen, so the weight has none).
-//! Calling the op on a backend without an implementation panics in burn's dispatch.
+//! directly on flex's storage (no copies of the packed weight); with the `wgpu` feature the
+//! CubeCL kernels of `super::cube` serve every cubecl runtime, fused or not; the autodiff
+//! implementation gives the input gradient `g · dequant(W)` (the base stays frozen, so the
+//! weight has none). The packed codes travel as little-endian u32 words (see [`super::tensor`]).
 
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
@@ -11,7 +12,7 @@ use burn::backend::autodiff::ops::{Backward, Ops, OpsKind, unary};
 use burn::backend::flex::{FlexTensor, Layout};
 use burn::backend::tensor::{FloatTensor, IntTensor};
 use burn::backend::{Autodiff, Backend, Flex, backend_extension};
-use burn::tensor::{Bytes, DType, Int, Shape, Tensor};
+use burn::tensor::{Bytes, DType, Shape};
 
 use super::kernel::{Nf4View, nf4_matmul, nf4_matmul_grad_input};
 
@@ -26,11 +27,15 @@ pub struct Nf4Shape {
     pub blocksize: usize,
 }
 
+// The flex kernels read the u32 words as the bnb byte stream.
+const _: () = assert!(cfg!(target_endian = "little"), "NF4 words are read as little-endian bytes");
+
 /// Backends that multiply by packed NF4 weights.
-#[backend_extension(Flex, Autodiff)]
+#[backend_extension(Flex, Autodiff, Cube: cfg(feature = "wgpu"), Fusion: cfg(feature = "wgpu"))]
 pub trait Nf4Ops: Backend {
-    /// `x [m, cols] · dequant(W)ᵀ → [m, rows]`; `packed` holds the bnb-order codes as u8,
-    /// `absmax` the decoded f32 scale of every block.
+    /// `x [m, cols] · dequant(W)ᵀ → [m, rows]`; `packed` holds the bnb-order codes as
+    /// little-endian u32 words, `absmax` the decoded f32 scale of every block.
+    #[fusion(dtype = x, shape = output_shape(x, rows))]
     fn nf4_matmul(
         x: FloatTensor<Self>,
         packed: IntTensor<Self>,
@@ -41,6 +46,7 @@ pub trait Nf4Ops: Backend {
     ) -> FloatTensor<Self>;
 
     /// `g [m, rows] · dequant(W) → [m, cols]`, the input gradient.
+    #[fusion(dtype = g, shape = output_shape(g, cols))]
     fn nf4_matmul_grad(
         g: FloatTensor<Self>,
         packed: IntTensor<Self>,
@@ -51,6 +57,12 @@ pub trait Nf4Ops: Backend {
     ) -> FloatTensor<Self>;
 }
 
+/// `[m, _]` becomes `[m, n]`.
+#[cfg_attr(not(feature = "wgpu"), allow(dead_code))]
+fn output_shape(input: &Shape, n: &usize) -> Shape {
+    Shape::new([input.dims::<2>()[0], *n])
+}
+
 /// Runs a kernel over flex tensors: `a` is `[m, a_cols]`, the result `[m, out_cols]`.
 fn run_flex(a: FlexTensor, packed: &FlexTensor, absmax: &FlexTensor, shape: Nf4Shape, transpose: bool) -> FlexTensor {
     let (a_cols, out_cols) = if transpose { (shape.rows, shape.cols) } else { (shape.cols, shape.rows) };
@@ -58,7 +70,7 @@ fn run_flex(a: FlexTensor, packed: &FlexTensor, absmax: &FlexTensor, shape: Nf4S
     let values: &[f32] = a.storage::<f32>();
     let m = values.len() / a_cols;
     let view = Nf4View {
-        packed: packed.storage::<u8>(),
+        packed: bytemuck::cast_slice(packed.storage::<u32>()),
         absmax: absmax.storage::<f32>(),
         rows: shape.rows,
         cols: shape.cols,
@@ -145,17 +157,4 @@ impl<B: Nf4Ops, C: CheckpointStrategy> Nf4Ops for Autodiff<B, C> {
         let out = B::nf4_matmul_grad(g.into_primitive(), packed, absmax, rows, cols, blocksize);
         <Self as burn::backend::AutodiffBackend>::from_inner(out)
     }
-}
-
-/// `x [m, cols] · dequant(W)ᵀ` on tensors, on whatever backend `x` lives (flex, or autodiff
-/// over flex).
-pub fn nf4_linear(x: Tensor<2>, packed: &Tensor<1, Int>, absmax: &Tensor<1>, shape: Nf4Shape) -> Tensor<2> {
-    Tensor::from_dispatch(<burn::backend::Dispatch as Nf4Ops>::nf4_matmul(
-        x.into_dispatch(),
-        packed.clone().into_dispatch(),
-        absmax.clone().into_dispatch(),
-        shape.rows,
-        shape.cols,
-        shape.blocksize,
-    ))
 }
