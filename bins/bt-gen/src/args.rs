@@ -160,9 +160,36 @@ pub struct WeightArgs {
     /// weight memory and faster decoding on CPU). Checkpoints already in NF4 load as they are.
     #[arg(long)]
     pub nf4: bool,
+    /// Where the model runs: `cpu` (burn's flex backend) or `wgpu` (the GPU wgpu picks, or
+    /// Mesa's llvmpipe; `CUBECL_WGPU_DEFAULT_DEVICE` chooses another). `wgpu` needs a build
+    /// with `--features wgpu`.
+    #[arg(long, value_enum, default_value_t = DeviceArg::Cpu)]
+    pub device: DeviceArg,
+}
+
+/// A `--device` value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DeviceArg {
+    /// The CPU (flex).
+    Cpu,
+    /// burn's wgpu backend.
+    Wgpu,
 }
 
 impl WeightArgs {
+    /// The burn device for `--device`.
+    pub fn device(&self) -> anyhow::Result<burn::tensor::Device> {
+        match self.device {
+            DeviceArg::Cpu => Ok(burn::tensor::Device::flex()),
+            #[cfg(feature = "wgpu")]
+            DeviceArg::Wgpu => Ok(burn::tensor::Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
+            #[cfg(not(feature = "wgpu"))]
+            DeviceArg::Wgpu => {
+                anyhow::bail!("--device wgpu: this bt-gen was built without wgpu; rebuild with `--features wgpu`")
+            }
+        }
+    }
+
     /// The loader's options.
     pub fn load_options(&self) -> vlm_burn::checkpoint::LoadOptions {
         vlm_burn::checkpoint::LoadOptions {

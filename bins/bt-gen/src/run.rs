@@ -9,7 +9,6 @@ use bddl_sim::benchmark::Suite;
 use bt_plan::{
     BenchmarkPrompt, Event, PlanOutcome, PlanRequest, Planner, PromptSpec, Scene, Settings, Verifier, find_task,
 };
-use burn::tensor::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 use vlm_burn::checkpoint::ChatModel;
@@ -33,7 +32,7 @@ pub fn run(args: &GenerateArgs) -> Result<ExitCode> {
     let image = args.image.as_deref().map(load_image).transpose()?;
     let spinner = spinner(args, "loading model");
     let load_start = Instant::now();
-    let model = ChatModel::open_with(model_path, Device::flex(), &args.weights.load_options())
+    let model = ChatModel::open_with(model_path, args.weights.device()?, &args.weights.load_options())
         .with_context(|| format!("cannot load the model at {}", model_path.display()))?;
     let load_time = load_start.elapsed();
     if image.is_some() && !model.takes_images() {
@@ -112,27 +111,7 @@ fn print(
 ) -> Result<()> {
     let chosen = outcome.chosen();
     if args.json {
-        let candidates: Vec<_> = outcome
-            .candidates
-            .iter()
-            .map(|c| {
-                json!({
-                    "index": c.index,
-                    "repair_of": c.repair_of,
-                    "seed": c.seed,
-                    "temperature": c.temperature,
-                    "passes": c.passes,
-                    "summary": c.verdict.summary(),
-                    "score": c.score,
-                    "verdict": c.verdict,
-                    "xml": c.xml,
-                    "tokens": c.token_ids.len(),
-                    "stop_reason": c.stop_reason,
-                    "prefill_s": c.prefill_s,
-                    "decode_s": c.decode_s,
-                })
-            })
-            .collect();
+        let candidates: Vec<_> = outcome.candidates.iter().map(|c| c.report()).collect();
         let mut validation = chosen.verdict.validation.clone();
         if let Some(id) = validation.get_mut("id") {
             *id = json!(model.display().to_string());

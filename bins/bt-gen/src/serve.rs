@@ -4,7 +4,6 @@ use std::time::Duration;
 
 use anyhow::Result;
 use bt_plan::Planner;
-use burn::tensor::Device;
 use vlm_burn::checkpoint::ChatModel;
 
 use crate::args::ServeArgs;
@@ -17,6 +16,7 @@ pub fn run(args: &ServeArgs) -> Result<()> {
     };
     let path = args.model.clone();
     let options = args.weights.load_options();
+    let device = args.weights.device()?;
     let name = path.file_stem().map_or_else(|| "model".to_owned(), |s| s.to_string_lossy().into_owned());
     eprintln!("bt-gen: loading {}", path.display());
     bt_serve::run(
@@ -26,7 +26,7 @@ pub fn run(args: &ServeArgs) -> Result<()> {
         args.queue,
         name,
         move || {
-            ChatModel::open_with(&path, Device::flex(), &options)
+            ChatModel::open_with(&path, device, &options)
                 .map(Planner::new)
                 .map_err(|e| format!("{}: {e}", path.display()))
         },

@@ -147,4 +147,7 @@ fn bad_input_is_a_clear_error() {
     let scene = dir.path().join("scene.json");
     std::fs::write(&scene, r#"{"problem": "(define"}"#).unwrap();
     fails_with(&["--instruction", "x", "--actions", "GRASP", "--scene", scene.to_str().unwrap()], "scene description");
+    if !cfg!(feature = "wgpu") {
+        fails_with(&["--instruction", "x", "--actions", "GRASP", "--device", "wgpu"], "rebuild with `--features wgpu`");
+    }
 }
