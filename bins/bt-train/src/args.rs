@@ -77,6 +77,9 @@ pub struct Args {
     /// LoRA scale numerator (the update is alpha / rank · B·A).
     #[arg(long, default_value_t = 16.0)]
     pub alpha: f64,
+    /// Dropout on the adapters' inputs while training (PEFT's lora_dropout; the paper uses 0).
+    #[arg(long, default_value_t = 0.0)]
+    pub lora_dropout: f64,
     /// Adapted layers: `all-linear` (every linear layer but the output head) or module-name
     /// suffixes, comma-separated (q_proj,v_proj,...).
     #[arg(long, default_value = "all-linear")]
@@ -133,7 +136,7 @@ impl Args {
                 self.targets.split(',').map(str::trim).filter(|t| !t.is_empty()).map(String::from).collect(),
             )
         };
-        LoraConfig::new(self.rank, self.alpha, targets)
+        LoraConfig { lora_dropout: self.lora_dropout, ..LoraConfig::new(self.rank, self.alpha, targets) }
     }
 }
 

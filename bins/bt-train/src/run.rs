@@ -10,8 +10,8 @@ use burn::tensor::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 use vlm_burn::checkpoint::{ChatModel, LoadOptions};
-use vlm_burn::quant::Nf4Params;
 use vlm_burn::lora::LoraConfig;
+use vlm_burn::quant::Nf4Params;
 use vlm_burn::train::{StepReport, TrainConfig, TrainError, TrainExample, TrainRecord, Trainer, latest_checkpoint};
 
 use crate::args::{Args, Base};
@@ -186,6 +186,9 @@ fn check_settings(args: &Args, config: &TrainConfig, lora: &LoraConfig) -> Resul
     }
     if lora.r == 0 || !(lora.lora_alpha.is_finite() && lora.lora_alpha > 0.0) {
         bail!("--rank and --alpha must be positive");
+    }
+    if !(0.0..1.0).contains(&lora.lora_dropout) {
+        bail!("--lora-dropout must lie in [0, 1), not {}", lora.lora_dropout);
     }
     if matches!(&lora.target_modules, vlm_burn::lora::TargetModules::Names(n) if n.is_empty()) {
         bail!("--targets names no module");

@@ -131,6 +131,9 @@ fn resuming_an_interrupted_run_gives_the_adapter_of_a_straight_run() {
     let other_rank = bt_train(&resumed, &train_data(), &["--max-steps", "4", "--resume", "--rank", "8"]);
     assert_eq!(other_rank.status.code(), Some(2));
     assert!(stderr(&other_rank).contains("rank 4"), "{}", stderr(&other_rank));
+    let other_base = bt_train(&resumed, &train_data(), &["--max-steps", "4", "--resume", "--base", "f32"]);
+    assert_eq!(other_base.status.code(), Some(2));
+    assert!(stderr(&other_base).contains("--base"), "{}", stderr(&other_base));
 
     assert_ok(&bt_train(&resumed, &train_data(), &["--max-steps", "4", "--resume"]));
     for file in ["adapter_model.safetensors", "adapter_config.json"] {

@@ -125,9 +125,40 @@ fn one_step_equals_torch_and_peft() {
 }
 
 fn fresh_model(rank: usize, targets: TargetModules) -> ChatModel {
-    let config = LoraConfig::new(rank, rank as f64, targets);
+    model_with(LoraConfig::new(rank, rank as f64, targets))
+}
+
+fn model_with(config: LoraConfig) -> ChatModel {
     let options = LoadOptions { new_adapter: Some((config, 3)), ..Default::default() };
     ChatModel::open_with(&tiny_dir(NAME), Device::flex(), &options).unwrap()
+}
+
+#[test]
+fn adapter_dropout_is_seeded_per_example_and_off_outside_training() {
+    let losses = |dropout: f64, replicas: usize| {
+        let mut config = LoraConfig::new(4, 4.0, TargetModules::all_linear());
+        config.lora_dropout = dropout;
+        let models: Vec<ChatModel> = (0..replicas).map(|_| model_with(config.clone())).collect();
+        let ex = text_examples(&models[0], 8);
+        let mut t = Trainer::new(models, small_run(3), ex.clone(), vec![]).unwrap();
+        let losses: Vec<f64> = (0..3).map(|_| t.train_step().unwrap().loss).collect();
+        let once = host(t.model().sequence_logits(&ex[0].input).unwrap());
+        assert_eq!(once, host(t.model().sequence_logits(&ex[0].input).unwrap()), "no dropout outside training");
+        losses
+    };
+    let plain = losses(0.0, 1);
+    let dropped = losses(0.3, 1);
+    eprintln!("losses without dropout {plain:?}, with p = 0.3 {dropped:?}");
+    assert_eq!(plain[0], dropped[0], "B starts at 0: dropout cannot touch the first loss");
+    assert_ne!(plain[1..], dropped[1..], "the masks change the gradients");
+    assert_eq!(dropped, losses(0.3, 1), "the masks are seeded");
+    let two = losses(0.3, 2);
+    for (a, b) in two.iter().zip(&dropped) {
+        assert!(
+            (a - b).abs() <= 1e-6 * b.abs(),
+            "two replicas draw the examples' masks as one: {two:?} vs {dropped:?}"
+        );
+    }
 }
 
 fn text_examples(model: &ChatModel, n: usize) -> Vec<TrainExample> {

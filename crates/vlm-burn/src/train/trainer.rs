@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::tensor::{Tensor, TensorData};
-use rand::SeedableRng;
 use rand::seq::SliceRandom;
+use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -133,12 +133,6 @@ impl Trainer {
         if replicas.is_empty() || train.is_empty() || config.batch_size == 0 || config.epochs == 0 {
             return Err(VlmError::Unsupported("training needs a model, examples, a batch size and epochs".into()));
         }
-        let dropout = lora(&replicas[0])?.config().lora_dropout;
-        if dropout != 0.0 {
-            return Err(VlmError::Unsupported(format!(
-                "lora_dropout {dropout}: training with adapter dropout is not implemented (the paper uses none)"
-            )));
-        }
         let params = flatten(lora(&replicas[0])?.params());
         for r in &replicas[1..] {
             if lora(r)?.modules() != lora(&replicas[0])?.modules() {
@@ -253,7 +247,12 @@ impl Trainer {
             let mut sum: Option<Vec<Tensor<2>>> = None;
             for &i in batch.iter().skip(r).step_by(n_replicas) {
                 let ex = &self.train[i];
-                let logits = model.sequence_logits(&ex.input)?;
+                // The example's masks depend on the run, the step and the example alone: resumed
+                // runs and any number of replicas see the same ones.
+                set.set_dropout(Some(dropout_seed(self.config.seed, self.step(), i)));
+                let logits = model.sequence_logits(&ex.input);
+                set.set_dropout(None);
+                let logits = logits?;
                 let l = answer_loss_sum(logits, ex.input.ids(), ex.start, ex.end).div_scalar(tokens as f64);
                 let grads = l.backward();
                 loss += f64::from(l.inner().into_scalar::<f32>());
@@ -326,7 +325,12 @@ impl Trainer {
             entries.push(f32_entry(format!("v.{i}"), v.dims().to_vec(), &to_vec(v.clone())?));
         }
         write_file(&tmp.join("optimizer.safetensors"), &entries, None)?;
-        let state = RunState { step: self.step(), config: self.config.clone(), history: self.history.clone() };
+        let state = RunState {
+            step: self.step(),
+            config: self.config.clone(),
+            history: self.history.clone(),
+            quantized_at_load: Some(self.replicas[0].quantized.len()),
+        };
         let json = serde_json::to_string_pretty(&state).expect("the run state serialises");
         crate::loading::write_atomically(&tmp.join("trainer_state.json"), json.as_bytes())?;
         if final_dir.exists() {
@@ -359,6 +363,17 @@ impl Trainer {
                 b: Tensor::from_data(TensorData::new(m.b.clone(), [m.d_out, m.rank]), &device),
             });
         }
+        // Checked once the adapters match: another model is named as such first.
+        let quantized = self.replicas[0].quantized.len();
+        if let Some(saved) = state.quantized_at_load.filter(|&n| n != quantized) {
+            return Err(VlmError::bad_config(
+                checkpoint.join("trainer_state.json"),
+                format!(
+                    "the run trained on a base with {saved} layers quantised to NF4 at load, this model has \
+                     {quantized}: resume on the same base (bt-train --base)"
+                ),
+            ));
+        }
         let moments = SafetensorsSource::open(&checkpoint.join("optimizer.safetensors"))?;
         let read = |name: String, like: &Tensor<2>| -> Result<Tensor<2>> {
             let raw = moments.read(&name)?;
@@ -384,12 +399,23 @@ impl Trainer {
     }
 }
 
+/// The seed of the adapter-dropout masks of training example `example` at step `step`.
+fn dropout_seed(run_seed: u64, step: usize, example: usize) -> u64 {
+    let mut rng = ChaCha8Rng::seed_from_u64(run_seed ^ 0xD80F_0A7E);
+    rng.set_stream(((step as u64) << 32) ^ example as u64);
+    rng.next_u64()
+}
+
 /// `trainer_state.json`.
 #[derive(Debug, Serialize, Deserialize)]
 struct RunState {
     step: usize,
     config: TrainConfig,
     history: Vec<StepReport>,
+    /// How many linear layers the replicas quantised to NF4 at load: resuming on another base
+    /// would not continue the same run (absent in checkpoints of older versions).
+    #[serde(default)]
+    quantized_at_load: Option<usize>,
 }
 
 /// The newest `checkpoint-N` directory in `dir`, if any.
