@@ -9,9 +9,8 @@ use std::hint::black_box;
 
 use burn::tensor::{Device, Tensor, TensorData};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use mmbt_benches::{read_pass, values};
 use vlm_burn::quant::{Nf4Matrix, Nf4Params, Nf4View, kernel_name, nf4_matmul};
-use mmbt_benches::values;
-
 
 const SHAPES: [(usize, usize); 3] = [(1536, 576), (576, 1536), (49152, 576)];
 
@@ -58,32 +57,13 @@ fn quantize(c: &mut Criterion) {
     group.finish();
 }
 
-fn sum(chunk: &[f32]) -> f32 {
-    let mut lanes = [0.0f32; 32];
-    let mut it = chunk.chunks_exact(32);
-    for c in &mut it {
-        for l in 0..32 {
-            lanes[l] += c[l];
-        }
-    }
-    lanes.iter().sum::<f32>() + it.remainder().iter().sum::<f32>()
-}
-
 fn bandwidth(c: &mut Criterion) {
     let buf = vec![1.0f32; (1 << 30) / 4];
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let chunk = buf.len().div_ceil(threads);
     let mut group = c.benchmark_group("memory");
     group.sample_size(10);
     group.throughput(Throughput::Bytes((buf.len() * 4) as u64));
-    group.bench_function(format!("read_1GiB_{threads}_threads"), |b| {
-        b.iter(|| {
-            std::thread::scope(|s| {
-                let handles: Vec<_> = buf.chunks(chunk).map(|c| s.spawn(move || sum(c))).collect();
-                handles.into_iter().map(|h| h.join().unwrap_or(0.0)).sum::<f32>()
-            })
-        })
-    });
+    group.bench_function(format!("read_1GiB_{threads}_threads"), |b| b.iter(|| read_pass(&buf, threads)));
     group.finish();
 }
 

@@ -13,3 +13,24 @@ pub fn values(n: usize, seed: u64, scale: f32) -> Vec<f32> {
         })
         .collect()
 }
+
+/// One read pass over `buf`: each of `threads` threads sums its share with 32 independent lanes
+/// (vectorised, not latency-bound), so the time is that of streaming the bytes from memory.
+pub fn read_pass(buf: &[f32], threads: usize) -> f32 {
+    let chunk = buf.len().div_ceil(threads.max(1)).max(1);
+    std::thread::scope(|s| {
+        let handles: Vec<_> = buf.chunks(chunk).map(|c| s.spawn(move || lane_sum(c))).collect();
+        handles.into_iter().map(|h| h.join().unwrap_or(0.0)).sum()
+    })
+}
+
+fn lane_sum(chunk: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 32];
+    let mut it = chunk.chunks_exact(32);
+    for c in &mut it {
+        for l in 0..32 {
+            lanes[l] += c[l];
+        }
+    }
+    lanes.iter().sum::<f32>() + it.remainder().iter().sum::<f32>()
+}

@@ -9,8 +9,8 @@ use std::time::{Duration, Instant};
 use anyhow::{Result, ensure};
 use burn::tensor::{Device, Tensor, TensorData};
 use clap::Parser;
+use mmbt_benches::{read_pass, values};
 use vlm_burn::quant::{Nf4Matrix, Nf4Params, Nf4View, kernel_name, nf4_matmul};
-use mmbt_benches::values;
 
 /// Compare the NF4 GEMV with the f32 GEMV and the memory bandwidth.
 #[derive(Debug, Parser)]
@@ -36,7 +36,6 @@ struct Args {
     json: bool,
 }
 
-
 fn median(mut samples: Vec<Duration>) -> Duration {
     samples.sort();
     samples[samples.len() / 2]
@@ -57,28 +56,11 @@ fn time(runs: usize, mut f: impl FnMut()) -> Duration {
     )
 }
 
-/// Sum of a slice with 32 independent lanes (vectorised, not latency-bound).
-fn sum(chunk: &[f32]) -> f32 {
-    let mut lanes = [0.0f32; 32];
-    let mut it = chunk.chunks_exact(32);
-    for c in &mut it {
-        for l in 0..32 {
-            lanes[l] += c[l];
-        }
-    }
-    lanes.iter().sum::<f32>() + it.remainder().iter().sum::<f32>()
-}
-
 /// Read bandwidth, bytes/s: every core sums its share of a large buffer.
 fn read_bandwidth(mib: usize, threads: usize, runs: usize) -> f64 {
     let buf = vec![1.0f32; mib * (1 << 20) / 4];
-    let chunk = buf.len().div_ceil(threads);
     let t = time(runs, || {
-        let total: f32 = std::thread::scope(|s| {
-            let handles: Vec<_> = buf.chunks(chunk).map(|c| s.spawn(move || sum(c))).collect();
-            handles.into_iter().map(|h| h.join().unwrap_or(0.0)).sum()
-        });
-        black_box(total);
+        black_box(read_pass(&buf, threads));
     });
     (buf.len() * 4) as f64 / t.as_secs_f64()
 }

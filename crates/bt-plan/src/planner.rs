@@ -188,6 +188,26 @@ impl Candidate {
     pub fn decode_tokens_per_s(&self) -> f64 {
         self.token_ids.len().saturating_sub(1) as f64 / self.decode_s.max(1e-9)
     }
+
+    /// The JSON report of this candidate that `bt-gen --json` and the server's `/v1/bt` print.
+    pub fn report(&self) -> serde_json::Value {
+        serde_json::json!({
+            "index": self.index,
+            "repair_of": self.repair_of,
+            "seed": self.seed,
+            "temperature": self.temperature,
+            "constrained": self.constrained,
+            "passes": self.passes,
+            "summary": self.verdict.summary(),
+            "score": self.score,
+            "verdict": self.verdict,
+            "xml": self.xml,
+            "tokens": self.token_ids.len(),
+            "stop_reason": self.stop_reason,
+            "prefill_s": self.prefill_s,
+            "decode_s": self.decode_s,
+        })
+    }
 }
 
 /// What [`Planner::plan`] produced: every candidate and the chosen one.

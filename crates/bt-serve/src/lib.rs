@@ -355,19 +355,7 @@ async fn bt_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -> 
             "chosen": outcome.chosen,
             "reason": outcome.reason,
             "explanation": outcome.explanation(),
-            "candidates": outcome.candidates.iter().map(|c| json!({
-                "index": c.index,
-                "repair_of": c.repair_of,
-                "seed": c.seed,
-                "temperature": c.temperature,
-                "constrained": c.constrained,
-                "passes": c.passes,
-                "summary": c.verdict.summary(),
-                "score": c.score,
-                "verdict": c.verdict,
-                "xml": c.xml,
-                "tokens": c.token_ids.len(),
-            })).collect::<Vec<_>>(),
+            "candidates": outcome.candidates.iter().map(|c| c.report()).collect::<Vec<_>>(),
         },
     }))
 }
