@@ -147,6 +147,13 @@ fn bad_input_is_a_clear_error() {
     let scene = dir.path().join("scene.json");
     std::fs::write(&scene, r#"{"problem": "(define"}"#).unwrap();
     fails_with(&["--instruction", "x", "--actions", "GRASP", "--scene", scene.to_str().unwrap()], "scene description");
+    // The cause is printed once, not repeated by the error chain.
+    let long = "pick up the apple ".repeat(400);
+    fails_with(&["--instruction", &long, "--actions", "GRASP"], "model's context is 8192");
+    let out =
+        bt_gen().arg("--model").arg(tiny_model().path()).args(["--instruction", &long, "--actions", "GRASP"]).output();
+    let stderr = String::from_utf8_lossy(&out.expect("run bt-gen").stderr).into_owned();
+    assert_eq!(stderr.matches("model's context is").count(), 1, "{stderr}");
     if !cfg!(feature = "wgpu") {
         fails_with(&["--instruction", "x", "--actions", "GRASP", "--device", "wgpu"], "rebuild with `--features wgpu`");
     }

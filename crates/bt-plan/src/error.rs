@@ -11,15 +11,28 @@ pub enum PlanError {
     /// A scene description could not be read.
     #[error("scene description: {0}")]
     Scene(String),
-    /// The grammar constraint could not be built or followed.
+    /// The grammar constraint could not be built or followed (the message includes the cause,
+    /// so it is not also given as `source()`, which would print it twice in error chains).
     #[error("constraint: {0}")]
-    Constraint(#[from] bt_constrain::ConstrainError),
+    Constraint(bt_constrain::ConstrainError),
     /// The model failed (prompt too long for its context, an image it cannot take, …).
     #[error("model: {0}")]
-    Model(#[from] vlm_burn::VlmError),
+    Model(vlm_burn::VlmError),
     /// The caller's progress callback asked to stop.
     #[error("generation cancelled")]
     Cancelled,
+}
+
+impl From<bt_constrain::ConstrainError> for PlanError {
+    fn from(e: bt_constrain::ConstrainError) -> Self {
+        PlanError::Constraint(e)
+    }
+}
+
+impl From<vlm_burn::VlmError> for PlanError {
+    fn from(e: vlm_burn::VlmError) -> Self {
+        PlanError::Model(e)
+    }
 }
 
 /// This crate's result type.

@@ -111,7 +111,7 @@ impl Nf4Tensor {
 }
 
 /// Bytes as little-endian u32 words, the last one zero-padded.
-pub fn pack_words(bytes: &[u8]) -> Vec<u32> {
+fn pack_words(bytes: &[u8]) -> Vec<u32> {
     bytes
         .chunks(4)
         .map(|c| {
