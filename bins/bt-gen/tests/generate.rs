@@ -148,7 +148,7 @@ fn bad_input_is_a_clear_error() {
     std::fs::write(&scene, r#"{"problem": "(define"}"#).unwrap();
     fails_with(&["--instruction", "x", "--actions", "GRASP", "--scene", scene.to_str().unwrap()], "scene description");
     // The cause is printed once, not repeated by the error chain.
-    let long = "pick up the apple ".repeat(400);
+    let long = "pick up the apple ".repeat(2500);
     fails_with(&["--instruction", &long, "--actions", "GRASP"], "model's context is 8192");
     let out =
         bt_gen().arg("--model").arg(tiny_model().path()).args(["--instruction", &long, "--actions", "GRASP"]).output();
