@@ -67,9 +67,7 @@ impl Nf4Tensor {
 
     /// The matrix, read back to the host (absmax as plain f32).
     pub fn to_matrix(&self) -> Nf4Matrix {
-        let words: Vec<u32> = self.packed.clone().into_data().convert::<u32>().try_into_vec().expect("u32 words");
-        let mut packed = unpack_words(&words);
-        packed.truncate((self.shape.rows * self.shape.cols).div_ceil(2));
+        let packed = self.packed_bytes();
         let scales: Vec<f32> = self.absmax.clone().into_data().convert::<f32>().try_into_vec().expect("f32 scales");
         Nf4Matrix {
             rows: self.shape.rows,
@@ -79,6 +77,14 @@ impl Nf4Tensor {
             absmax: Absmax::Plain(scales),
             source_dtype: "float32".into(),
         }
+    }
+
+    /// The packed codes, read back to the host as the bnb byte stream.
+    fn packed_bytes(&self) -> Vec<u8> {
+        let words: Vec<u32> = self.packed.clone().into_data().convert::<u32>().try_into_vec().expect("u32 words");
+        let mut bytes = unpack_words(&words);
+        bytes.truncate((self.shape.rows * self.shape.cols).div_ceil(2));
+        bytes
     }
 
     /// The matrices stacked along the rows, when that keeps the packing as is: equal columns
@@ -99,7 +105,7 @@ impl Nf4Tensor {
         let device = parts[0].absmax.device();
         let mut bytes = Vec::new();
         for p in parts {
-            bytes.extend(p.to_matrix().packed);
+            bytes.extend(p.packed_bytes());
         }
         let words = pack_words(&bytes);
         let n = words.len();
