@@ -2,7 +2,7 @@
 //! [`ChatModel`]: the network, its tokenizer, chat template, image processor and stop tokens,
 //! behind a single chat-level entry point for text-only and image+text prompts.
 
-use std::ops::ControlFlow;
+use std::ops::{ControlFlow, Range};
 use std::path::{Path, PathBuf};
 
 use burn::tensor::{Device, Tensor};
@@ -322,11 +322,22 @@ impl ChatModel {
     /// The logits of every position of a prepared input, `[len, vocab]`, in one differentiable
     /// forward.
     pub fn sequence_logits(&self, input: &PreparedInput) -> Result<Tensor<2>> {
+        self.logits_of_rows(input, 0..input.ids().len())
+    }
+
+    /// The logits of the positions in `rows` only, `[rows.len(), vocab]`, in one differentiable
+    /// forward: every position runs through the layers, only `rows` through the output head
+    /// (training needs the answer positions alone).
+    pub fn logits_of_rows(&self, input: &PreparedInput, rows: Range<usize>) -> Result<Tensor<2>> {
+        let len = input.ids().len();
+        if rows.start > rows.end || rows.end > len {
+            return Err(VlmError::Prompt(format!("logit rows {rows:?} lie outside the {len}-token input")));
+        }
         match (&self.network, input) {
-            (Network::Llama(model), PreparedInput::Text(ids)) => model.sequence_logits(ids),
-            (Network::SmolVlm(model, _), PreparedInput::Vlm(input)) => model.sequence_logits(input),
-            (Network::Gemma3(model, _), PreparedInput::Vlm(input)) => model.sequence_logits(input),
-            (Network::QwenVl(model, _), PreparedInput::Qwen(input)) => model.sequence_logits(input),
+            (Network::Llama(model), PreparedInput::Text(ids)) => model.sequence_logits(ids, rows),
+            (Network::SmolVlm(model, _), PreparedInput::Vlm(input)) => model.sequence_logits(input, rows),
+            (Network::Gemma3(model, _), PreparedInput::Vlm(input)) => model.sequence_logits(input, rows),
+            (Network::QwenVl(model, _), PreparedInput::Qwen(input)) => model.sequence_logits(input, rows),
             _ => Err(VlmError::Prompt(format!("the input was not prepared for this {} model", self.kind))),
         }
     }

@@ -5,7 +5,7 @@
 
 pub mod sampling;
 
-use std::ops::ControlFlow;
+use std::ops::{ControlFlow, Range};
 use std::time::{Duration, Instant};
 
 pub use sampling::{Sampler, Sampling, argmax};
@@ -22,9 +22,11 @@ pub trait CausalModel {
     fn prefill(&self, input: &Self::Input) -> Result<(Self::State, Vec<f32>)>;
     /// Feeds one token; returns the logits of the next position.
     fn step(&self, token: u32, state: &mut Self::State) -> Result<Vec<f32>>;
-    /// The logits of every prompt position, `[len, vocab]`, as one differentiable forward
-    /// (teacher forcing, for losses and training).
-    fn sequence_logits(&self, input: &Self::Input) -> Result<burn::tensor::Tensor<2>>;
+    /// The logits of the prompt positions in `rows`, `[rows.len(), vocab]`, as one
+    /// differentiable forward (teacher forcing, for losses and training). The whole sequence
+    /// runs through the layers; only `rows` go through the output head, which on a
+    /// 49k-token vocabulary is a large share of a training step's work.
+    fn sequence_logits(&self, input: &Self::Input, rows: Range<usize>) -> Result<burn::tensor::Tensor<2>>;
     /// Tokens the prompt occupies (for the context check).
     fn prompt_len(&self, input: &Self::Input) -> usize;
     /// The longest sequence the model supports.

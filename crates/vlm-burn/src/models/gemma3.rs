@@ -5,6 +5,8 @@
 //! global layers with their own RoPE, bidirectional attention inside each image's soft-token
 //! block during the prefill, and an `lm_head` tied to the embedding.
 
+use std::ops::Range;
+
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use serde_json::Value;
 
@@ -590,8 +592,10 @@ impl CausalModel for Gemma3 {
         self.text.step(token, cache)
     }
 
-    fn sequence_logits(&self, input: &VlmInput) -> Result<Tensor<2>> {
-        self.prompt_logits(input)
+    fn sequence_logits(&self, input: &VlmInput, rows: Range<usize>) -> Result<Tensor<2>> {
+        let mut cache = self.text.new_cache();
+        let hidden = self.prefill_hidden(input, &mut cache)?;
+        Ok(self.text.logits(hidden.narrow(1, rows.start, rows.len())))
     }
 
     fn prompt_len(&self, input: &VlmInput) -> usize {

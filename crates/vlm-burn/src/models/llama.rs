@@ -2,6 +2,8 @@
 //! SmolLM2. RMSNorm → GQA attention with rotate-half RoPE → residual, RMSNorm → SiLU-gated MLP →
 //! residual; final RMSNorm; `lm_head` (or the tied embedding).
 
+use std::ops::Range;
+
 use burn::tensor::{Int, Tensor, TensorData};
 
 use crate::config::{ConfigObject, rope_settings};
@@ -302,8 +304,9 @@ impl crate::generate::CausalModel for Llama {
         Llama::step(self, token, cache)
     }
 
-    fn sequence_logits(&self, ids: &Vec<u32>) -> Result<Tensor<2>> {
-        Ok(self.logits(self.forward_hidden(self.embed(ids), &mut self.new_cache())))
+    fn sequence_logits(&self, ids: &Vec<u32>, rows: Range<usize>) -> Result<Tensor<2>> {
+        let hidden = self.forward_hidden(self.embed(ids), &mut self.new_cache());
+        Ok(self.logits(hidden.narrow(1, rows.start, rows.len())))
     }
 
     fn prompt_len(&self, ids: &Vec<u32>) -> usize {

@@ -6,6 +6,8 @@
 //! a Qwen2 decoder (q/k/v with bias) rotated by multimodal RoPE whose position ids come from
 //! `get_rope_index`; decoding continues at `cache length + rope_deltas`.
 
+use std::ops::Range;
+
 use burn::tensor::{Device, Int, Tensor, TensorData};
 
 use super::llama::{merge_heads, split_heads, to_vec};
@@ -747,8 +749,9 @@ impl CausalModel for QwenVl {
         Ok((out.state, self.text.last_logits(out.hidden)?))
     }
 
-    fn sequence_logits(&self, input: &QwenVlInput) -> Result<Tensor<2>> {
-        Ok(self.text.logits(self.run_prompt(input, false)?.hidden))
+    fn sequence_logits(&self, input: &QwenVlInput, rows: Range<usize>) -> Result<Tensor<2>> {
+        let hidden = self.run_prompt(input, false)?.hidden;
+        Ok(self.text.logits(hidden.narrow(1, rows.start, rows.len())))
     }
 
     fn step(&self, token: u32, state: &mut QwenVlState) -> Result<Vec<f32>> {

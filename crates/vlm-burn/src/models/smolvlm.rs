@@ -2,6 +2,8 @@
 //! image tile, a pixel-shuffle connector with one bias-free linear map, and a Llama decoder
 //! whose `<image>` placeholder embeddings are replaced by the tile features in order.
 
+use std::ops::Range;
+
 use burn::tensor::Tensor;
 
 use super::llama::{Llama, LlamaConfig, last_logits};
@@ -117,9 +119,10 @@ impl CausalModel for SmolVlm {
         self.text.step(token, cache)
     }
 
-    fn sequence_logits(&self, input: &VlmInput) -> Result<Tensor<2>> {
+    fn sequence_logits(&self, input: &VlmInput, rows: Range<usize>) -> Result<Tensor<2>> {
         let mut cache = self.text.new_cache();
-        Ok(self.text.logits(self.text.forward_hidden(self.input_embeds(input)?, &mut cache)))
+        let hidden = self.text.forward_hidden(self.input_embeds(input)?, &mut cache);
+        Ok(self.text.logits(hidden.narrow(1, rows.start, rows.len())))
     }
 
     fn prompt_len(&self, input: &VlmInput) -> usize {

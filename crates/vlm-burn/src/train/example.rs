@@ -7,6 +7,8 @@
 //! `<|im_end|>`, …). Whatever the template writes after it, every prompt and image token, and
 //! padding are not labelled.
 
+use std::ops::Range;
+
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Int, Tensor, TensorData};
 
@@ -81,13 +83,20 @@ impl TrainExample {
     }
 }
 
-/// The summed cross-entropy of the labelled tokens: `-Σ_t log p(ids[t] | logits[t-1])` for
-/// `t` in `start..end`, as a one-element tensor (differentiable).
-pub fn answer_loss_sum(logits: Tensor<2>, ids: &[u32], start: usize, end: usize) -> Tensor<1> {
-    let device = logits.device();
-    let n = end - start;
-    let targets: Vec<i64> = ids[start..end].iter().map(|&t| t as i64).collect();
-    let targets = Tensor::<2, Int>::from_data(TensorData::new(targets, [n, 1]), &device);
-    let picked = log_softmax(logits.narrow(0, start - 1, n), 1).gather(1, targets);
-    picked.sum().neg()
+impl TrainExample {
+    /// The positions whose logits predict the labelled tokens: `start - 1 .. end - 1`.
+    pub fn predicting_rows(&self) -> Range<usize> {
+        self.start - 1..self.end - 1
+    }
+
+    /// The summed cross-entropy of the labelled tokens, `-Σ_t log p(ids[t] | logits[t-1])` for
+    /// `t` in `start..end`, as a one-element tensor (differentiable); `logits` are those of
+    /// [`TrainExample::predicting_rows`] only.
+    pub fn answer_loss_sum(&self, logits: Tensor<2>) -> Tensor<1> {
+        let device = logits.device();
+        let n = self.n_labels();
+        let targets: Vec<i64> = self.input.ids()[self.start..self.end].iter().map(|&t| t as i64).collect();
+        let targets = Tensor::<2, Int>::from_data(TensorData::new(targets, [n, 1]), &device);
+        log_softmax(logits, 1).gather(1, targets).sum().neg()
+    }
 }

@@ -7,6 +7,6 @@ pub mod record;
 pub mod trainer;
 
 pub use adamw::{AdamW, AdamWConfig, linear_schedule};
-pub use example::{TrainExample, answer_loss_sum};
+pub use example::TrainExample;
 pub use record::TrainRecord;
 pub use trainer::{StepReport, TrainConfig, TrainError, Trainer, latest_checkpoint};

@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::adamw::{AdamW, AdamWConfig, linear_schedule};
-use super::example::{TrainExample, answer_loss_sum};
+use super::example::TrainExample;
 use crate::checkpoint::ChatModel;
 use crate::error::{Result, VlmError};
 use crate::loading::WeightSource;
@@ -250,10 +250,9 @@ impl Trainer {
                 // The example's masks depend on the run, the step and the example alone: resumed
                 // runs and any number of replicas see the same ones.
                 set.set_dropout(Some(dropout_seed(self.config.seed, self.step(), i)));
-                let logits = model.sequence_logits(&ex.input);
+                let logits = model.logits_of_rows(&ex.input, ex.predicting_rows());
                 set.set_dropout(None);
-                let logits = logits?;
-                let l = answer_loss_sum(logits, ex.input.ids(), ex.start, ex.end).div_scalar(tokens as f64);
+                let l = ex.answer_loss_sum(logits?).div_scalar(tokens as f64);
                 let grads = l.backward();
                 loss += f64::from(l.inner().into_scalar::<f32>());
                 let g: Vec<Tensor<2>> = tracked
@@ -296,8 +295,8 @@ impl Trainer {
         let examples = if self.eval.is_empty() { &self.train } else { &self.eval };
         let (mut sum, mut n) = (0.0, 0);
         for ex in examples {
-            let logits = self.replicas[0].sequence_logits(&ex.input)?;
-            sum += f64::from(answer_loss_sum(logits, ex.input.ids(), ex.start, ex.end).into_scalar::<f32>());
+            let logits = self.replicas[0].logits_of_rows(&ex.input, ex.predicting_rows())?;
+            sum += f64::from(ex.answer_loss_sum(logits).into_scalar::<f32>());
             n += ex.n_labels();
         }
         Ok(sum / n as f64)
