@@ -27,12 +27,14 @@ pub fn signature(library: &PrimitiveLibrary, id: &str) -> String {
 }
 
 /// The per-episode prompt: `Instruction:` and `Allowed Actions:` lines (plus
-/// `Allowed Conditions:` when some are given), each newline-terminated, actions in the order given.
+/// `Allowed Conditions:` when some are given), each newline-terminated, in the order given.
+/// Actions are written as signatures (`GRASP(obj)`), conditions as bare IDs (`IS_VISIBLE`):
+/// that is how every training record lists them, and an adapter must see the same form.
 pub fn episode_prompt(library: &PrimitiveLibrary, instruction: &str, actions: &[&str], conditions: &[&str]) -> String {
-    let list = |ids: &[&str]| ids.iter().map(|id| signature(library, id)).collect::<Vec<_>>().join(", ");
-    let mut text = format!("Instruction: {instruction}\nAllowed Actions: [{}]\n", list(actions));
+    let signatures = actions.iter().map(|id| signature(library, id)).collect::<Vec<_>>().join(", ");
+    let mut text = format!("Instruction: {instruction}\nAllowed Actions: [{signatures}]\n");
     if !conditions.is_empty() {
-        text.push_str(&format!("Allowed Conditions: [{}]\n", list(conditions)));
+        text.push_str(&format!("Allowed Conditions: [{}]\n", conditions.join(", ")));
     }
     text
 }
@@ -82,5 +84,46 @@ mod tests {
             checked += 1;
         }
         assert_eq!(checked, 1622);
+    }
+
+    #[test]
+    fn writes_actions_and_conditions_as_the_paper_training_records_do() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/paper_splits.jsonl");
+        let Ok(text) = std::fs::read_to_string(path) else {
+            eprintln!("SKIPPED: {path} is absent");
+            return;
+        };
+        let library = PrimitiveLibrary::pal_v1();
+        let (mut checked, mut with_conditions) = (0, 0);
+        for line in text.lines() {
+            let record: serde_json::Value = serde_json::from_str(line).unwrap();
+            let prompt = record["student_prompt"].as_str().unwrap();
+            let lines: Vec<&str> = prompt.lines().collect();
+            let instruction = lines[0].strip_prefix("Instruction: ").unwrap();
+            let ids = |line: &str, prefix: &str| -> Option<Vec<String>> {
+                let list = line.strip_prefix(prefix)?.strip_suffix(']')?;
+                Some(list.split(", ").map(|s| s.split('(').next().unwrap_or(s).to_string()).collect())
+            };
+            // A few augmented prompts were garbled by the teacher (a tree line inside the list).
+            let Some(actions) = ids(lines[1], "Allowed Actions: [") else {
+                continue;
+            };
+            // Two-parameter and synonym signatures come from lexical augmentation, not the library.
+            if lines[1] != format!("Allowed Actions: [{}]", actions.iter().map(|a| signature(&library, a)).collect::<Vec<_>>().join(", ")) {
+                continue;
+            }
+            let conditions = match lines.get(2) {
+                Some(l) if l.starts_with("Allowed Conditions: [") => ids(l, "Allowed Conditions: [").unwrap_or_default(),
+                _ => Vec::new(),
+            };
+            let (a, c): (Vec<&str>, Vec<&str>) =
+                (actions.iter().map(String::as_str).collect(), conditions.iter().map(String::as_str).collect());
+            let expected: String = lines[..2 + usize::from(!c.is_empty())].iter().map(|l| format!("{l}\n")).collect();
+            assert_eq!(episode_prompt(&library, instruction, &a, &c), expected);
+            checked += 1;
+            with_conditions += usize::from(!c.is_empty());
+        }
+        assert!(checked > 2000, "only {checked} prompts were comparable");
+        assert_eq!(with_conditions, 167, "every record with an Allowed Conditions line is compared");
     }
 }
