@@ -3,6 +3,7 @@
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
+use bt_cli::{DecodeArgs, ModelArgs};
 use clap::{Parser, Subcommand, ValueEnum};
 
 /// Generate a behaviour tree with a local VLM (SmolVLM2, Gemma-3, Qwen2.5-VL, or a text-only
@@ -41,12 +42,9 @@ pub enum Command {
 /// `bt-gen serve`.
 #[derive(Debug, clap::Args)]
 pub struct ServeArgs {
-    /// A Hugging Face model directory or a .gguf file.
-    #[arg(long, env = "MMBT_MODEL")]
-    pub model: PathBuf,
-    /// Adapter and quantisation.
+    /// The model, adapter, quantisation and device.
     #[command(flatten)]
-    pub weights: WeightArgs,
+    pub model: ModelArgs,
     /// Address to listen on (port 0: any free port; the address is printed).
     #[arg(long, default_value = "127.0.0.1:8080")]
     pub bind: SocketAddr,
@@ -73,69 +71,54 @@ pub enum PromptArg {
     Zs,
 }
 
-/// One generation.
+/// One generation, or one per line of --jsonl.
 #[derive(Debug, clap::Args)]
 pub struct GenerateArgs {
-    /// A Hugging Face model directory (config.json, safetensors, tokenizer.json) or a .gguf file.
-    #[arg(long, env = "MMBT_MODEL")]
-    pub model: Option<PathBuf>,
-    /// Adapter and quantisation.
+    /// The model, adapter, quantisation and device.
     #[command(flatten)]
-    pub weights: WeightArgs,
+    pub model: ModelArgs,
     /// The scene image (PNG or JPEG); for VLMs, absent for text-only models.
     #[arg(long)]
     pub image: Option<PathBuf>,
     /// The task, e.g. "put the teapot on the stove".
-    #[arg(long, required_unless_present = "task", conflicts_with = "task")]
+    #[arg(long, required_unless_present_any = ["task", "jsonl"], conflicts_with_all = ["task", "jsonl"])]
     pub instruction: Option<String>,
     /// Allowed Action primitives, comma-separated, in prompt order (e.g. NAVIGATE_TO,GRASP,RELEASE).
-    #[arg(long, value_delimiter = ',', required_unless_present_any = ["raw", "task"], conflicts_with = "task")]
+    #[arg(long, value_delimiter = ',', required_unless_present_any = ["raw", "task", "jsonl"], conflicts_with_all = ["task", "jsonl"])]
     pub actions: Vec<String>,
     /// Allowed Condition primitives, comma-separated (adds an "Allowed Conditions" line).
-    #[arg(long, value_delimiter = ',', conflicts_with = "task")]
+    #[arg(long, value_delimiter = ',', conflicts_with_all = ["task", "jsonl"])]
     pub conditions: Vec<String>,
     /// Objects in the scene, comma-separated: the constraint and the check allow only these.
-    #[arg(long, value_delimiter = ',', conflicts_with = "task")]
+    #[arg(long, value_delimiter = ',', conflicts_with_all = ["task", "jsonl"])]
     pub objects: Vec<String>,
     /// A benchmark task (id, activity or number, e.g. 01_picking_up_trash): its prompt, rooms,
     /// allowed actions and objects, and its symbolic scene for the dry run.
-    #[arg(long, value_name = "NAME")]
+    #[arg(long, value_name = "NAME", conflicts_with = "jsonl")]
     pub task: Option<String>,
     /// Which of the task's prompts (with --task).
     #[arg(long, value_enum, default_value_t = PromptArg::Cot, requires = "task")]
     pub prompt: PromptArg,
     /// A scene description (JSON: {"problem": BDDL problem text, "aliases": {name: instance}})
     /// to dry-run candidates in under strict rules.
-    #[arg(long, value_name = "FILE", conflicts_with = "task")]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["task", "jsonl"])]
     pub scene: Option<PathBuf>,
-    /// Candidates to draw; the first that passes verification is kept, else the best.
-    #[arg(long, value_name = "N", default_value_t = 1)]
-    pub samples: usize,
-    /// When no candidate passes, ask once more with the validation and dry-run problems.
-    #[arg(long)]
-    pub repair: bool,
-    /// Most tokens to generate per candidate.
-    #[arg(long, default_value_t = 768)]
-    pub max_new_tokens: usize,
-    /// Sampling temperature; default greedy for one sample and 0.7 for several (0: greedy).
-    #[arg(long)]
-    pub temperature: Option<f32>,
-    /// Nucleus mass for sampling.
-    #[arg(long, default_value_t = 0.9)]
-    pub top_p: f32,
-    /// RNG seed of candidate 0 (candidate i uses seed+i).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Constrain every token to the answer format (scene analysis, `Plan:`, a tree of allowed
-    /// actions on listed objects); the default.
-    #[arg(long, overrides_with = "no_constrain")]
-    pub constrain: bool,
-    /// Let the model write freely.
-    #[arg(long)]
-    pub no_constrain: bool,
+    /// Batch mode: one request per line, the model loaded once. A line is {"id", "prompt"}
+    /// (an episode prompt: `Instruction:`, `Allowed Actions: [...]`, optional conditions and
+    /// constraints, as in the paper's records), {"id", "instruction", "actions", "conditions",
+    /// "objects"}, or {"id", "task", "prompting": "cot"|"zs"}. Answers go to --out, one JSON
+    /// object per line, in input order; a rerun skips the ids --out already holds.
+    #[arg(long, value_name = "PROMPTS", requires = "out")]
+    pub jsonl: Option<PathBuf>,
+    /// With --jsonl: the answers file (appended to; created if needed).
+    #[arg(long, value_name = "FILE", requires = "jsonl")]
+    pub out: Option<PathBuf>,
+    /// Decoding options.
+    #[command(flatten)]
+    pub decode: DecodeArgs,
     /// Send the instruction alone as the user message through the chat template (no student
     /// prompt, no constraint), to compare a model with a reference implementation.
-    #[arg(long, conflicts_with = "task")]
+    #[arg(long, conflicts_with_all = ["task", "jsonl"])]
     pub raw: bool,
     /// Print one JSON object: the chosen candidate (scene_analysis, xml, raw, validation), why
     /// it was chosen, and every candidate's verdict.
@@ -144,59 +127,4 @@ pub struct GenerateArgs {
     /// Stream the answers to stderr as they are generated.
     #[arg(long, short)]
     pub verbose: bool,
-}
-
-/// How the model's weights are loaded.
-#[derive(Debug, Clone, clap::Args)]
-pub struct WeightArgs {
-    /// A PEFT LoRA adapter directory (adapter_config.json + adapter_model.safetensors), e.g. one
-    /// written by bt-train.
-    #[arg(long, value_name = "DIR")]
-    pub adapter: Option<PathBuf>,
-    /// Fold the adapter into the base weights at load instead of applying it beside them.
-    #[arg(long, requires = "adapter")]
-    pub merge_adapter: bool,
-    /// Quantise the linear layers to 4-bit NF4 at load (bitsandbytes' format; about 7× less
-    /// weight memory and faster decoding on CPU). Checkpoints already in NF4 load as they are.
-    #[arg(long)]
-    pub nf4: bool,
-    /// Where the model runs: `cpu` (burn's flex backend) or `wgpu` (the GPU wgpu picks, or
-    /// Mesa's llvmpipe; `CUBECL_WGPU_DEFAULT_DEVICE` chooses another). `wgpu` needs a build
-    /// with `--features wgpu`.
-    #[arg(long, value_enum, default_value_t = DeviceArg::Cpu)]
-    pub device: DeviceArg,
-}
-
-/// A `--device` value.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum DeviceArg {
-    /// The CPU (flex).
-    Cpu,
-    /// burn's wgpu backend.
-    Wgpu,
-}
-
-impl WeightArgs {
-    /// The burn device for `--device`.
-    pub fn device(&self) -> anyhow::Result<burn::tensor::Device> {
-        match self.device {
-            DeviceArg::Cpu => Ok(burn::tensor::Device::flex()),
-            #[cfg(feature = "wgpu")]
-            DeviceArg::Wgpu => Ok(burn::tensor::Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
-            #[cfg(not(feature = "wgpu"))]
-            DeviceArg::Wgpu => {
-                anyhow::bail!("--device wgpu: this bt-gen was built without wgpu; rebuild with `--features wgpu`")
-            }
-        }
-    }
-
-    /// The loader's options.
-    pub fn load_options(&self) -> vlm_burn::checkpoint::LoadOptions {
-        vlm_burn::checkpoint::LoadOptions {
-            adapter: self.adapter.clone(),
-            merge_adapter: self.merge_adapter,
-            quantize: self.nf4.then(vlm_burn::quant::Nf4Params::default),
-            ..Default::default()
-        }
-    }
 }

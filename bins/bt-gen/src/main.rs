@@ -2,6 +2,7 @@
 //! BehaviorTree.CPP tree, or serve the model over HTTP (`bt-gen serve`).
 
 mod args;
+mod batch;
 mod run;
 mod serve;
 
@@ -12,7 +13,10 @@ fn main() -> ExitCode {
     let args = args::Args::parse();
     let result = match &args.command {
         Some(args::Command::Serve(serve)) => serve::run(serve).map(|()| ExitCode::SUCCESS),
-        None => run::run(&args.generate),
+        None => match (&args.generate.jsonl, &args.generate.out) {
+            (Some(prompts), Some(out)) => batch::run(&args.generate, prompts, out),
+            _ => run::run(&args.generate),
+        },
     };
     match result {
         Ok(status) => status,

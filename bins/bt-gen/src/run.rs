@@ -11,29 +11,19 @@ use bt_plan::{
 };
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
-use vlm_burn::checkpoint::ChatModel;
 use vlm_burn::processing::image::load_image;
 
 use crate::args::{GenerateArgs, PromptArg};
 
 /// Runs the command; the exit status says whether the chosen tree passes verification.
 pub fn run(args: &GenerateArgs) -> Result<ExitCode> {
-    let Some(model_path) = &args.model else { bail!("--model is required (or set MMBT_MODEL)") };
+    let model_path = args.model.path()?;
     let (prompt, scene) = resolve_prompt(args)?;
-    let settings = Settings {
-        samples: args.samples,
-        repair: args.repair,
-        constrain: !args.no_constrain && !args.raw,
-        max_new_tokens: args.max_new_tokens,
-        temperature: args.temperature,
-        top_p: args.top_p,
-        seed: args.seed,
-    };
+    let settings = Settings { constrain: args.decode.constrained() && !args.raw, ..args.decode.settings() };
     let image = args.image.as_deref().map(load_image).transpose()?;
     let spinner = spinner(args, "loading model");
     let load_start = Instant::now();
-    let model = ChatModel::open_with(model_path, args.weights.device()?, &args.weights.load_options())
-        .with_context(|| format!("cannot load the model at {}", model_path.display()))?;
+    let model = args.model.open()?;
     let load_time = load_start.elapsed();
     if image.is_some() && !model.takes_images() {
         bail!("{} is a text-only model ({}); drop --image", model_path.display(), model.kind);

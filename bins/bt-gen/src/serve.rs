@@ -4,7 +4,6 @@ use std::time::Duration;
 
 use anyhow::Result;
 use bt_plan::Planner;
-use vlm_burn::checkpoint::ChatModel;
 
 use crate::args::ServeArgs;
 
@@ -14,10 +13,10 @@ pub fn run(args: &ServeArgs) -> Result<()> {
         max_body_bytes: args.max_body_mib.max(1) * 1024 * 1024,
         request_timeout: Duration::from_secs(args.timeout_s.max(1)),
     };
-    let path = args.model.clone();
-    let options = args.weights.load_options();
-    let device = args.weights.device()?;
-    let name = path.file_stem().map_or_else(|| "model".to_owned(), |s| s.to_string_lossy().into_owned());
+    let path = args.model.path()?.to_owned();
+    args.model.device()?;
+    let model = args.model.clone();
+    let name = args.model.display_name();
     eprintln!("bt-gen: loading {}", path.display());
     bt_serve::run(
         args.bind,
@@ -25,11 +24,7 @@ pub fn run(args: &ServeArgs) -> Result<()> {
         limits,
         args.queue,
         name,
-        move || {
-            ChatModel::open_with(&path, device, &options)
-                .map(Planner::new)
-                .map_err(|e| format!("{}: {e}", path.display()))
-        },
+        move || model.open().map(Planner::new).map_err(|e| e.to_string()),
         |addr| eprintln!("bt-gen: listening on http://{addr}"),
     )?;
     Ok(())

@@ -158,3 +158,69 @@ fn bad_input_is_a_clear_error() {
         fails_with(&["--instruction", "x", "--actions", "GRASP", "--device", "wgpu"], "rebuild with `--features wgpu`");
     }
 }
+
+#[test]
+fn batch_mode_answers_every_line_once_in_order_and_resumes() {
+    let model = tiny_model();
+    let dir = tempfile::tempdir().unwrap();
+    let prompts = dir.path().join("prompts.jsonl");
+    let lines = [
+        r#"{"id": "a", "prompt": "Instruction: pick the cup.\nAllowed Actions: [NAVIGATE_TO(obj), GRASP(obj)]\nAllowed Conditions: [IS_VISIBLE]\n"}"#,
+        r#"{"id": 7, "instruction": "open the door", "actions": ["NAVIGATE_TO", "OPEN"], "objects": ["door"]}"#,
+        r#"{"id": "lexical", "prompt": "Instruction: grab the cup\nAllowed Actions: [GRAB(obj), PLACE_ON_TOP(obj, surface)]\n"}"#,
+        r#"{"id": "task", "task": "01", "prompting": "zs"}"#,
+    ];
+    std::fs::write(&prompts, lines.join("\n") + "\n").unwrap();
+    let out = dir.path().join("answers.jsonl");
+    let run = || {
+        bt_gen()
+            .arg("--model")
+            .arg(model.path())
+            .arg("--jsonl")
+            .arg(&prompts)
+            .arg("--out")
+            .arg(&out)
+            .args(["--max-new-tokens", "24"])
+            .output()
+            .expect("run bt-gen")
+    };
+    let first = run();
+    assert_eq!(first.status.code(), Some(0), "{}", String::from_utf8_lossy(&first.stderr));
+    let text = std::fs::read_to_string(&out).unwrap();
+    let answers: Vec<Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let ids: Vec<&str> = answers.iter().map(|a| a["id"].as_str().unwrap()).collect();
+    assert_eq!(ids, ["a", "7", "lexical", "task"]);
+    for a in &answers {
+        assert!(a["output"].is_string() && a["seconds"].as_f64().unwrap() > 0.0, "{a}");
+        assert!(a["candidate"]["tokens"].as_u64().unwrap() > 0, "{a}");
+    }
+    // Listed library primitives are constrained; a synonym list is answered unconstrained.
+    let constrained: Vec<bool> = answers.iter().map(|a| a["candidate"]["constrained"].as_bool().unwrap()).collect();
+    assert_eq!(constrained, [true, true, false, true]);
+
+    // A run killed while writing leaves half a line: it is dropped and that request redone;
+    // complete lines are kept byte for byte and not redone.
+    let kept: String = text.lines().take(2).map(|l| format!("{l}\n")).collect();
+    std::fs::write(&out, format!("{kept}{{\"id\": \"lexical\", \"outp")).unwrap();
+    let second = run();
+    assert_eq!(second.status.code(), Some(0), "{}", String::from_utf8_lossy(&second.stderr));
+    let resumed = std::fs::read_to_string(&out).unwrap();
+    assert!(resumed.starts_with(&kept));
+    let ids: Vec<String> =
+        resumed.lines().map(|l| serde_json::from_str::<Value>(l).unwrap()["id"].as_str().unwrap().to_owned()).collect();
+    assert_eq!(ids, ["a", "7", "lexical", "task"]);
+    let stderr = String::from_utf8_lossy(&second.stderr);
+    assert!(stderr.contains("2 already answered") && stderr.contains("unfinished last line"), "{stderr}");
+
+    // Bad lines stop the run before the model loads, naming the line.
+    std::fs::write(&prompts, format!("{}\n{}\n", lines[0], lines[0])).unwrap();
+    fails_with(
+        &["--jsonl", prompts.to_str().unwrap(), "--out", dir.path().join("x.jsonl").to_str().unwrap()],
+        "prompts.jsonl:2: the id \"a\" appears twice",
+    );
+    std::fs::write(&prompts, "{\"id\": 1, \"instruction\": \"x\"}\n").unwrap();
+    fails_with(
+        &["--jsonl", prompts.to_str().unwrap(), "--out", dir.path().join("x.jsonl").to_str().unwrap()],
+        "prompts.jsonl:1: a line with `instruction` needs `actions`",
+    );
+}

@@ -18,7 +18,7 @@ use bt_core::extract::{SceneAnalysis, extract_scene_analysis, extract_tree};
 use image::RgbImage;
 use serde::Serialize;
 use vlm_burn::checkpoint::{ChatModel, ChatRequest};
-use vlm_burn::generate::{LogitsFilter, Sampling, StopReason};
+use vlm_burn::generate::{LogitsFilter, SampleParams, Sampling, StopReason};
 use vlm_burn::processing::{ChatMessage, ContentPart};
 
 use crate::constrain::Constrained;
@@ -46,8 +46,12 @@ pub struct Settings {
     /// Sampling temperature; `None`: greedy for one sample, [`DEFAULT_SAMPLING_TEMPERATURE`]
     /// for several. `Some(0.0)` is greedy.
     pub temperature: Option<f32>,
+    /// Keep only the k most likely tokens when sampling; 0 keeps all.
+    pub top_k: usize,
     /// Nucleus mass.
     pub top_p: f32,
+    /// Drop tokens less likely than this share of the most likely one when sampling; 0 keeps all.
+    pub min_p: f32,
     /// The seed of candidate 0.
     pub seed: u64,
 }
@@ -60,7 +64,9 @@ impl Default for Settings {
             constrain: true,
             max_new_tokens: 768,
             temperature: None,
+            top_k: 0,
             top_p: 0.9,
+            min_p: 0.0,
             seed: 0,
         }
     }
@@ -81,7 +87,13 @@ impl Settings {
     pub fn sampling(&self, index: usize) -> Sampling {
         match self.temperature() {
             Some(temperature) => {
-                Sampling::TopP { temperature, top_p: self.top_p, seed: self.seed.wrapping_add(index as u64) }
+                Sampling::Sample(SampleParams {
+                    temperature,
+                    top_k: self.top_k,
+                    top_p: self.top_p,
+                    min_p: self.min_p,
+                    seed: self.seed.wrapping_add(index as u64),
+                })
             }
             None => Sampling::Greedy,
         }
@@ -99,6 +111,9 @@ impl Settings {
         }
         if !(self.top_p > 0.0 && self.top_p <= 1.0) {
             return Err(PlanError::BadRequest(format!("top_p must be in (0, 1], not {}", self.top_p)));
+        }
+        if !(0.0..1.0).contains(&self.min_p) {
+            return Err(PlanError::BadRequest(format!("min_p must be in [0, 1), not {}", self.min_p)));
         }
         if self.temperature.is_some_and(|t| !t.is_finite()) {
             return Err(PlanError::BadRequest("temperature must be a finite number".into()));
@@ -386,7 +401,7 @@ impl Planner {
             return Err(PlanError::Cancelled);
         }
         let (seed, temperature) = match sampling {
-            Sampling::TopP { temperature, seed, .. } => (Some(seed), Some(temperature)),
+            Sampling::Sample(ref p) => (Some(p.seed), Some(p.temperature)),
             Sampling::Greedy => (None, None),
         };
         let generation = output.generation;

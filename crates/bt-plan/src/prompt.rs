@@ -7,7 +7,7 @@ use bddl_sim::benchmark::{Suite, Task};
 use bt_constrain::{ConstraintSpec, ObjectList};
 use bt_core::Registry;
 use bt_core::library::PrimitiveLibrary;
-use bt_core::prompt::{episode_prompt, student_user_text};
+use bt_core::prompt::{episode_prompt, signature, student_user_text};
 use bt_validate::{Options, Validator};
 use serde::Serialize;
 
@@ -56,6 +56,11 @@ pub struct PromptSpec {
     /// Whether `name_N` counts as listed for a listed `name` (the benchmark prompts ask for
     /// numbered suffixes).
     pub numbered_instances: bool,
+    /// Whether every listed action and condition is a library primitive with the library's
+    /// parameters, so the answer can be grammar-constrained (the grammar is built from the
+    /// library). Episode prompts from lexical augmentation list synonyms (`GRAB(obj)`) and
+    /// two-parameter forms (`PLACE_ON_TOP(obj, surface)`) that it does not have.
+    pub constrainable: bool,
 }
 
 impl PromptSpec {
@@ -74,8 +79,48 @@ impl PromptSpec {
         let action_ids: Vec<&str> = actions.iter().map(String::as_str).collect();
         let condition_ids: Vec<&str> = conditions.iter().map(String::as_str).collect();
         let user_text = student_user_text(&episode_prompt(&library, instruction.trim(), &action_ids, &condition_ids));
-        let spec = PromptSpec { user_text, actions, conditions, objects, numbered_instances: false };
+        let spec = PromptSpec { user_text, actions, conditions, objects, numbered_instances: false, constrainable: true };
         spec.check()?;
+        Ok(spec)
+    }
+
+    /// An episode prompt as the paper's records write it (`Instruction:`, `Allowed Actions:
+    /// [ID(params), …]`, optional `Allowed Conditions: […]` and `* Constraints:` lines), sent
+    /// verbatim after the student system prompt, exactly as in training. The allowed lists are
+    /// read from the text. A prompt whose lists leave the library (see
+    /// [`PromptSpec::constrainable`]) is still answered and checked against its own lists, but
+    /// not grammar-constrained.
+    pub fn episode(text: &str, objects: &[String]) -> Result<Self> {
+        let list = |prefix: &str| -> Vec<String> {
+            text.lines()
+                .find_map(|line| line.trim_end().strip_prefix(prefix)?.strip_suffix(']'))
+                .map(split_signatures)
+                .unwrap_or_default()
+        };
+        let (actions, conditions) = (list("Allowed Actions: ["), list("Allowed Conditions: ["));
+        if actions.is_empty() {
+            return Err(PlanError::BadRequest("the episode prompt has no `Allowed Actions: [...]` line".into()));
+        }
+        let library = PrimitiveLibrary::pal_v1();
+        let written_as_library = |signatures: &[String], is_condition: bool| {
+            signatures.iter().all(|s| {
+                let id = signature_id(s);
+                if is_condition { library.conditions.contains_key(id) && s == id } else { signature(&library, id) == *s }
+            })
+        };
+        let constrainable = written_as_library(&actions, false) && written_as_library(&conditions, true);
+        let ids = |signatures: Vec<String>| signatures.iter().map(|s| signature_id(s).to_owned()).collect();
+        let spec = PromptSpec {
+            user_text: student_user_text(text),
+            actions: ids(actions),
+            conditions: ids(conditions),
+            objects: objects.iter().map(|s| s.trim().to_owned()).filter(|s| !s.is_empty()).collect(),
+            numbered_instances: false,
+            constrainable,
+        };
+        if constrainable {
+            spec.check()?;
+        }
         Ok(spec)
     }
 
@@ -92,6 +137,7 @@ impl PromptSpec {
             conditions: Vec::new(),
             objects: info.available_objects.clone(),
             numbered_instances: text.contains("numbered suffixes"),
+            constrainable: true,
         };
         spec.check()?;
         Ok(spec)
@@ -105,6 +151,7 @@ impl PromptSpec {
             conditions: Vec::new(),
             objects: Vec::new(),
             numbered_instances: false,
+            constrainable: false,
         }
     }
 
@@ -113,9 +160,10 @@ impl PromptSpec {
         self.actions.is_empty()
     }
 
-    /// The grammar constraint's spec (`None` for a raw prompt).
+    /// The grammar constraint's spec (`None` for a raw prompt and one that is not
+    /// [`PromptSpec::constrainable`]).
     pub fn constraint_spec(&self) -> Option<ConstraintSpec> {
-        if self.is_raw() {
+        if self.is_raw() || !self.constrainable {
             return None;
         }
         let mut spec = ConstraintSpec::new(self.actions.iter().cloned());
@@ -161,6 +209,30 @@ impl PromptSpec {
     }
 }
 
+/// Splits `A(obj), B(obj, surface), C()` at the commas outside parentheses.
+fn split_signatures(list: &str) -> Vec<String> {
+    let (mut items, mut depth, mut start) = (Vec::new(), 0usize, 0);
+    for (i, c) in list.char_indices() {
+        match c {
+            '(' => depth += 1,
+            ')' => depth = depth.saturating_sub(1),
+            ',' if depth == 0 => {
+                items.push(list[start..i].trim().to_owned());
+                start = i + 1;
+            }
+            _ => {}
+        }
+    }
+    items.push(list[start..].trim().to_owned());
+    items.retain(|s| !s.is_empty());
+    items
+}
+
+/// `GRASP` of `GRASP(obj)`.
+fn signature_id(signature: &str) -> &str {
+    signature.split('(').next().unwrap_or(signature).trim()
+}
+
 /// The suite task named `name` (id, activity or number); an unknown name is an error listing every
 /// known task.
 pub fn find_task<'a>(suite: &'a Suite, name: &str) -> Result<&'a Task> {
@@ -195,6 +267,26 @@ mod tests {
         let bad = PromptSpec::student("x", &strings(&["GRASP"]), &[], &strings(&["the cup"])).unwrap_err();
         assert!(bad.to_string().contains("object name \"the cup\" is invalid"), "{bad}");
         assert!(PromptSpec::student("  ", &strings(&["GRASP"]), &[], &[]).is_err());
+    }
+
+    #[test]
+    fn episode_prompts_are_sent_verbatim_and_constrained_when_the_library_has_their_lists() {
+        let text = "Instruction: pick the cup. Retry grasping.\nAllowed Actions: [NAVIGATE_TO(obj), GRASP(obj)]\nAllowed Conditions: [IS_VISIBLE]\n* Constraints: Robustness: retry the grasp.\n";
+        let spec = PromptSpec::episode(text, &[]).unwrap();
+        assert_eq!(spec.user_text, student_user_text(text));
+        assert!(spec.user_text.ends_with("* Constraints: Robustness: retry the grasp."), "{}", spec.user_text);
+        assert_eq!((spec.actions.clone(), spec.conditions.clone()), (strings(&["NAVIGATE_TO", "GRASP"]), strings(&["IS_VISIBLE"])));
+        assert!(spec.constrainable && spec.constraint_spec().is_some());
+        // Lexical augmentation: a synonym and a two-parameter placement.
+        let lexical = "Instruction: put the cup on the table\nAllowed Actions: [GRAB(obj), PLACE_ON_TOP(obj, surface), RELEASE()]\n";
+        let spec = PromptSpec::episode(lexical, &[]).unwrap();
+        assert_eq!(spec.actions, strings(&["GRAB", "PLACE_ON_TOP", "RELEASE"]));
+        assert!(!spec.constrainable && spec.constraint_spec().is_none());
+        // A condition written with a parameter is not the training form.
+        let odd = "Instruction: x\nAllowed Actions: [GRASP(obj)]\nAllowed Conditions: [IS_VISIBLE(obj)]\n";
+        assert!(!PromptSpec::episode(odd, &[]).unwrap().constrainable);
+        let none = PromptSpec::episode("Instruction: x\n", &[]).unwrap_err().to_string();
+        assert!(none.contains("no `Allowed Actions"), "{none}");
     }
 
     #[test]

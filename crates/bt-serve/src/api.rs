@@ -30,6 +30,10 @@ pub struct ChatBody {
     pub temperature: Option<f32>,
     /// Nucleus mass (default 1).
     pub top_p: Option<f32>,
+    /// Keep only the k most likely tokens (vLLM's extension; default 0: all).
+    pub top_k: Option<usize>,
+    /// Drop tokens below this share of the most likely one (vLLM's extension; default 0).
+    pub min_p: Option<f32>,
     /// Sampling seed (default 0).
     pub seed: Option<u64>,
     /// Stop tokens are masked until this many tokens exist (vLLM's extension; default 0).
@@ -171,6 +175,15 @@ pub fn sampling_params(temperature: Option<f32>, top_p: Option<f32>) -> Result<(
     Ok((temperature, top_p))
 }
 
+/// min_p checked: in [0, 1), absent is 0.
+pub fn min_p_param(min_p: Option<f32>) -> Result<f32, ApiError> {
+    match min_p {
+        None => Ok(0.0),
+        Some(p) if (0.0..1.0).contains(&p) => Ok(p),
+        Some(_) => Err(ApiError::bad_param("min_p", "min_p must be in [0, 1)")),
+    }
+}
+
 /// `POST /v1/bt`'s body.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -201,6 +214,10 @@ pub struct BtBody {
     pub temperature: Option<f32>,
     /// Nucleus mass (default 0.9).
     pub top_p: Option<f32>,
+    /// Keep only the k most likely tokens (default 0: all).
+    pub top_k: Option<usize>,
+    /// Drop tokens below this share of the most likely one (default 0).
+    pub min_p: Option<f32>,
     /// Seed of candidate 0 (default 0).
     pub seed: Option<u64>,
 }

@@ -40,7 +40,7 @@ use bt_plan::{BenchmarkPrompt, PlanRequest, PromptSpec, Scene, Settings, Verifie
 use serde_json::json;
 use tokio::sync::{mpsc, oneshot};
 use vlm_burn::checkpoint::ChatRequest;
-use vlm_burn::generate::Sampling;
+use vlm_burn::generate::{SampleParams, Sampling};
 
 pub use error::{ApiError, ServeError};
 pub use worker::{ModelInfo, Worker};
@@ -152,7 +152,13 @@ async fn chat_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -
     let sampling = if temperature == 0.0 {
         Sampling::Greedy
     } else {
-        Sampling::TopP { temperature, top_p: top_p.unwrap_or(1.0), seed: body.seed.unwrap_or(0) }
+        Sampling::Sample(SampleParams {
+            temperature,
+            top_k: body.top_k.unwrap_or(0),
+            top_p: top_p.unwrap_or(1.0),
+            min_p: api::min_p_param(body.min_p)?,
+            seed: body.seed.unwrap_or(0),
+        })
     };
     let min_tokens = body.min_tokens.unwrap_or(0).min(max_new_tokens);
     let request = ChatRequest { messages, image, max_new_tokens, sampling };
@@ -316,7 +322,9 @@ pub fn plan_request(body: BtBody, suite: &Suite, takes_images: bool) -> Result<(
         constrain: body.constrain.unwrap_or(true),
         max_new_tokens: api::max_tokens(body.max_tokens, defaults.max_new_tokens)?,
         temperature,
+        top_k: body.top_k.unwrap_or(defaults.top_k),
         top_p: top_p.unwrap_or(defaults.top_p),
+        min_p: api::min_p_param(body.min_p)?,
         seed: body.seed.unwrap_or(0),
     };
     let verifier = Verifier::new(&prompt, scene);

@@ -16,7 +16,7 @@ use burn::tensor::Device;
 use common::tiny_dir;
 use vlm_burn::VlmError;
 use vlm_burn::checkpoint::ChatModel;
-use vlm_burn::generate::{GenerationConfig, LogitsFilter, Sampling, generate};
+use vlm_burn::generate::{GenerationConfig, LogitsFilter, SampleParams, Sampling, generate};
 use vlm_burn::models::VlmInput;
 
 struct Constrained(TokenConstraint);
@@ -58,7 +58,7 @@ fn constrained_random_model_output_is_always_valid() {
 
     let (mut constrained_ok, mut free_ok) = (0, 0);
     for seed in 0..RUNS {
-        let sampling = Sampling::TopP { temperature: 1.0, top_p: 1.0, seed };
+        let sampling = Sampling::Sample(SampleParams::top_p(1.0, 1.0, seed));
         let config = GenerationConfig { sampling, ..GenerationConfig::greedy(256, model.stop_tokens.clone()) };
         let mut filter = Constrained(compiled.start());
         let out = generate(vlm, &input, &config, Some(&mut filter), |_| ControlFlow::Continue(())).unwrap();

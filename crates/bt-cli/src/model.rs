@@ -1,0 +1,86 @@
+//! `--model`, `--adapter`, `--merge-adapter`, `--nf4`, `--device`.
+
+use std::path::PathBuf;
+
+use crate::CliError;
+
+/// Which model to load and how.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ModelArgs {
+    /// A Hugging Face model directory (config.json, safetensors, tokenizer.json) or a .gguf file.
+    #[arg(long, env = "MMBT_MODEL")]
+    pub model: Option<PathBuf>,
+    /// A PEFT LoRA adapter directory (adapter_config.json + adapter_model.safetensors), e.g. one
+    /// written by bt-train or the one shipped in data/models/.
+    #[arg(long, value_name = "DIR")]
+    pub adapter: Option<PathBuf>,
+    /// Fold the adapter into the base weights at load instead of applying it beside them.
+    #[arg(long, requires = "adapter")]
+    pub merge_adapter: bool,
+    /// Quantise the linear layers to 4-bit NF4 at load (bitsandbytes' format; about 7× less
+    /// weight memory and faster decoding on CPU). Checkpoints already in NF4 load as they are.
+    #[arg(long)]
+    pub nf4: bool,
+    /// Where the model runs: `cpu` (burn's flex backend) or `wgpu` (the GPU wgpu picks, or
+    /// Mesa's llvmpipe; `CUBECL_WGPU_DEFAULT_DEVICE` chooses another). `wgpu` needs a build
+    /// with `--features wgpu`.
+    #[arg(long, value_enum, default_value_t = DeviceArg::Cpu)]
+    pub device: DeviceArg,
+}
+
+/// A `--device` value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DeviceArg {
+    /// The CPU (flex).
+    Cpu,
+    /// burn's wgpu backend.
+    Wgpu,
+}
+
+impl ModelArgs {
+    /// The `--model` path, or the error that names the flag.
+    pub fn path(&self) -> Result<&std::path::Path, CliError> {
+        self.model.as_deref().ok_or(CliError::NoModel)
+    }
+
+    /// A short name for reports: the model file's stem, with the adapter's directory name.
+    pub fn display_name(&self) -> String {
+        let stem = |p: &std::path::Path| p.file_stem().map(|s| s.to_string_lossy().into_owned());
+        let base = self.model.as_deref().and_then(stem).unwrap_or_else(|| "model".into());
+        match self.adapter.as_deref().and_then(|a| a.file_name()) {
+            Some(adapter) => format!("{base}+{}", adapter.to_string_lossy()),
+            None => base,
+        }
+    }
+}
+
+#[cfg(feature = "model")]
+impl ModelArgs {
+    /// The burn device for `--device`.
+    pub fn device(&self) -> Result<burn::tensor::Device, CliError> {
+        match self.device {
+            DeviceArg::Cpu => Ok(burn::tensor::Device::flex()),
+            #[cfg(feature = "wgpu")]
+            DeviceArg::Wgpu => Ok(burn::tensor::Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
+            #[cfg(not(feature = "wgpu"))]
+            DeviceArg::Wgpu => Err(CliError::NoWgpu),
+        }
+    }
+
+    /// The loader's options.
+    pub fn load_options(&self) -> vlm_burn::checkpoint::LoadOptions {
+        vlm_burn::checkpoint::LoadOptions {
+            adapter: self.adapter.clone(),
+            merge_adapter: self.merge_adapter,
+            quantize: self.nf4.then(vlm_burn::quant::Nf4Params::default),
+            ..Default::default()
+        }
+    }
+
+    /// Loads the model these flags name.
+    pub fn open(&self) -> Result<vlm_burn::checkpoint::ChatModel, CliError> {
+        let path = self.path()?;
+        vlm_burn::checkpoint::ChatModel::open_with(path, self.device()?, &self.load_options())
+            .map_err(|source| CliError::Load { path: path.to_owned(), source })
+    }
+}
