@@ -7,6 +7,7 @@ use super::entities::decode;
 use super::simple;
 use super::{XmlAttribute, XmlDocument, XmlElement, XmlError, XmlErrorKind, XmlNode};
 use crate::span::Span;
+use std::collections::HashSet;
 
 /// tinyxml2's `TINYXML2_MAX_ELEMENT_DEPTH`: the parse fails when its nesting counter (the document
 /// counts one, each open element one more) reaches this value.
@@ -250,6 +251,7 @@ impl<'a> Parser<'a> {
             return Err(error(XmlErrorKind::Parsing, "expected an element name after '<'", Span::point(start)));
         }
         self.simple &= simple::name(name);
+        let mut seen = SeenNames::default();
         let mut element = XmlElement {
             name: name.into(),
             attributes: Vec::new(),
@@ -278,7 +280,8 @@ impl<'a> Parser<'a> {
                             Span::new(self.pos, self.pos),
                         )
                     })?;
-                    if element.find_attribute(&attribute.name).is_some() {
+                    let attribute_name = &self.src[attribute.name_span.start..attribute.name_span.end];
+                    if !seen.insert(attribute_name, &element.attributes, self.src) {
                         return Err(error(
                             XmlErrorKind::ParsingAttribute,
                             format!("duplicate attribute '{}' in <{}>", attribute.name, element.name),
@@ -332,6 +335,31 @@ impl<'a> Parser<'a> {
             name_span,
             value_span: Span::new(value_start, value_start + raw.len()),
         })
+    }
+}
+
+/// The attribute names of one start tag, for tinyxml2's duplicate check in linear time: a scan of
+/// the earlier attributes while there are few, a hash set once a tag has many (see docs/limits.md).
+/// The set uses std's randomly keyed hasher: names are the input's, and a fixed hash could be
+/// made to collide.
+#[derive(Default)]
+struct SeenNames<'a> {
+    many: HashSet<&'a str>,
+}
+
+/// Attributes a start tag may have before duplicates are looked up in a hash set.
+const SCANNED_ATTRIBUTES: usize = 16;
+
+impl<'a> SeenNames<'a> {
+    /// Records `name`; `false` when one of `earlier` (spans into `src`) already has it.
+    fn insert(&mut self, name: &'a str, earlier: &[XmlAttribute], src: &'a str) -> bool {
+        if earlier.len() < SCANNED_ATTRIBUTES {
+            return !earlier.iter().any(|a| a.name == name);
+        }
+        if self.many.is_empty() {
+            self.many.extend(earlier.iter().map(|a| &src[a.name_span.start..a.name_span.end]));
+        }
+        self.many.insert(name)
     }
 }
 

@@ -1,4 +1,10 @@
 //! `xml_valid`: strict XML 1.0 well-formedness, independent of BT.CPP's leniencies.
+//!
+//! Hostile text is refused before the strict parser could spend unbounded time or memory on it:
+//! too many entity declarations, or entity references that expand past [`expansion`]'s budget.
+//! docs/limits.md lists every limit.
+
+pub mod expansion;
 
 use crate::codes::Code;
 use crate::diagnostic::Diagnostic;
@@ -25,6 +31,11 @@ pub fn full_check(text: &str) -> Option<Diagnostic> {
             Span::point(text.find("<!ENTITY").unwrap_or(0)),
             format!("more than {MAX_ENTITY_DECLARATIONS} entity declarations; refused as hostile"),
         ));
+    }
+    if text.contains("<!ENTITY")
+        && let Err(refusal) = expansion::check(text, expansion::MAX_EXPANDED_BYTES)
+    {
+        return Some(Diagnostic::new(Code::NotWellFormed, Span::point(refusal.at()), refusal.to_string()));
     }
     let options = roxmltree::ParsingOptions { allow_dtd: true, ..roxmltree::ParsingOptions::default() };
     let error = roxmltree::Document::parse_with_options(text, options).err()?;
@@ -104,6 +115,37 @@ mod tests {
         ] {
             assert!(check(lenient).is_some(), "{lenient}");
         }
+    }
+
+    /// A chain of `height` entities, each naming the next, referenced once.
+    fn entity_chain(height: usize) -> String {
+        let chain: String = (1..height).map(|i| format!("<!ENTITY e{i} \"&e{};\">", i + 1)).collect();
+        format!("<!DOCTYPE root [{chain}<!ENTITY e{height} \"end\">]><root>&e1;</root>")
+    }
+
+    #[test]
+    fn the_nesting_limit_is_the_strict_parsers() {
+        let roxmltree_accepts = |text: &str| {
+            let options = roxmltree::ParsingOptions { allow_dtd: true, ..roxmltree::ParsingOptions::default() };
+            roxmltree::Document::parse_with_options(text, options).is_ok()
+        };
+        let deepest = super::expansion::MAX_NESTING as usize;
+        assert!(roxmltree_accepts(&entity_chain(deepest)) && check(&entity_chain(deepest)).is_none());
+        assert!(!roxmltree_accepts(&entity_chain(deepest + 1)));
+        assert!(check(&entity_chain(deepest + 1)).unwrap().message.contains("deep"));
+    }
+
+    #[test]
+    fn a_flat_entity_bomb_is_refused_before_expansion() {
+        let text = format!(
+            "<!DOCTYPE root [<!ENTITY big \"{}\">]><root>{}</root>",
+            "x".repeat(100_000),
+            "&big;".repeat(50_000)
+        );
+        let d = check(&text).unwrap();
+        assert!(d.message.starts_with("entity references expand to more than 1048576 bytes"), "{}", d.message);
+        // The eleventh reference crosses the cap.
+        assert_eq!(d.span.start, text.find("&big;").unwrap() + 10 * "&big;".len());
     }
 
     #[test]
