@@ -16,11 +16,11 @@ pub const MAX_ELEMENT_DEPTH: usize = 500;
 /// Parses `text` as tinyxml2 does. Parsing stops at the first NUL byte, as tinyxml2 reads a C string.
 pub fn parse(text: &str) -> Result<XmlDocument, XmlError> {
     let parsed_len = memchr::memchr(0, text.as_bytes()).unwrap_or(text.len());
-    let mut parser = Parser { src: &text[..parsed_len], pos: 0, simple: parsed_len == text.len() };
+    let mut parser = Parser { src: &text[..parsed_len], pos: 0, simple: parsed_len == text.len(), max_attributes: 0 };
     let nodes = parser.document()?;
     let roots = nodes.iter().filter(|n| matches!(n, XmlNode::Element(_))).count();
     let simple_subset = parser.simple && roots == 1;
-    Ok(XmlDocument { nodes, parsed_len, simple_subset })
+    Ok(XmlDocument { nodes, parsed_len, simple_subset, max_attributes: parser.max_attributes })
 }
 
 struct Parser<'a> {
@@ -28,6 +28,8 @@ struct Parser<'a> {
     pos: usize,
     /// Everything read so far is in the simple subset of XML 1.0 (see [`simple`]).
     simple: bool,
+    /// The most attributes a tag read so far has.
+    max_attributes: usize,
 }
 
 /// How a tag ended.
@@ -180,7 +182,7 @@ impl<'a> Parser<'a> {
                 match closing {
                     Closing::EndTag => {
                         // A stray end tag at document level ends the parse without an error.
-                        let Some(finished) = open.pop() else {
+                        let Some(mut finished) = open.pop() else {
                             self.simple = false;
                             return Ok(top);
                         };
@@ -191,6 +193,8 @@ impl<'a> Parser<'a> {
                                 element.span,
                             ));
                         }
+                        // A finished element keeps no spare room (up to half its children's size).
+                        finished.children.shrink_to_fit();
                         XmlNode::Element(finished)
                     }
                     Closing::Closed => XmlNode::Element(element),
@@ -310,6 +314,9 @@ impl<'a> Parser<'a> {
             }
         }
         element.span.end = self.pos;
+        // Most tags have one or two attributes; the vector's growth would leave room for four.
+        element.attributes.shrink_to_fit();
+        self.max_attributes = self.max_attributes.max(element.attributes.len());
         Ok((element, closing))
     }
 
@@ -437,5 +444,28 @@ mod tests {
         assert_eq!(kind(&deep), Some(XmlErrorKind::ElementDepthExceeded));
         let ok = format!("{}{}", "<a>".repeat(400), "</a>".repeat(400));
         assert!(parse(&ok).is_ok());
+    }
+
+    #[test]
+    fn duplicates_are_found_among_many_attributes_in_linear_time() {
+        let attributes: String = (0..100_000).map(|i| format!(" a{i}='x'")).collect();
+        let wide = format!("<root{attributes}/>");
+        let doc = parse(&wide).unwrap();
+        assert_eq!(doc.max_attributes, 100_000);
+        let repeated = format!("<root{attributes} a99999='y'/>");
+        let e = parse(&repeated).unwrap_err();
+        assert_eq!(e.kind, XmlErrorKind::ParsingAttribute);
+        assert_eq!(&repeated[e.span.start..e.span.end], "a99999");
+        // Below the hash set's threshold the scan finds duplicates too.
+        assert_eq!(kind("<root a='1' b='2' a='3'/>"), Some(XmlErrorKind::ParsingAttribute));
+    }
+
+    #[test]
+    fn finished_elements_keep_no_spare_capacity() {
+        let text = format!("<root>{}</root>", "<a x='1'/>".repeat(1000));
+        let doc = parse(&text).unwrap();
+        let root = doc.root_element().unwrap();
+        assert_eq!(root.children.capacity(), root.children.len());
+        assert!(root.child_elements().all(|a| a.attributes.capacity() == 1));
     }
 }

@@ -5,6 +5,10 @@
 //! tinyxml2 11's acceptance rules exactly so that the BT-CPP verdict can agree with the real library;
 //! strict XML 1.0 well-formedness is a separate check (bt-validate). Every element and attribute keeps
 //! its byte span in the input. [`mod@write`] serialises the typed tree model back to XML.
+//!
+//! Parsing is linear in the input, whatever it holds (hostile text included): nesting stops at
+//! [`MAX_ELEMENT_DEPTH`], repeated attributes are found through a hash set on wide tags, and
+//! finished elements keep no spare capacity. docs/limits.md lists every limit of judging.
 
 mod entities;
 mod lenient;
@@ -114,6 +118,8 @@ pub struct XmlDocument {
     /// declaration, valid references and characters, one root): it is certainly well-formed XML.
     /// `false` says nothing either way.
     pub simple_subset: bool,
+    /// The most attributes any one element has (a strict check may refuse very wide tags).
+    pub max_attributes: usize,
 }
 
 impl XmlDocument {
