@@ -9,6 +9,8 @@
 //! * [`registry`], [`builtins`], [`library`]: the node types a BT.CPP factory knows, BT.CPP 4.8.2's
 //!   builtins plus a primitive library loaded from JSON (PAL v1 embedded by default).
 //! * [`extract`]: the scene analysis and the tree from free model text.
+//! * [`groot`]: Groot2-ready files (`BTCPP_format="4"` and a `<TreeNodesModel>` with ports).
+//! * [`layout`], [`svg`]: a top-down picture of a tree, as boxes and edges (JSON) or as SVG.
 //!
 //! ```
 //! use bt_core::{parse, Registry, xml::write::{to_xml, Layout}};
@@ -32,12 +34,15 @@ pub type Text = compact_str::CompactString;
 
 pub mod builtins;
 pub mod extract;
+pub mod groot;
 pub mod kind;
+pub mod layout;
 pub mod library;
 pub mod manifest;
 pub mod prompt;
 pub mod registry;
 pub mod span;
+pub mod svg;
 pub mod tree;
 pub mod xml;
 

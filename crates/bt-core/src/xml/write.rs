@@ -166,7 +166,7 @@ fn write_element(out: &mut String, level: usize, element: &XmlElement) {
 }
 
 /// Escapes an attribute value so that both tinyxml2 and strict XML read it back unchanged.
-fn escape(value: &str) -> String {
+pub(crate) fn escape(value: &str) -> String {
     let mut out = String::with_capacity(value.len());
     for c in value.chars() {
         match c {
