@@ -18,11 +18,17 @@
 //! * `RootItem::Other` (`<TreeNodesModel>`…): it is kept as raw XML with spans and text nodes that
 //!   `without_spans` does not clear, so structural equality does not apply to it.
 //!
+//! * Groot2 conversion ([`bt_core::groot::to_groot`]) of the teacher corpus and of the hand-written
+//!   documents in `tests/fixtures/groot`: the converted document has the original's trees,
+//!   comments and root attributes, a model declaring exactly the library primitives it uses with
+//!   their parameters, and converting it again changes nothing.
+//!
 //! Node forms are what [`layout_form`] gives for the node's kind, since the writer chooses the form
 //! from the kind, with the writer's two exceptions, which are generated too: a node type the
 //! registry does not know keeps its form (`<Action ID="not a name"/>`), and a compact node with its
 //! own `ID` attribute (`<GRASP ID="x"/>`) stays compact.
 
+use bt_core::groot::to_groot;
 use bt_core::kind::NodeKind;
 use bt_core::xml::write::{Layout, layout_form, to_xml};
 use bt_core::{Attribute, BehaviorTree, Child, Comment, Document, Node, NodeForm, Registry, RootItem, Span, parse};
@@ -365,4 +371,99 @@ fn teacher_corpus_round_trips_byte_for_byte_in_v3() {
     }
     assert_eq!(count, 1622, "the corpus has 1,622 records");
     assert_eq!(not_exact, [138, 190, 200], "records that differ from the writer's output by whitespace only");
+}
+
+/// Checks one Groot2 conversion (see the module comment) and returns the converted text.
+fn assert_groot_round_trip(xml: &str, what: &str) -> String {
+    let original = parse(xml, registry()).unwrap_or_else(|e| panic!("{what}: {e}"));
+    let groot = to_groot(xml, registry()).unwrap_or_else(|e| panic!("{what}: {e}"));
+    let converted = parse(&groot, registry()).unwrap_or_else(|e| panic!("{what}: the conversion does not parse: {e}"));
+    assert_eq!(to_groot(&groot, registry()).as_ref(), Ok(&groot), "{what}: a second conversion changes the text");
+
+    let is_model = |item: &RootItem| matches!(item, RootItem::Other(e) if e.name == "TreeNodesModel");
+    let without_model = |doc: &Document| -> Vec<RootItem> {
+        doc.without_spans().items.into_iter().filter(|item| !is_model(item)).collect()
+    };
+    assert_eq!(without_model(&converted), without_model(&original), "{what}: the trees or comments changed");
+    let others = |doc: &Document| -> Vec<(String, String)> {
+        let attributes = doc.root_attributes.iter().filter(|a| a.name != "BTCPP_format");
+        attributes.map(|a| (a.name.to_string(), a.value.to_string())).collect()
+    };
+    assert_eq!(others(&converted), others(&original), "{what}: root attributes");
+    assert_eq!(converted.root_attribute("BTCPP_format"), Some("4"), "{what}");
+
+    let library = registry().library();
+    let used: std::collections::BTreeSet<&str> = original
+        .trees()
+        .flat_map(|tree| tree.walk())
+        .map(|node| node.id.as_str())
+        .filter(|id| library.primitives.contains_key(*id) || library.conditions.contains_key(*id))
+        .collect();
+    let models: Vec<_> = converted.items.iter().filter(|item| is_model(item)).collect();
+    let [RootItem::Other(model)] = models.as_slice() else { panic!("{what}: not exactly one <TreeNodesModel>") };
+    for id in &used {
+        let (tag, spec) = match library.primitives.get(*id) {
+            Some(spec) => ("Action", spec),
+            None => ("Condition", &library.conditions[*id]),
+        };
+        let entries: Vec<_> = model.child_elements().filter(|e| e.attribute("ID") == Some(id)).collect();
+        let [entry] = entries.as_slice() else { panic!("{what}: {id} is declared {} times", entries.len()) };
+        assert_eq!(entry.name, tag, "{what}: {id}");
+        let ports: Vec<(&str, Option<&str>)> = entry
+            .child_elements()
+            .map(|p| {
+                assert_eq!(p.name, "input_port", "{what}: {id}");
+                (p.attribute("name").unwrap(), p.attribute("type"))
+            })
+            .collect();
+        let expected: Vec<(&str, Option<&str>)> =
+            spec.params.keys().map(|name| (name.as_str(), Some("std::string"))).collect();
+        assert_eq!(ports, expected, "{what}: ports of {id}");
+    }
+    groot
+}
+
+#[test]
+fn teacher_corpus_converts_to_groot_keeping_its_text() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/teacher_corpus.jsonl");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        eprintln!("SKIPPED teacher_corpus_converts_to_groot_keeping_its_text: {} is absent", path.display());
+        return;
+    };
+    let mut count = 0;
+    for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let what = format!("line {}", i + 1);
+        let record: serde_json::Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("{what}: {e}"));
+        let xml = record["conformance_xml"].as_str().unwrap_or_else(|| panic!("{what}: no conformance_xml"));
+        let groot = assert_groot_round_trip(xml, &what);
+        // Nothing but the new attribute and the model block was added: the rest is byte for byte.
+        let model_start = groot.find("\n  <TreeNodesModel").unwrap_or_else(|| panic!("{what}: no model\n{groot}"));
+        let model_end = groot.find("</TreeNodesModel>").map(|i| i + "</TreeNodesModel>".len()).unwrap();
+        let restored = format!("{}{}", &groot[..model_start], &groot[model_end..]).replacen(" BTCPP_format=\"4\"", "", 1);
+        assert_eq!(restored, xml, "{what}");
+        count += 1;
+    }
+    assert_eq!(count, 1622, "the corpus has 1,622 records");
+}
+
+#[test]
+fn hand_written_documents_convert_to_groot() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/groot");
+    let mut files: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+    files.sort();
+    assert_eq!(files.len(), 3, "decorators, subtrees and conditions");
+    for path in files {
+        let xml = std::fs::read_to_string(&path).unwrap();
+        let groot = assert_groot_round_trip(&xml, &path.display().to_string());
+        // Comments, the blank line and the indentation of the original survive.
+        for line in xml.lines().filter(|l| !l.contains("<root") && !l.contains("TreeNodesModel>")) {
+            if !line.contains("<Action ID=\"GRASP\"/>") {
+                assert!(groot.lines().any(|g| g == line), "{}: lost line {line:?}\n{groot}", path.display());
+            }
+        }
+    }
+    // CRLF line endings are kept, and the model uses them too.
+    let crlf = "<root>\r\n  <BehaviorTree>\r\n    <GRASP obj=\"a\"/>\r\n  </BehaviorTree>\r\n</root>\r\n";
+    let groot = assert_groot_round_trip(crlf, "crlf");
+    assert!(!groot.replace("\r\n", "").contains('\n'), "{groot:?}");
 }

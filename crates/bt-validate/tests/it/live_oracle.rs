@@ -9,7 +9,7 @@ use std::io::Write;
 use std::process::{Command, Stdio};
 
 /// Runs the oracle on `(id, xml)` cases; returns `(id, loads, family)` per case.
-fn oracle(python: &str, cases: &[(String, String)]) -> Vec<(String, bool, Option<String>)> {
+pub fn oracle(python: &str, cases: &[(String, String)]) -> Vec<(String, bool, Option<String>)> {
     let script = workspace().join("python/btcpp_oracle.py");
     let mut child = Command::new(python)
         .arg(&script)

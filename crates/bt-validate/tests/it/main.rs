@@ -2,6 +2,7 @@
 //! oracle goldens and, when `BT_ORACLE_PYTHON` is set, the live oracle), the reference data, and
 //! hostile input.
 
+mod groot;
 mod hostile;
 mod live_oracle;
 mod oracle;
