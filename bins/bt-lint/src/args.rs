@@ -10,8 +10,11 @@ use std::path::PathBuf;
 /// primitives, with their required parameters). Raw model outputs have their tree extracted first:
 /// by default every input except `.xml` files and `--jsonl` records that does not start with '<'.
 ///
+/// `--groot FILE` and `--render FORMAT --out FILE` also write a file from the input (after
+/// extraction, where it happens); they take exactly one input and refuse several.
+///
 /// Exit status: 0 when every input is btcpp_valid and conformant, 1 otherwise, 2 on usage or I/O
-/// errors.
+/// errors (a file that --groot or --render cannot write included).
 #[derive(Debug, Parser)]
 #[command(name = "bt-lint", version, max_term_width = 100)]
 pub struct Args {
@@ -54,6 +57,21 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Color::Auto)]
     pub color: Color,
 
+    /// Also write a Groot2-ready copy of the input to FILE: `BTCPP_format="4"` and a
+    /// `<TreeNodesModel>` declaring the library primitives it uses with their ports; the rest of
+    /// the text is kept as it is.
+    #[arg(long, value_name = "FILE")]
+    pub groot: Option<PathBuf>,
+
+    /// Also draw the input's tree (the main tree, subtrees expanded) to --out: top-down boxes
+    /// coloured by kind, as SVG, PNG, or the layout as JSON.
+    #[arg(long, value_enum, value_name = "FORMAT", requires = "out")]
+    pub render: Option<Picture>,
+
+    /// The file --render writes.
+    #[arg(long, value_name = "FILE", requires = "render")]
+    pub out: Option<PathBuf>,
+
     /// List the diagnostic codes and exit.
     #[arg(long)]
     pub rules: bool,
@@ -80,4 +98,15 @@ pub enum Color {
     Always,
     /// Never colour.
     Never,
+}
+
+/// What `--render` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Picture {
+    /// An SVG document.
+    Svg,
+    /// A PNG image.
+    Png,
+    /// The layout (boxes, edges, sizes in pixels) as JSON.
+    Json,
 }

@@ -2,6 +2,7 @@
 
 use crate::args::{Args, Color, Extract};
 use crate::inputs::{self, InputError};
+use crate::outputs;
 use crate::render::{self, Style};
 use anyhow::{Context, Result};
 use bt_core::{PrimitiveLibrary, Registry};
@@ -60,9 +61,19 @@ pub fn run(args: &Args) -> Result<Status> {
         verbose: args.verbose,
     };
 
+    let inputs = inputs::read(&args.files, args.jsonl)?;
+    let writes_files = args.groot.is_some() || args.render.is_some();
+    if writes_files && inputs.len() != 1 {
+        anyhow::bail!(
+            "--groot and --render write one file from one input, but there are {} inputs; run bt-lint once per tree",
+            inputs.len()
+        );
+    }
+
     let mut stdout = std::io::stdout().lock();
     let (mut total, mut clean, mut failed_inputs) = (0usize, 0usize, 0usize);
-    for input in inputs::read(&args.files, args.jsonl)? {
+    let mut file_error = None;
+    for input in inputs {
         let input = match input {
             Ok(input) => input,
             Err(InputError(message)) => {
@@ -97,9 +108,15 @@ pub fn run(args: &Args) -> Result<Status> {
             }
             return Err(e).context("cannot write the report");
         }
+        if writes_files {
+            file_error = write_files(args, &input.id, &input.bytes, extract, validator.registry()).err();
+        }
     }
     if !args.json {
         let _ = writeln!(stdout, "{}", render::summary(total, clean, failed_inputs, &style));
+    }
+    if let Some(error) = file_error {
+        return Err(error);
     }
     Ok(if failed_inputs > 0 {
         Status::Error
@@ -108,6 +125,26 @@ pub fn run(args: &Args) -> Result<Status> {
     } else {
         Status::Findings
     })
+}
+
+/// Writes what `--groot` and `--render` ask for from one input: its XML, or the tree extracted
+/// from it where the report was made on the extracted tree.
+fn write_files(args: &Args, id: &str, bytes: &[u8], extract: bool, registry: &Registry) -> Result<()> {
+    let text = std::str::from_utf8(bytes).with_context(|| format!("{id} is not UTF-8 text"))?;
+    let extracted;
+    let xml = if extract && (args.extract == Extract::Always || !text.trim_start().starts_with('<')) {
+        extracted = bt_core::extract::extract_tree(text).with_context(|| format!("{id}: no tree to write"))?;
+        extracted.xml.as_str()
+    } else {
+        text
+    };
+    if let Some(path) = &args.groot {
+        outputs::write_groot(xml, registry, path).with_context(|| format!("{id}: --groot"))?;
+    }
+    if let (Some(picture), Some(path)) = (args.render, &args.out) {
+        outputs::write_picture(xml, registry, picture, path).with_context(|| format!("{id}: --render"))?;
+    }
+    Ok(())
 }
 
 fn print_rules() -> Result<Status> {

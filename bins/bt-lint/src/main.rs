@@ -3,6 +3,8 @@
 mod args;
 mod inputs;
 mod lint;
+mod outputs;
+mod png;
 mod render;
 
 use clap::Parser;

@@ -171,3 +171,138 @@ fn xml_files_are_judged_as_given_and_other_text_is_extracted() {
     assert_eq!(bt_lint(&["--extract", "never", txt.to_str().unwrap()], "").status.code(), Some(1));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A fresh directory for one test's files.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("bt-lint-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn groot_writes_a_groot2_file_for_one_input_and_refuses_several() {
+    let dir = scratch("groot");
+    let out_path = dir.join("groot.xml");
+    let out = bt_lint(&["--groot", out_path.to_str().unwrap(), "data/examples/pick_green_bottle.xml"], "");
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout(&out).contains("1 input(s): 1 load in BehaviorTree.CPP and conform"), "the lint still runs");
+    let written = std::fs::read_to_string(&out_path).unwrap();
+    let original = std::fs::read_to_string(root().join("data/examples/pick_green_bottle.xml")).unwrap();
+    let registry = bt_core::Registry::pal_v1();
+    assert_eq!(written, bt_core::groot::to_groot(&original, &registry).unwrap(), "the library's conversion");
+    assert!(written.contains("<TreeNodesModel>") && written.contains("BTCPP_format=\"4\""), "{written}");
+
+    let several = bt_lint(
+        &[
+            "--groot",
+            out_path.to_str().unwrap(),
+            "data/examples/pick_green_bottle.xml",
+            "data/examples/place_with_retry_v4.xml",
+        ],
+        "",
+    );
+    assert_eq!(several.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&several.stderr);
+    assert!(stderr.contains("write one file from one input, but there are 2 inputs"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&out_path).unwrap(), written, "nothing is written then");
+
+    // A model answer is converted after extraction; text with no tree is an error (exit 2).
+    let answer = "Sure:\n```xml\n<root><BehaviorTree><GRASP obj=\"cup\"/></BehaviorTree></root>\n```\n";
+    let out = bt_lint(&["--groot", out_path.to_str().unwrap(), "-"], answer);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(std::fs::read_to_string(&out_path).unwrap().starts_with("<root BTCPP_format=\"4\"><BehaviorTree>"));
+    let out = bt_lint(&["--groot", out_path.to_str().unwrap(), "--extract", "never", "-"], "<root>");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--groot: cannot make a Groot file"), "{out:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+const DECORATED: &str = r#"<root BTCPP_format="4" main_tree_to_execute="Main">
+  <BehaviorTree ID="Main">
+    <Sequence>
+      <RetryUntilSuccessful num_attempts="3"><GRASP obj="a &amp; b &lt;c&gt;"/></RetryUntilSuccessful>
+      <Inverter><IS_OPEN obj="drawer"/></Inverter>
+      <SubTree ID="Put"/>
+    </Sequence>
+  </BehaviorTree>
+  <BehaviorTree ID="Put"><PLACE_ON_TOP obj="shelf"/></BehaviorTree>
+</root>"#;
+
+fn layout_json(dir: &std::path::Path, input: &str) -> serde_json::Value {
+    let path = dir.join("layout.json");
+    let out = bt_lint(&["--render", "json", "--out", path.to_str().unwrap(), "-"], input);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn render_svg_draws_one_escaped_box_per_node() {
+    let dir = scratch("svg");
+    let layout = layout_json(&dir, DECORATED);
+    let boxes = layout["boxes"].as_array().unwrap();
+    // Tree, Sequence, Retry, GRASP, Inverter, IS_OPEN, SubTree Put, PLACE_ON_TOP (expanded).
+    assert_eq!(boxes.len(), 8, "{layout}");
+    let path = dir.join("tree.svg");
+    let out = bt_lint(&["--render", "svg", "--out", path.to_str().unwrap(), "-"], DECORATED);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let svg = std::fs::read_to_string(&path).unwrap();
+    let doc = roxmltree::Document::parse(&svg).expect("the SVG is well-formed XML");
+    let groups: Vec<_> = doc.descendants().filter(|n| n.has_tag_name("g")).collect();
+    assert_eq!(groups.len(), boxes.len());
+    let kinds: Vec<&str> = groups.iter().map(|g| g.attribute("class").unwrap()).collect();
+    assert_eq!(kinds, ["tree", "control", "decorator", "action", "decorator", "condition", "sub_tree", "action"]);
+    for (group, b) in groups.iter().zip(boxes) {
+        let rect = group.children().find(|n| n.has_tag_name("rect")).unwrap();
+        assert_eq!(rect.attribute("x").unwrap().parse::<f64>().unwrap(), b["x"].as_f64().unwrap());
+        let texts: Vec<&str> = group.children().filter(|n| n.has_tag_name("text")).map(|t| t.text().unwrap()).collect();
+        assert_eq!(texts[0], b["title"].as_str().unwrap());
+    }
+    let labels: Vec<&str> = doc.descendants().filter(|n| n.has_tag_name("text")).filter_map(|t| t.text()).collect();
+    assert!(labels.contains(&"obj=a & b <c>"), "{labels:?}");
+    assert!(svg.contains("obj=a &amp; b &lt;c&gt;"), "escaped in the file");
+    assert_eq!(doc.descendants().filter(|n| n.has_tag_name("polyline")).count(), boxes.len() - 1);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn render_png_decodes_with_the_layout_size_and_the_kind_colours() {
+    let dir = scratch("png");
+    let layout = layout_json(&dir, DECORATED);
+    let path = dir.join("tree.png");
+    let out = bt_lint(&["--render", "png", "--out", path.to_str().unwrap(), "-"], DECORATED);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let image = image::open(&path).expect("a PNG").to_rgb8();
+    assert_eq!(
+        (image.width() as f64, image.height() as f64),
+        (layout["width"].as_f64().unwrap(), layout["height"].as_f64().unwrap())
+    );
+    // Just inside each box's corner is its kind's fill colour.
+    for b in layout["boxes"].as_array().unwrap() {
+        let (x, y) = (b["x"].as_f64().unwrap() as u32 + 3, b["y"].as_f64().unwrap() as u32 + 3);
+        let expected: Vec<u8> = match b["kind"].as_str().unwrap() {
+            "tree" => vec![0xe0, 0xe0, 0xe0],
+            "control" => vec![0x90, 0xca, 0xf9],
+            "decorator" => vec![0xce, 0x93, 0xd8],
+            "action" => vec![0xa5, 0xd6, 0xa7],
+            "condition" => vec![0xff, 0xe0, 0x82],
+            "sub_tree" => vec![0xff, 0xab, 0x91],
+            other => panic!("unexpected kind {other}"),
+        };
+        assert_eq!(image.get_pixel(x, y).0.to_vec(), expected, "{b}");
+    }
+    // Text is drawn: dark pixels inside the first box.
+    let first = &layout["boxes"][0];
+    let (x0, y0) = (first["x"].as_f64().unwrap() as u32, first["y"].as_f64().unwrap() as u32);
+    let dark = (x0 + 2..x0 + first["width"].as_f64().unwrap() as u32 - 2)
+        .flat_map(|x| (y0 + 2..y0 + 40).map(move |y| (x, y)))
+        .filter(|&(x, y)| image.get_pixel(x, y).0.iter().all(|&c| c < 100))
+        .count();
+    assert!(dark > 20, "no label drawn in the tree box ({dark} dark pixels)");
+
+    let out = bt_lint(&["--render", "png", "-"], DECORATED);
+    assert_eq!(out.status.code(), Some(2), "--render needs --out");
+    let out = bt_lint(&["--render", "png", "--out", path.to_str().unwrap(), "-"], "<root/>");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no <BehaviorTree> to draw"), "{out:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

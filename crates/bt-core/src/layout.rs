@@ -109,9 +109,9 @@ pub struct NodeBox {
     pub height: f64,
     /// What the node is.
     pub kind: BoxKind,
-    /// The first line: the node type (or the tree's ID).
+    /// The first line: the node type (`GRASP`, `SubTree`), or the tree's ID.
     pub title: String,
-    /// The second line: the key port (`obj=cup`), when the node has one.
+    /// The second line: the key port (`obj=cup`, a SubTree's `ID=Fetch`), when the node has one.
     pub detail: Option<String>,
 }
 
@@ -221,10 +221,15 @@ fn collect(document: &Document, tree: &BehaviorTree) -> Result<Vec<Item>, Layout
             BoxKind::SubTree => document.tree(&node.id).filter(|_| !expanding(&items, parent, &node.id)),
             _ => None,
         };
+        // A SubTree's type is `SubTree` and its key port the ID of the tree it runs.
+        let (title, detail) = match kind {
+            BoxKind::SubTree => ("SubTree".to_owned(), Some(label(&format!("ID={}", node.id)))),
+            _ => (label(&node.id), key_port(node)),
+        };
         items.push(Item {
             kind,
-            title: label(&node.id),
-            detail: key_port(node),
+            title,
+            detail,
             parent: Some(parent),
             depth: items[parent].depth + 1,
             children: Vec::new(),
@@ -397,19 +402,24 @@ mod tests {
                  <BehaviorTree ID="B"><Fallback><GRASP obj="x"/><SubTree ID="A"/></Fallback></BehaviorTree>
                </root>"#,
         );
-        let titles: Vec<_> = layout.boxes.iter().map(|b| (b.kind, b.title.as_str())).collect();
+        let titles: Vec<_> = layout
+            .boxes
+            .iter()
+            .map(|b| (b.kind, if b.kind == BoxKind::SubTree { b.detail.as_deref().unwrap() } else { &b.title }))
+            .collect();
         assert_eq!(
             titles,
             [
                 (BoxKind::Tree, "A"),
                 (BoxKind::Control, "Sequence"),
-                (BoxKind::SubTree, "B"),
+                (BoxKind::SubTree, "ID=B"),
                 (BoxKind::Control, "Fallback"),
                 (BoxKind::Action, "GRASP"),
-                (BoxKind::SubTree, "A"),
-                (BoxKind::SubTree, "Gone"),
+                (BoxKind::SubTree, "ID=A"),
+                (BoxKind::SubTree, "ID=Gone"),
             ]
         );
+        assert!(layout.boxes.iter().filter(|b| b.kind == BoxKind::SubTree).all(|b| b.title == "SubTree"));
         assert_no_overlap(&layout);
     }
 

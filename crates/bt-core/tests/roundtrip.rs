@@ -21,7 +21,8 @@
 //! * Groot2 conversion ([`bt_core::groot::to_groot`]) of the teacher corpus and of the hand-written
 //!   documents in `tests/fixtures/groot`: the converted document has the original's trees,
 //!   comments and root attributes, a model declaring exactly the library primitives it uses with
-//!   their parameters, and converting it again changes nothing.
+//!   their parameters, and converting it again changes nothing. Random documents convert too.
+//! * Tree pictures ([`bt_core::layout`]) of random documents have no overlapping boxes.
 //!
 //! Node forms are what [`layout_form`] gives for the node's kind, since the writer chooses the form
 //! from the kind, with the writer's two exceptions, which are generated too: a node type the
@@ -30,6 +31,7 @@
 
 use bt_core::groot::to_groot;
 use bt_core::kind::NodeKind;
+use bt_core::layout::layout_document;
 use bt_core::xml::write::{Layout, layout_form, to_xml};
 use bt_core::{Attribute, BehaviorTree, Child, Comment, Document, Node, NodeForm, Registry, RootItem, Span, parse};
 use proptest::prelude::*;
@@ -300,6 +302,29 @@ proptest! {
         prop_assert_eq!(to_xml(&parse(&v4_text, registry()).unwrap(), Layout::V3), v3_text.clone());
         prop_assert_eq!(to_xml(&parse(&v3_text, registry()).unwrap(), Layout::V4), v4_text);
     }
+
+    /// Random documents in either layout convert to Groot files as the corpus does.
+    #[test]
+    fn random_documents_convert_to_groot(skeleton in skeleton()) {
+        for layout in [Layout::V4, Layout::V3] {
+            assert_groot_round_trip(&to_xml(&skeleton.document(layout), layout), "a random document");
+        }
+    }
+
+    /// The picture of a random tree: boxes inside the page, none overlapping, one edge per box but
+    /// the first, each from a box drawn before it.
+    #[test]
+    fn random_trees_lay_out_without_overlap(skeleton in skeleton()) {
+        let layout = layout_document(&skeleton.document(Layout::V4)).unwrap();
+        for (i, a) in layout.boxes.iter().enumerate() {
+            prop_assert!(a.x >= 0.0 && a.y >= 0.0 && a.x + a.width <= layout.width && a.y + a.height <= layout.height);
+            for b in &layout.boxes[i + 1..] {
+                prop_assert!(!a.overlaps(b), "{:?} overlaps {:?}", a, b);
+            }
+        }
+        prop_assert_eq!(layout.edges.len(), layout.boxes.len() - 1);
+        prop_assert!(layout.edges.iter().all(|e| e.parent < e.child));
+    }
 }
 
 #[test]
@@ -439,7 +464,8 @@ fn teacher_corpus_converts_to_groot_keeping_its_text() {
         // Nothing but the new attribute and the model block was added: the rest is byte for byte.
         let model_start = groot.find("\n  <TreeNodesModel").unwrap_or_else(|| panic!("{what}: no model\n{groot}"));
         let model_end = groot.find("</TreeNodesModel>").map(|i| i + "</TreeNodesModel>".len()).unwrap();
-        let restored = format!("{}{}", &groot[..model_start], &groot[model_end..]).replacen(" BTCPP_format=\"4\"", "", 1);
+        let restored =
+            format!("{}{}", &groot[..model_start], &groot[model_end..]).replacen(" BTCPP_format=\"4\"", "", 1);
         assert_eq!(restored, xml, "{what}");
         count += 1;
     }
