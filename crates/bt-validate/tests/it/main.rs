@@ -3,6 +3,7 @@
 //! hostile input.
 
 mod budget;
+mod groot;
 mod hostile;
 mod live_oracle;
 mod oracle;
