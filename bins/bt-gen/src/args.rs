@@ -124,6 +124,10 @@ pub struct GenerateArgs {
     /// it was chosen, and every candidate's verdict.
     #[arg(long)]
     pub json: bool,
+    /// Also write the chosen tree as a Groot2-ready file (`BTCPP_format="4"` and a
+    /// `<TreeNodesModel>` declaring the primitives it uses with their ports).
+    #[arg(long, value_name = "FILE", conflicts_with = "jsonl")]
+    pub groot: Option<PathBuf>,
     /// Stream the answers to stderr as they are generated.
     #[arg(long, short)]
     pub verbose: bool,

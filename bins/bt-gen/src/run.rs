@@ -58,6 +58,9 @@ pub fn run(args: &GenerateArgs) -> Result<ExitCode> {
     };
     let outcome = planner.plan(&request, &verifier, &mut on_event)?;
     spinner.finish_and_clear();
+    if let Some(path) = &args.groot {
+        write_groot(outcome.chosen().xml.as_deref(), path)?;
+    }
     print(args, model_path, &outcome, load_time, verifier.scene().map(|s| s.name.as_str()))?;
     Ok(if outcome.chosen().passes { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
@@ -158,6 +161,13 @@ fn print(
         eprintln!("  {problem}");
     }
     Ok(())
+}
+
+/// Writes the chosen tree for Groot2; an answer without a tree is an error (nothing written).
+fn write_groot(xml: Option<&str>, path: &std::path::Path) -> Result<()> {
+    let xml = xml.context("--groot: the chosen answer has no tree to write")?;
+    let text = bt_core::groot::to_groot(xml, &bt_core::Registry::pal_v1()).context("--groot")?;
+    std::fs::write(path, text).with_context(|| format!("--groot: cannot write {}", path.display()))
 }
 
 fn spinner(args: &GenerateArgs, message: &'static str) -> ProgressBar {

@@ -114,6 +114,17 @@ fn a_tree_that_violates_strict_preconditions_is_rejected_and_repaired_once() {
 }
 
 #[test]
+fn groot_writes_the_chosen_tree_with_its_node_models() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("tree.xml");
+    let (_, out) = run_json(&["--task", "01", "--max-new-tokens", "300", "--groot", path.to_str().unwrap()]);
+    let written = std::fs::read_to_string(&path).unwrap();
+    let xml = out["xml"].as_str().expect("a constrained answer has a tree");
+    assert_eq!(written, bt_core::groot::to_groot(xml, &bt_core::Registry::pal_v1()).unwrap());
+    assert!(written.contains("BTCPP_format=\"4\"") && written.contains("<TreeNodesModel>"), "{written}");
+}
+
+#[test]
 fn one_greedy_sample_without_repair_is_one_candidate() {
     let (_, out) = run_json(&["--task", "01", "--prompt", "zs", "--max-new-tokens", "80", "--no-constrain"]);
     let candidates = out["verification"]["candidates"].as_array().unwrap();

@@ -102,6 +102,10 @@ pub struct Args {
     /// take its own device. The effective batch stays --batch-size.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..))]
     pub devices: u16,
+    /// How the final `adapter/` stores its matrices: `f32`, or `f16`/`bf16` for a file half
+    /// the size (checkpoints stay f32, so a resume is exact).
+    #[arg(long, value_enum, default_value_t = StoredDtype::F32)]
+    pub adapter_dtype: StoredDtype,
     /// Print one JSON object per step and a summary line on stdout instead of the progress bar.
     #[arg(long)]
     pub json: bool,
@@ -137,6 +141,28 @@ impl Args {
             )
         };
         LoraConfig { lora_dropout: self.lora_dropout, ..LoraConfig::new(self.rank, self.alpha, targets) }
+    }
+}
+
+/// A `--adapter-dtype` value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum StoredDtype {
+    /// 32-bit floats.
+    F32,
+    /// IEEE half precision.
+    F16,
+    /// bfloat16.
+    Bf16,
+}
+
+impl StoredDtype {
+    /// The adapter writer's dtype.
+    pub fn adapter_dtype(self) -> vlm_burn::lora::AdapterDtype {
+        match self {
+            Self::F32 => vlm_burn::lora::AdapterDtype::F32,
+            Self::F16 => vlm_burn::lora::AdapterDtype::F16,
+            Self::Bf16 => vlm_burn::lora::AdapterDtype::Bf16,
+        }
     }
 }
 

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use metrics::plot::{LossCurve, write_png};
-use vlm_burn::lora::LoraConfig;
+use vlm_burn::lora::{AdapterDtype, LoraConfig};
 use vlm_burn::train::{StepReport, TrainConfig, Trainer};
 
 /// The step reports' file name in `--out`.
@@ -114,16 +114,16 @@ pub fn check_resumable(checkpoint: &Path, config: &TrainConfig, lora: &LoraConfi
     Ok(changed.into_iter().map(|(_, d)| d).collect())
 }
 
-/// Writes the trained adapter to `out/adapter` (a PEFT directory), replacing an earlier one
+/// Writes the trained adapter to `out/adapter` (a PEFT directory, matrices as `dtype`), replacing an earlier one
 /// only once the new one is complete.
-pub fn write_adapter(out: &Path, trainer: &Trainer) -> Result<PathBuf> {
+pub fn write_adapter(out: &Path, trainer: &Trainer, dtype: AdapterDtype) -> Result<PathBuf> {
     let dir = out.join("adapter");
     let tmp = out.join(".adapter.partial");
     if tmp.exists() {
         std::fs::remove_dir_all(&tmp).with_context(|| format!("cannot remove {}", tmp.display()))?;
     }
     let set = trainer.model().lora.as_ref().context("the trained model has no adapters")?;
-    set.to_adapter()?.write(&tmp)?;
+    set.to_adapter()?.write_as(&tmp, dtype)?;
     if dir.exists() {
         std::fs::remove_dir_all(&dir).with_context(|| format!("cannot replace {}", dir.display()))?;
     }

@@ -124,7 +124,7 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         Some((step, dir)) if step == trainer.step() => dir,
         _ => trainer.save_checkpoint(&args.out).context("saving the final checkpoint")?,
     };
-    let adapter_dir = output::write_adapter(&args.out, &trainer)?;
+    let adapter_dir = output::write_adapter(&args.out, &trainer, args.adapter_dtype.adapter_dtype())?;
     let plot = args.out.join("loss.png");
     output::plot_losses(trainer.history(), &plot)?;
 

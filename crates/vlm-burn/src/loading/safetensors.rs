@@ -151,6 +151,16 @@ pub fn f32_entry(name: impl Into<String>, shape: Vec<usize>, values: &[f32]) -> 
     (name.into(), Dtype::F32, shape, values.iter().flat_map(|v| v.to_le_bytes()).collect())
 }
 
+/// `values` rounded to `dtype` (F32, F16 or BF16, round-to-nearest-even) as an entry.
+pub fn float_entry(name: impl Into<String>, dtype: Dtype, shape: Vec<usize>, values: &[f32]) -> TensorEntry {
+    let bytes = match dtype {
+        Dtype::F16 => values.iter().flat_map(|&v| half::f16::from_f32(v).to_le_bytes()).collect(),
+        Dtype::BF16 => values.iter().flat_map(|&v| half::bf16::from_f32(v).to_le_bytes()).collect(),
+        _ => return f32_entry(name, shape, values),
+    };
+    (name.into(), dtype, shape, bytes)
+}
+
 impl SafetensorsSource {
     /// The stored dtype and bytes of `name`, undecoded (for packed quantised weights).
     pub fn bytes(&self, name: &str) -> Option<(Dtype, &[u8])> {

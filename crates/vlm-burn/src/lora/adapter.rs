@@ -7,7 +7,7 @@ use super::config::LoraConfig;
 use super::module_path::ModulePath;
 use crate::error::{Result, VlmError};
 use crate::loading::WeightSource;
-use crate::loading::safetensors::{SafetensorsSource, f32_entry, write_file};
+use crate::loading::safetensors::{SafetensorsSource, float_entry, write_file};
 
 /// The key prefix PEFT puts before every module path.
 pub const PEFT_PREFIX: &str = "base_model.model.";
@@ -92,19 +92,49 @@ impl LoraAdapter {
         Ok(LoraAdapter { config, modules })
     }
 
-    /// Writes `adapter_config.json` and `adapter_model.safetensors` into `dir` (created if
-    /// needed), each replaced atomically.
+    /// Writes `adapter_config.json` and `adapter_model.safetensors` (f32) into `dir` (created
+    /// if needed), each replaced atomically.
     pub fn write(&self, dir: &Path) -> Result<()> {
+        self.write_as(dir, AdapterDtype::F32)
+    }
+
+    /// [`LoraAdapter::write`] with the matrices stored as `dtype` (f16 or bf16 halve the file;
+    /// PEFT and [`LoraAdapter::read`] load all three).
+    pub fn write_as(&self, dir: &Path, dtype: AdapterDtype) -> Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| VlmError::io(dir, e))?;
+        let dtype = dtype.safetensors();
         let mut entries = Vec::with_capacity(2 * self.modules.len());
         for m in self.modules.values() {
-            entries.push(f32_entry(format!("{PEFT_PREFIX}{}.lora_A.weight", m.peft_path), vec![m.rank, m.d_in], &m.a));
-            entries.push(f32_entry(format!("{PEFT_PREFIX}{}.lora_B.weight", m.peft_path), vec![m.d_out, m.rank], &m.b));
+            let (a, b) = (format!("{PEFT_PREFIX}{}.lora_A.weight", m.peft_path), format!("{PEFT_PREFIX}{}.lora_B.weight", m.peft_path));
+            entries.push(float_entry(a, dtype, vec![m.rank, m.d_in], &m.a));
+            entries.push(float_entry(b, dtype, vec![m.d_out, m.rank], &m.b));
         }
         entries.sort_by(|x, y| x.0.cmp(&y.0));
         let metadata = [("format".to_string(), "pt".to_string())].into_iter().collect();
         write_file(&dir.join("adapter_model.safetensors"), &entries, Some(metadata))?;
         crate::loading::write_atomically(&dir.join("adapter_config.json"), self.config.to_json().as_bytes())
+    }
+}
+
+/// How an adapter's matrices are stored on disk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AdapterDtype {
+    /// 32-bit floats (what training computes in).
+    #[default]
+    F32,
+    /// IEEE half precision.
+    F16,
+    /// bfloat16 (f32's range, 8 bits of mantissa).
+    Bf16,
+}
+
+impl AdapterDtype {
+    fn safetensors(self) -> safetensors::Dtype {
+        match self {
+            Self::F32 => safetensors::Dtype::F32,
+            Self::F16 => safetensors::Dtype::F16,
+            Self::Bf16 => safetensors::Dtype::BF16,
+        }
     }
 }
 
@@ -123,7 +153,40 @@ fn split_key(name: &str) -> Option<(&str, usize)> {
 
 #[cfg(test)]
 mod tests {
-    use super::split_key;
+    use super::*;
+    use crate::lora::TargetModules;
+
+    #[test]
+    fn half_precision_adapters_round_to_the_nearest_value_and_read_back() {
+        let values: Vec<f32> = (0..12).map(|i| (i as f32 - 5.5) * 0.0123457).collect();
+        let module = AdapterModule {
+            peft_path: "model.layers.0.self_attn.q_proj".into(),
+            a: values[..6].to_vec(),
+            b: values[6..].to_vec(),
+            rank: 2,
+            d_in: 3,
+            d_out: 3,
+        };
+        let adapter = LoraAdapter {
+            config: LoraConfig::new(2, 2.0, TargetModules::all_linear()),
+            modules: [(ModulePath::of(&module.peft_path), module)].into_iter().collect(),
+        };
+        let dir = tempfile::tempdir().unwrap();
+        for (dtype, round) in [
+            (AdapterDtype::F16, (|v: f32| half::f16::from_f32(v).to_f32()) as fn(f32) -> f32),
+            (AdapterDtype::Bf16, |v: f32| half::bf16::from_f32(v).to_f32()),
+            (AdapterDtype::F32, |v: f32| v),
+        ] {
+            let path = dir.path().join(format!("{dtype:?}"));
+            adapter.write_as(&path, dtype).unwrap();
+            let size = std::fs::metadata(path.join("adapter_model.safetensors")).unwrap().len();
+            let back = LoraAdapter::read(&path).unwrap();
+            let m = back.modules.values().next().unwrap();
+            let expected: Vec<f32> = values.iter().map(|&v| round(v)).collect();
+            assert_eq!([m.a.clone(), m.b.clone()].concat(), expected, "{dtype:?}");
+            assert!(size < 400, "{dtype:?}: {size} bytes");
+        }
+    }
 
     #[test]
     fn keys_of_both_generations_split() {
