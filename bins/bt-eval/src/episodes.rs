@@ -3,8 +3,7 @@
 
 use crate::args::{ModeArg, RulesArg, SimOptions};
 use bddl_sim::benchmark::{Difficulty, RuleSet, Task};
-use bddl_sim::episode::{EpisodeResult, EpisodeSetup, run_episode};
-use bddl_sim::exec::ExecMode;
+use bddl_sim::episode::{EpisodeResult, EpisodeSetup, ExecMode, run_episode};
 use bt_validate::Validator;
 use metrics::structure::tree_text;
 use std::fmt;

@@ -48,12 +48,15 @@
 //! ```
 
 use crate::bddl::Problem;
-use crate::exec::{Budget, ExecMode, ExecOptions, LeafCall, Leaves, Status, run_text};
 use crate::goal::{EvalOptions, evaluate_goal};
 use crate::grounding::{AliasTable, Grounder};
 use crate::primitives::{ActionFailure, OnDone, Primitive, Reason, Robot, Rules, apply, short_circuit};
 use crate::world::{Fact, ObjId, Pred, World};
+use bt_exec::{ExecOptions, LeafCall, Leaves, Status, run_text};
 use serde::Serialize;
+
+/// The executor settings an [`EpisodeSetup`] holds, from bt-exec.
+pub use bt_exec::{Budget, ExecMode};
 
 /// How to run an episode.
 #[derive(Debug, Clone, Default)]

@@ -10,8 +10,8 @@
 //! - [`goal`]: goal evaluation on a world with bddl's semantics and its per-condition report;
 //! - [`grounding`]: tree object names (`can_of_soda_1`, `trash_can`) to world instances;
 //! - [`primitives`]: the 22 primitives' preconditions and effects under data-driven [`primitives::Rules`];
-//! - [`exec`]: a behaviour-tree executor with the authors' or BehaviorTree.CPP's tick semantics;
-//! - [`episode`]: one whole episode (world, grounding, primitives, executor, goal) as the authors ran it.
+//! - [`episode`]: one whole episode (world, grounding, primitives, the bt-exec executor, goal) as the
+//!   authors ran it.
 //!
 //! ```
 //! use bddl_sim::bddl::{parse_problem, Formula};
@@ -31,7 +31,6 @@
 pub mod bddl;
 pub mod benchmark;
 pub mod episode;
-pub mod exec;
 pub mod goal;
 pub mod grounding;
 pub mod planner;

@@ -4,8 +4,7 @@
 //! solved when this test was written are asserted (a floor); the rest are printed.
 
 use bddl_sim::benchmark::Suite;
-use bddl_sim::episode::{EpisodeSetup, run_episode};
-use bddl_sim::exec::ExecMode;
+use bddl_sim::episode::{EpisodeSetup, ExecMode, run_episode};
 use bddl_sim::planner::{PlanOptions, plan};
 use bddl_sim::primitives::Rules;
 use bt_validate::Validator;

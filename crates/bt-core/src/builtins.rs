@@ -6,6 +6,7 @@
 
 use crate::kind::{NodeKind, PortDirection, PortType, QueueElement};
 use crate::manifest::{NodeManifest, PortSpec, Requirement};
+use std::sync::OnceLock;
 
 fn manifest(id: &str, kind: NodeKind, ports: Vec<PortSpec>) -> NodeManifest {
     NodeManifest { id: id.to_owned(), kind, ports, builtin: true, tick_children: None }
@@ -101,6 +102,13 @@ pub fn builtin_manifests() -> Vec<NodeManifest> {
     nodes
 }
 
+/// The builtin node type registered as `id` (case-sensitive), if BT.CPP 4.8.2 has one. A library
+/// may not reuse a builtin's name, so this holds whatever library a registry adds.
+pub fn builtin(id: &str) -> Option<&'static NodeManifest> {
+    static TABLE: OnceLock<Vec<NodeManifest>> = OnceLock::new();
+    TABLE.get_or_init(builtin_manifests).iter().find(|m| m.id == id)
+}
+
 /// The attributes every node accepts besides its ports: BT.CPP's reserved names and script hooks.
 pub const RESERVED_ATTRIBUTES: [&str; 11] = [
     "name",
@@ -119,3 +127,16 @@ pub const RESERVED_ATTRIBUTES: [&str; 11] = [
 /// The reserved attributes whose value is script code, parsed at load.
 pub const SCRIPT_HOOKS: [&str; 8] =
     ["_failureIf", "_successIf", "_skipIf", "_while", "_onSuccess", "_onFailure", "_onHalted", "_post"];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtins_are_found_by_exact_name() {
+        assert_eq!(builtin("Parallel").map(|m| m.kind), Some(NodeKind::Control));
+        assert_eq!(builtin("Sleep").map(|m| m.kind), Some(NodeKind::Action));
+        assert!(builtin("Sleep").is_some_and(|m| m.builtin && m.port("msec").is_some()));
+        assert!(builtin("sequence").is_none() && builtin("GRASP").is_none() && builtin("SequenceStar").is_none());
+    }
+}

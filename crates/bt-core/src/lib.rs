@@ -8,6 +8,8 @@
 //!   action, condition, subtree), attributes in source order.
 //! * [`registry`], [`builtins`], [`library`]: the node types a BT.CPP factory knows, BT.CPP 4.8.2's
 //!   builtins plus a primitive library loaded from JSON (PAL v1 embedded by default).
+//! * [`instantiate`]: BT.CPP's instantiation rules: main tree, SubTree remapping and blackboard
+//!   scopes, `{key}` references, bools.
 //! * [`extract`]: the scene analysis and the tree from free model text.
 //!
 //! ```
@@ -32,6 +34,7 @@ pub type Text = compact_str::CompactString;
 
 pub mod builtins;
 pub mod extract;
+pub mod instantiate;
 pub mod kind;
 pub mod library;
 pub mod manifest;

@@ -19,8 +19,7 @@
 
 use std::cmp::Ordering;
 
-use bddl_sim::episode::{EpisodeSetup, run_episode};
-use bddl_sim::exec::ExecMode;
+use bddl_sim::episode::{EpisodeSetup, ExecMode, run_episode};
 use bddl_sim::primitives::Rules;
 use bt_core::extract::extract_tree;
 use bt_validate::render::json::JsonReport;

@@ -1,5 +1,8 @@
-//! Behaviour-tree execution over a [`bt_core::Document`], with the leaves delegated to a
-//! [`Leaves`] implementation (the primitives, or a script in tests).
+//! # bt-exec
+//!
+//! A BehaviorTree interpreter: it loads a [`bt_core::Document`] into a flat program and ticks it,
+//! with the leaves delegated to a [`Leaves`] implementation (a world's primitives, or a script in
+//! tests). It knows nothing of any world; bddl-sim's episodes are one user.
 //!
 //! Two semantics, picked by [`ExecMode`] (data consulted by the loader, not branches spread
 //! through the ticker):
@@ -11,7 +14,7 @@
 //!   run then counts 0 ticks. `RetryUntilSuccessful` with `num_attempts` missing or ≤ 0 retries
 //!   without bound (the budget stops it and says so); `Timeout` is a pass-through; `Parallel` ticks
 //!   every child and succeeds iff at least `success_threshold` (default 0) children succeeded.
-//! - [`ExecMode::BtCpp`]: BehaviorTree.CPP 4 semantics for the builtins in [`BTCPP_BUILTINS`]
+//! - [`ExecMode::BtCpp`]: BehaviorTree.CPP 4 semantics for the builtins it implements
 //!   (sequences with and without memory, reactive controls, `Parallel` with
 //!   `success_count`/`failure_count`, retry/repeat counters, decorators, `Delay`/`Sleep`/`Timeout`
 //!   on a symbolic clock, conditions through [`Leaves::condition`]).
@@ -21,11 +24,14 @@
 //! sleep), so tick *k* (1-based) happens at `(k-1)·tick_ms`. `Timeout msec`, `Delay delay_msec` and
 //! `Sleep msec` compare that clock with the time of their first tick.
 //!
-//! **Blackboard** (both modes): resolved at load, statically. A `SubTree` element's attributes
-//! become the expanded tree's entries (`key="literal"`, or `key="{outer}"` which takes the outer
-//! entry's value when it has one); in BtCpp mode `_autoremap="true"` also inherits every outer
-//! entry. Inside the expansion an attribute written exactly `{key}` is replaced by the entry's value;
-//! a reference with no entry is left as written (a leaf sees `{key}`; a numeric port fails to load).
+//! **Blackboard** (both modes): resolved at load, statically, one scope per tree instance. In
+//! BtCpp mode a `SubTree` element remaps as BT.CPP 4.8.2 does ([`bt_core::instantiate`]):
+//! `port="literal"` is an entry of the expanded tree, `port="{outer}"` (outer spaces dropped;
+//! `{=}` for the port's own name) reads the parent's entry, `_autoremap` (a BT.CPP bool, else a
+//! load failure) lets every other key fall through to the parent; inside, a port written `{key}`,
+//! ` {key} `, `{=}` or `=` reads that entry. Reference mode copies each attribute's value into the
+//! expanded tree's scope and replaces only a value written exactly `{key}`. A reference with no
+//! entry is left as written (a leaf sees `{key}`; a numeric port fails to load).
 //! Nothing writes the blackboard at run time (`SetBlackboard`, `Script` and script hooks are
 //! unsupported in BtCpp mode and unknown in Reference mode).
 //!
@@ -35,7 +41,7 @@
 //! bounded by a [`Budget`] of root ticks, leaf executions and node ticks.
 //!
 //! ```
-//! use bddl_sim::exec::{ExecMode, ExecOptions, LeafCall, Leaves, Status, run_text};
+//! use bt_exec::{ExecMode, ExecOptions, LeafCall, Leaves, Status, run_text};
 //!
 //! struct AllSucceed;
 //! impl Leaves for AllSucceed {
@@ -62,8 +68,8 @@ mod calibration;
 mod tests;
 
 pub use load::{
-    BTCPP_BUILTINS, Builtin, LoadError, MAX_PROGRAM_BYTES, MAX_PROGRAM_DEPTH, MAX_PROGRAM_NODES, Program,
-    REFERENCE_BUILTINS, REFERENCE_PRIMITIVES, load, load_text,
+    LoadError, MAX_PROGRAM_BYTES, MAX_PROGRAM_DEPTH, MAX_PROGRAM_NODES, Program, REFERENCE_BUILTINS,
+    REFERENCE_PRIMITIVES, load, load_text,
 };
 pub use outcome::{BudgetLimit, Outcome, RunResult, TraceEntry};
 pub use tick::execute;

@@ -1,7 +1,10 @@
 //! Loading: a [`Document`] becomes a flat [`Program`] for one [`ExecMode`], `SubTree`s expanded.
 //!
 //! Which tags load is data: [`REFERENCE_BUILTINS`] and [`REFERENCE_PRIMITIVES`] for the authors'
-//! executor, [`BTCPP_BUILTINS`] plus every registered action/condition for BtCpp mode. The
+//! executor; for BtCpp mode bt-core's registry (BT.CPP's builtin table and the primitive library)
+//! gives each node's category, and every registered action or condition loads as a leaf. Main
+//! tree, SubTree expansion, blackboard scopes and `{key}` syntax follow
+//! [`bt_core::instantiate`] in BtCpp mode; Reference mode keeps the authors' simpler rules. The
 //! program is stored in preorder, so every subtree is the contiguous range `i..end`, which lets
 //! the ticker reset or halt a subtree with a loop.
 //!
@@ -19,6 +22,9 @@
 //! the number of children) the loader rejects the tree instead, since every value is known here.
 
 use super::{ExecMode, LeafKind};
+use bt_core::builtins::builtin;
+use bt_core::instantiate::syntax::port_key;
+use bt_core::instantiate::{Blackboards, MainTreeError, Remap, ScopeId, SubtreeCall, Trees};
 use bt_core::tree::{BehaviorTree, Document, Node, NodeForm, ParseError};
 use bt_core::xml::XmlNode;
 use bt_core::{NodeKind, Registry, Text};
@@ -57,103 +63,25 @@ pub const REFERENCE_PRIMITIVES: [&str; 15] = [
 ];
 
 /// The builtin tags of the reference executor (besides `Action` and `SubTree`).
-pub const REFERENCE_BUILTINS: [(&str, Builtin); 5] = [
-    ("Sequence", Builtin::Sequence),
-    ("Fallback", Builtin::Fallback),
-    ("Parallel", Builtin::Parallel),
-    ("RetryUntilSuccessful", Builtin::Retry),
-    ("Timeout", Builtin::Timeout),
-];
+pub const REFERENCE_BUILTINS: [&str; 5] = ["Sequence", "Fallback", "Parallel", "RetryUntilSuccessful", "Timeout"];
 
 /// Registered by the reference executor but impossible to construct (spec d).
 const REFERENCE_BROKEN: [&str; 3] = ["Inverter", "ForceSuccess", "ForceFailure"];
-
-/// The BT.CPP 4 builtins BtCpp mode executes.
-pub const BTCPP_BUILTINS: [(&str, Builtin); 17] = [
-    ("Sequence", Builtin::Sequence),
-    ("SequenceWithMemory", Builtin::SequenceWithMemory),
-    ("Fallback", Builtin::Fallback),
-    ("ReactiveSequence", Builtin::ReactiveSequence),
-    ("ReactiveFallback", Builtin::ReactiveFallback),
-    ("Parallel", Builtin::Parallel),
-    ("RetryUntilSuccessful", Builtin::Retry),
-    ("Repeat", Builtin::Repeat),
-    ("Timeout", Builtin::Timeout),
-    ("Delay", Builtin::Delay),
-    ("Inverter", Builtin::Inverter),
-    ("ForceSuccess", Builtin::ForceSuccess),
-    ("ForceFailure", Builtin::ForceFailure),
-    ("KeepRunningUntilFailure", Builtin::KeepRunningUntilFailure),
-    ("AlwaysSuccess", Builtin::AlwaysSuccess),
-    ("AlwaysFailure", Builtin::AlwaysFailure),
-    ("Sleep", Builtin::Sleep),
-];
-
-/// BT.CPP builtin leaves that need a runtime blackboard or scripting, which BtCpp mode lacks.
-const BTCPP_UNSUPPORTED_LEAVES: [&str; 5] =
-    ["Script", "SetBlackboard", "UnsetBlackboard", "WasEntryUpdated", "ScriptCondition"];
-
-/// A builtin node type the executor implements.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Builtin {
-    /// `Sequence`.
-    Sequence,
-    /// `SequenceWithMemory`.
-    SequenceWithMemory,
-    /// `Fallback`.
-    Fallback,
-    /// `ReactiveSequence`.
-    ReactiveSequence,
-    /// `ReactiveFallback`.
-    ReactiveFallback,
-    /// `Parallel`.
-    Parallel,
-    /// `RetryUntilSuccessful`.
-    Retry,
-    /// `Repeat`.
-    Repeat,
-    /// `Timeout`.
-    Timeout,
-    /// `Delay`.
-    Delay,
-    /// `Inverter`.
-    Inverter,
-    /// `ForceSuccess`.
-    ForceSuccess,
-    /// `ForceFailure`.
-    ForceFailure,
-    /// `KeepRunningUntilFailure`.
-    KeepRunningUntilFailure,
-    /// `AlwaysSuccess`.
-    AlwaysSuccess,
-    /// `AlwaysFailure`.
-    AlwaysFailure,
-    /// `Sleep`.
-    Sleep,
-}
-
-impl Builtin {
-    fn arity(self) -> Arity {
-        use Builtin::*;
-        match self {
-            Sequence | SequenceWithMemory | Fallback | ReactiveSequence | ReactiveFallback | Parallel => Arity::Control,
-            AlwaysSuccess | AlwaysFailure | Sleep => Arity::Leaf,
-            _ => Arity::Decorator,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Arity {
-    Leaf,
-    Decorator,
-    Control,
-}
 
 /// Why a tree did not load. Every variant that concerns a node carries its path (see
 /// [`super::LeafCall::path`]).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum LoadError {
+    /// BtCpp mode: a `<SubTree>` element BT.CPP refuses to expand (an `_autoremap` that is not a bool).
+    #[error("SubTree '{id}' at {path}: {reason}")]
+    BadSubTree {
+        /// The SubTree's ID.
+        id: Text,
+        /// Where.
+        path: Text,
+        /// BT.CPP's reason.
+        reason: String,
+    },
     /// The text is not XML.
     #[error("XML parse error: {0}")]
     Xml(#[from] ParseError),
@@ -390,27 +318,25 @@ pub fn load(doc: &Document, mode: ExecMode) -> Result<Program, LoadError> {
     if doc.root_tag != "root" {
         return Err(LoadError::RootTag(doc.root_tag.clone()));
     }
-    let top = match mode {
+    let trees = Trees::new(doc);
+    let (main, tree) = match mode {
         ExecMode::Reference => {
             let id = doc.main_tree_to_execute().unwrap_or("MainTree");
-            let tree = doc.tree(id).ok_or_else(|| LoadError::NoMainTree(id.into()))?;
-            tree_top(tree, mode)?
+            (id.into(), doc.tree(id).ok_or_else(|| LoadError::NoMainTree(id.into()))?)
         }
-        ExecMode::BtCpp => {
-            let tree = doc.main_tree().ok_or_else(|| match doc.main_tree_to_execute() {
-                Some(id) => LoadError::NoMainTree(id.into()),
-                None => LoadError::NoMainTreeChosen,
-            })?;
-            tree_top(tree, mode)?
-        }
+        ExecMode::BtCpp => trees.main(doc).map_err(|error| match error {
+            MainTreeError::NotFound(id) => LoadError::NoMainTree(id.into()),
+            MainTreeError::NotSpecified => LoadError::NoMainTreeChosen,
+        })?,
     };
+    let top = tree_top(tree, mode)?;
     Loader {
         doc,
+        trees,
         mode,
         nodes: Vec::new(),
-        envs: vec![Vec::new()],
+        blackboards: Blackboards::new(main),
         env_entries: 0,
-        chains: Vec::new(),
         expansions: 0,
         bytes: 0,
     }
@@ -439,27 +365,26 @@ struct Work<'d> {
     node: &'d Node,
     parent: Option<usize>,
     path: Text,
-    env: usize,
-    /// Index in `Loader::chains` of the innermost SubTree expansion, if any.
-    chain: Option<usize>,
+    /// The blackboard of the tree instance the node belongs to.
+    scope: ScopeId,
     depth: usize,
 }
 
-/// How a source node is to be built.
+/// How a source node is to be built: a SubTree to expand, or a node with its behaviour and the
+/// category that decides how many children it takes.
 enum Class {
     SubTree,
-    Node(NodeType, Arity),
+    Node(NodeType, NodeKind),
 }
 
 struct Loader<'d> {
     doc: &'d Document,
+    trees: Trees<'d>,
     mode: ExecMode,
     nodes: Vec<ProgramNode>,
-    /// Blackboards: `envs[0]` is the main tree's (empty).
-    envs: Vec<Vec<(Text, Text)>>,
+    /// One scope per tree instance; the entries are the literal values SubTrees pass down.
+    blackboards: Blackboards<'d, Text>,
     env_entries: usize,
-    /// Expansion chains as a parent-linked list: (SubTree ID, enclosing expansion).
-    chains: Vec<(Text, Option<usize>)>,
     expansions: usize,
     /// Bytes copied so far (see [`MAX_PROGRAM_BYTES`]).
     bytes: usize,
@@ -467,22 +392,22 @@ struct Loader<'d> {
 
 impl<'d> Loader<'d> {
     fn build(mut self, top: &'d Node) -> Result<Program, LoadError> {
-        let mut stack = vec![Work { node: top, parent: None, path: Text::from("0"), env: 0, chain: None, depth: 0 }];
+        let mut stack = vec![Work { node: top, parent: None, path: Text::from("0"), scope: ScopeId::MAIN, depth: 0 }];
         while let Some(work) = stack.pop() {
             if work.depth >= MAX_PROGRAM_DEPTH {
                 return Err(LoadError::TooLarge("4096 levels"));
             }
             match self.classify(work.node, &work.path)? {
                 Class::SubTree => stack.push(self.expand(work)?),
-                Class::Node(kind, arity) => {
+                Class::Node(kind, category) => {
                     if self.nodes.len() >= MAX_PROGRAM_NODES {
                         return Err(LoadError::TooLarge("100000 nodes"));
                     }
                     let children: Vec<&'d Node> = work.node.nodes().collect();
-                    let take = self.check_arity(work.node, &work.path, arity, children.len())?;
-                    let kind = self.resolve_ports(work.node, &work.path, kind, work.env, take)?;
+                    let take = self.check_arity(work.node, &work.path, category, children.len())?;
+                    let kind = self.resolve_ports(work.node, &work.path, kind, work.scope, take)?;
                     let params = match kind {
-                        NodeType::Leaf(_) => self.params(work.node, work.env),
+                        NodeType::Leaf(_) => self.params(work.node, work.scope),
                         _ => Vec::new(),
                     };
                     let params_bytes: usize = params.iter().map(|(k, v)| k.len() + v.len()).sum();
@@ -504,8 +429,7 @@ impl<'d> Loader<'d> {
                             node: child,
                             parent: Some(index),
                             path: format!("{}/{i}", work.path).into(),
-                            env: work.env,
-                            chain: work.chain,
+                            scope: work.scope,
                             depth: work.depth + 1,
                         });
                     }
@@ -534,21 +458,33 @@ impl<'d> Loader<'d> {
     }
 
     /// How many children to build; errors when the count is wrong for the mode.
-    fn check_arity(&self, node: &Node, path: &str, arity: Arity, found: usize) -> Result<usize, LoadError> {
+    fn check_arity(&self, node: &Node, path: &str, category: NodeKind, found: usize) -> Result<usize, LoadError> {
         let error = |expected| LoadError::Children { id: node.id.clone(), path: path.into(), found, expected };
-        match (arity, self.mode) {
-            (Arity::Leaf, _) => Ok(0),
-            (Arity::Decorator, ExecMode::Reference) if found >= 1 => Ok(1),
-            (Arity::Decorator, ExecMode::Reference) => Err(error("at least 1")),
-            (Arity::Decorator, ExecMode::BtCpp) if found == 1 => Ok(1),
-            (Arity::Decorator, ExecMode::BtCpp) => Err(error("exactly 1")),
-            (Arity::Control, ExecMode::BtCpp) if found == 0 => Err(error("at least 1")),
-            (Arity::Control, _) => Ok(found),
+        match (category, self.mode) {
+            (NodeKind::Action | NodeKind::Condition | NodeKind::SubTree, _) => Ok(0),
+            (NodeKind::Decorator, ExecMode::Reference) if found >= 1 => Ok(1),
+            (NodeKind::Decorator, ExecMode::Reference) => Err(error("at least 1")),
+            (NodeKind::Decorator, ExecMode::BtCpp) if found == 1 => Ok(1),
+            (NodeKind::Decorator, ExecMode::BtCpp) => Err(error("exactly 1")),
+            (NodeKind::Control, ExecMode::BtCpp) if found == 0 => Err(error("at least 1")),
+            (NodeKind::Control, _) => Ok(found),
         }
     }
 
-    fn value(&self, node: &Node, name: &str, env: usize) -> Option<Text> {
-        node.attribute(name).map(|v| substitute(v, &self.envs[env]))
+    /// The value port `port` written `value` has in `scope`: a reference to an entry is replaced
+    /// by the entry's value, anything else (an unresolved reference too) stays as written.
+    /// BtCpp mode reads references as BT.CPP does (`{key}` with outer spaces dropped, `{=}` or `=`
+    /// for the port's own name); Reference mode only takes the exact `{key}`.
+    fn resolve(&self, port: &str, value: &str, scope: ScopeId) -> Text {
+        let key = match self.mode {
+            ExecMode::Reference => value.strip_prefix('{').and_then(|v| v.strip_suffix('}')),
+            ExecMode::BtCpp => port_key(port, value),
+        };
+        key.and_then(|key| self.blackboards.get(scope, key)).cloned().unwrap_or_else(|| value.into())
+    }
+
+    fn value(&self, node: &Node, name: &str, scope: ScopeId) -> Option<Text> {
+        node.attribute(name).map(|v| self.resolve(name, v, scope))
     }
 
     fn resolve_ports(
@@ -556,7 +492,7 @@ impl<'d> Loader<'d> {
         node: &Node,
         path: &str,
         kind: NodeType,
-        env: usize,
+        scope: ScopeId,
         children: usize,
     ) -> Result<NodeType, LoadError> {
         let bad = |port: &'static str, value: Text| LoadError::BadPort {
@@ -567,13 +503,13 @@ impl<'d> Loader<'d> {
         };
         let missing = |port: &'static str| LoadError::MissingPort { id: node.id.clone(), path: path.into(), port };
         let int = |port: &'static str| -> Result<Option<i64>, LoadError> {
-            match self.value(node, port, env) {
+            match self.value(node, port, scope) {
                 None => Ok(None),
                 Some(v) => v.trim().parse::<i64>().map(Some).map_err(|_| bad(port, v.clone())),
             }
         };
         let unsigned = |port: &'static str| -> Result<u64, LoadError> {
-            let v = self.value(node, port, env).ok_or_else(|| missing(port))?;
+            let v = self.value(node, port, scope).ok_or_else(|| missing(port))?;
             v.trim().parse::<u64>().map_err(|_| bad(port, v.clone()))
         };
         let counter = |n: i64| if n == -1 { None } else { Some(u64::try_from(n).unwrap_or(0)) };
@@ -611,7 +547,7 @@ impl<'d> Loader<'d> {
         })
     }
 
-    fn params(&self, node: &Node, env: usize) -> Vec<(Text, Text)> {
+    fn params(&self, node: &Node, scope: ScopeId) -> Vec<(Text, Text)> {
         let skip: &[&str] = match self.mode {
             ExecMode::Reference => &["ID", "name"],
             ExecMode::BtCpp => &bt_core::builtins::RESERVED_ATTRIBUTES,
@@ -619,123 +555,111 @@ impl<'d> Loader<'d> {
         node.attributes
             .iter()
             .filter(|a| !skip.contains(&a.name.as_str()))
-            .map(|a| (a.name.clone(), substitute(&a.value, &self.envs[env])))
+            .map(|a| (a.name.clone(), self.resolve(&a.name, &a.value, scope)))
             .collect()
     }
 
-    /// Replaces a `SubTree` by the top node of the tree it names, with its own blackboard.
+    /// Replaces a `SubTree` by the top node of the tree it names, in a new blackboard scope. BtCpp
+    /// mode remaps as BT.CPP does ([`SubtreeCall::parse`]; `TreeNodesModel` defaults are not
+    /// applied); Reference mode copies every attribute's value into the new scope.
     fn expand(&mut self, work: Work<'d>) -> Result<Work<'d>, LoadError> {
-        let id = work.node.id.clone();
-        let tree = self
-            .doc
-            .tree(&id)
-            .ok_or_else(|| LoadError::UndefinedSubTree { id: id.clone(), path: work.path.clone() })?;
-        // Cycle check along the enclosing expansions (at most MAX_PROGRAM_DEPTH long).
-        let mut link = work.chain;
-        let mut names = vec![id.to_string()];
-        while let Some(i) = link {
-            let (name, up) = &self.chains[i];
-            names.push(name.to_string());
-            if *name == id {
-                names.reverse();
-                return Err(LoadError::SubTreeCycle(names.join(" -> ")));
+        let id = &work.node.id;
+        let (call, tree) = match self.mode {
+            ExecMode::Reference => {
+                let remapping = work
+                    .node
+                    .attributes
+                    .iter()
+                    .map(|a| (a.name.clone(), Remap::Literal(self.resolve(&a.name, &a.value, work.scope))));
+                (SubtreeCall { autoremap: false, remapping: remapping.collect() }, self.doc.tree(id))
             }
-            link = *up;
-        }
+            ExecMode::BtCpp => {
+                let call = SubtreeCall::parse(work.node, &[]).map_err(|error| LoadError::BadSubTree {
+                    id: id.clone(),
+                    path: work.path.clone(),
+                    reason: error.to_string(),
+                })?;
+                (call, self.trees.get(id))
+            }
+        };
+        let tree = tree.ok_or_else(|| LoadError::UndefinedSubTree { id: id.clone(), path: work.path.clone() })?;
         self.expansions += 1;
         if self.expansions > MAX_PROGRAM_NODES {
             return Err(LoadError::TooLarge("100000 SubTree expansions"));
         }
         let top = tree_top(tree, self.mode)?;
-        let outer = &self.envs[work.env];
-        let mut env = Vec::new();
-        let autoremap = work.node.attribute("_autoremap").is_some_and(|v| v.trim() == "true" || v.trim() == "1");
-        if self.mode == ExecMode::BtCpp && autoremap {
-            env.extend(outer.iter().cloned());
-        }
-        for a in &work.node.attributes {
-            let reserved = self.mode == ExecMode::BtCpp && (a.name == "name" || a.name.starts_with('_'));
-            if !reserved {
-                env.push((a.name.clone(), substitute(&a.value, outer)));
-            }
-        }
-        self.env_entries += env.len();
+        self.env_entries += call.remapping.len();
         if self.env_entries > MAX_ENV_ENTRIES {
             return Err(LoadError::TooLarge("1000000 blackboard entries"));
         }
-        self.account(env.iter().map(|(k, v)| k.len() + v.len()).sum())?;
-        self.envs.push(env);
-        self.chains.push((id.clone(), work.chain));
+        let bytes = call.remapping.iter().map(|(port, remap)| match remap {
+            Remap::Key(value) | Remap::Literal(value) => port.len() + value.len(),
+        });
+        self.account(bytes.sum())?;
+        let scope = self
+            .blackboards
+            .enter(work.scope, id.as_str(), &call, |value: &str| Text::from(value))
+            .map_err(|cycle| LoadError::SubTreeCycle(cycle.trees.join(" -> ")))?;
         Ok(Work {
             node: top,
             parent: work.parent,
             path: format!("{}:{id}", work.path).into(),
-            env: self.envs.len() - 1,
-            chain: Some(self.chains.len() - 1),
+            scope,
             depth: work.depth + 1,
         })
     }
 }
 
-/// `{key}` (the whole value) → the entry's value, the last one written winning; else unchanged.
-fn substitute(value: &str, env: &[(Text, Text)]) -> Text {
-    let key = value.strip_prefix('{').and_then(|v| v.strip_suffix('}'));
-    match key.and_then(|key| env.iter().rev().find(|(k, _)| k == key)) {
-        Some((_, v)) => v.clone(),
-        None => value.into(),
-    }
+/// What builtin `id` does, for the BT.CPP builtins the executor implements.
+fn behaviour(id: &str) -> Option<NodeType> {
+    Some(match id {
+        "Sequence" => NodeType::Sequence,
+        "SequenceWithMemory" => NodeType::SequenceWithMemory,
+        "Fallback" => NodeType::Fallback,
+        "ReactiveSequence" => NodeType::ReactiveSequence,
+        "ReactiveFallback" => NodeType::ReactiveFallback,
+        "Parallel" => NodeType::Parallel { success: 0, failure: 0 },
+        "RetryUntilSuccessful" => NodeType::Retry { attempts: None },
+        "Repeat" => NodeType::Repeat { cycles: None },
+        "Timeout" => NodeType::Timeout { msec: None },
+        "Delay" => NodeType::Delay { msec: 0 },
+        "Inverter" => NodeType::Inverter,
+        "ForceSuccess" => NodeType::ForceSuccess,
+        "ForceFailure" => NodeType::ForceFailure,
+        "KeepRunningUntilFailure" => NodeType::KeepRunningUntilFailure,
+        "AlwaysSuccess" => NodeType::AlwaysSuccess,
+        "AlwaysFailure" => NodeType::AlwaysFailure,
+        "Sleep" => NodeType::Sleep { msec: 0 },
+        _ => return None,
+    })
 }
 
-fn builtin_type(builtin: Builtin) -> NodeType {
-    match builtin {
-        Builtin::Sequence => NodeType::Sequence,
-        Builtin::SequenceWithMemory => NodeType::SequenceWithMemory,
-        Builtin::Fallback => NodeType::Fallback,
-        Builtin::ReactiveSequence => NodeType::ReactiveSequence,
-        Builtin::ReactiveFallback => NodeType::ReactiveFallback,
-        Builtin::Parallel => NodeType::Parallel { success: 0, failure: 0 },
-        Builtin::Retry => NodeType::Retry { attempts: None },
-        Builtin::Repeat => NodeType::Repeat { cycles: None },
-        Builtin::Timeout => NodeType::Timeout { msec: None },
-        Builtin::Delay => NodeType::Delay { msec: 0 },
-        Builtin::Inverter => NodeType::Inverter,
-        Builtin::ForceSuccess => NodeType::ForceSuccess,
-        Builtin::ForceFailure => NodeType::ForceFailure,
-        Builtin::KeepRunningUntilFailure => NodeType::KeepRunningUntilFailure,
-        Builtin::AlwaysSuccess => NodeType::AlwaysSuccess,
-        Builtin::AlwaysFailure => NodeType::AlwaysFailure,
-        Builtin::Sleep => NodeType::Sleep { msec: 0 },
-    }
-}
-
-fn lookup(table: &[(&str, Builtin)], id: &str) -> Option<Builtin> {
-    table.iter().find(|(name, _)| *name == id).map(|&(_, b)| b)
-}
-
-/// The reference executor dispatches on the tag.
+/// The reference executor dispatches on the tag; a builtin's category is its BT.CPP one.
 fn classify_reference(node: &Node, path: &str) -> Result<Class, LoadError> {
     let tag = node.tag();
+    let unrecognised = || LoadError::Unrecognised { tag: tag.into(), path: path.into() };
     match node.form {
-        NodeForm::Explicit(NodeKind::Action) => Ok(Class::Node(NodeType::Leaf(LeafKind::Action), Arity::Leaf)),
+        NodeForm::Explicit(NodeKind::Action) => Ok(Class::Node(NodeType::Leaf(LeafKind::Action), NodeKind::Action)),
         NodeForm::Explicit(NodeKind::SubTree) => Ok(Class::SubTree),
-        NodeForm::Explicit(_) => Err(LoadError::Unrecognised { tag: tag.into(), path: path.into() }),
+        NodeForm::Explicit(_) => Err(unrecognised()),
         NodeForm::Compact => {
-            if let Some(builtin) = lookup(&REFERENCE_BUILTINS, tag) {
-                Ok(Class::Node(builtin_type(builtin), builtin.arity()))
+            if REFERENCE_BUILTINS.contains(&tag) {
+                let category = builtin(tag).map(|m| m.kind).ok_or_else(unrecognised)?;
+                Ok(Class::Node(behaviour(tag).ok_or_else(unrecognised)?, category))
             } else if REFERENCE_PRIMITIVES.contains(&tag) {
-                Ok(Class::Node(NodeType::Leaf(LeafKind::Action), Arity::Leaf))
+                Ok(Class::Node(NodeType::Leaf(LeafKind::Action), NodeKind::Action))
             } else if REFERENCE_BROKEN.contains(&tag) {
                 Err(LoadError::BrokenInReference { tag: tag.into(), path: path.into() })
             } else {
-                Err(LoadError::Unrecognised { tag: tag.into(), path: path.into() })
+                Err(unrecognised())
             }
         }
     }
 }
 
-/// BT.CPP dispatches on the registered node type.
+/// BT.CPP dispatches on the registered node type: bt-core's builtin table, then the category the
+/// document's registry gave the node.
 fn classify_btcpp(node: &Node, path: &str) -> Result<Class, LoadError> {
-    let id = node.id.as_str();
     let unsupported = |what| LoadError::Unsupported { id: node.id.clone(), path: path.into(), what };
     if node.kind == Some(NodeKind::SubTree) {
         return Ok(Class::SubTree);
@@ -743,15 +667,18 @@ fn classify_btcpp(node: &Node, path: &str) -> Result<Class, LoadError> {
     if node.attributes.iter().any(|a| bt_core::builtins::SCRIPT_HOOKS.contains(&a.name.as_str())) {
         return Err(unsupported("script hooks (_skipIf, _while, …)"));
     }
-    if let Some(builtin) = lookup(&BTCPP_BUILTINS, id) {
-        return Ok(Class::Node(builtin_type(builtin), builtin.arity()));
-    }
-    if BTCPP_UNSUPPORTED_LEAVES.contains(&id) {
-        return Err(unsupported("needs a runtime blackboard or scripting"));
+    if let Some(manifest) = builtin(&node.id) {
+        return match (behaviour(&node.id), manifest.kind) {
+            (Some(kind), category) => Ok(Class::Node(kind, category)),
+            (None, NodeKind::Action | NodeKind::Condition) => {
+                Err(unsupported("needs a runtime blackboard or scripting"))
+            }
+            (None, _) => Err(unsupported("builtin not implemented by the symbolic executor")),
+        };
     }
     match node.kind {
-        Some(NodeKind::Action) => Ok(Class::Node(NodeType::Leaf(LeafKind::Action), Arity::Leaf)),
-        Some(NodeKind::Condition) => Ok(Class::Node(NodeType::Leaf(LeafKind::Condition), Arity::Leaf)),
+        Some(NodeKind::Action) => Ok(Class::Node(NodeType::Leaf(LeafKind::Action), NodeKind::Action)),
+        Some(NodeKind::Condition) => Ok(Class::Node(NodeType::Leaf(LeafKind::Condition), NodeKind::Condition)),
         Some(_) => Err(unsupported("builtin not implemented by the symbolic executor")),
         None => Err(LoadError::UnknownNode { id: node.id.clone(), path: path.into() }),
     }
