@@ -567,6 +567,46 @@ case("subtree-remap", sub(' _autoremap=""'), "_autoremap=\"\"")
 case("subtree-remap", sub(' __shared_blackboard="true"'), "v3 __shared_blackboard: ignored")
 case("subtree-remap", sub(' name="call sub" _description="d"'), "name and _description on SubTree")
 
+# The three remapping rules, observed through blackboard types: the parent types key t as unsigned
+# (Sleep msec), the SubTree's RetryUntilSuccessful reads {t} as int. A clash means the SubTree's t is
+# the parent's t; loading means it is a literal or another key.
+def remap_probe(attrs):
+    return R(BT("MainTree", '<Sequence>\n      <Sleep msec="{t}"/>\n      <SubTree ID="Sub"%s/>\n    </Sequence>' % attrs)
+             + '\n' + BT("Sub", '<RetryUntilSuccessful num_attempts="{t}">\n      <GRASP obj="cup"/>\n    </RetryUntilSuccessful>'),
+             root_attrs='BTCPP_format="4" main_tree_to_execute="MainTree"')
+
+
+def own_port(value):
+    """Sleep types key msec as unsigned; RetryUntilSuccessful's num_attempts (int) is written `value`."""
+    return T('<Sequence>\n      <Sleep msec="{num_attempts}"/>\n      <RetryUntilSuccessful num_attempts="%s">\n'
+             '        <GRASP obj="cup"/>\n      </RetryUntilSuccessful>\n    </Sequence>' % value)
+
+
+def two_keys(first, second):
+    """Sleep (unsigned) writes `first`, RetryUntilSuccessful (int) `second`: a clash means one key."""
+    return T('<Sequence>\n      <Sleep msec="%s"/>\n      <RetryUntilSuccessful num_attempts="%s">\n'
+             '        <GRASP obj="cup"/>\n      </RetryUntilSuccessful>\n    </Sequence>' % (first, second))
+
+
+case("remap-self", remap_probe(' t="{=}"'), "SubTree t=\"{=}\" remaps t to the parent's t: clash")
+case("remap-self", remap_probe(' t="="'), "SubTree t=\"=\" is the literal \"=\" (only {=} names the port itself): loads")
+case("remap-self", remap_probe(' t=" {=} "'), "SubTree t=\" {=} \" remaps to the parent's key \"=\": loads")
+case("remap-self", own_port("{=}"), "node port num_attempts=\"{=}\" reads key num_attempts: clash")
+case("remap-self", own_port("="), "node port num_attempts=\"=\": not a {reference} for the conversion, \"=\" is not an int")
+case("autoremap-bool", remap_probe(' _autoremap="True"'), "_autoremap=\"True\" is on: the parent's t is shared, clash")
+case("autoremap-bool", remap_probe(' _autoremap="TRUE"'), "_autoremap=\"TRUE\" is on: clash")
+case("autoremap-bool", remap_probe(' _autoremap="1"'), "_autoremap=\"1\" is on: clash")
+case("autoremap-bool", remap_probe(' _autoremap="False"'), "_autoremap=\"False\" is off: separate blackboards, loads")
+case("autoremap-bool", remap_probe(' _autoremap="0"'), "_autoremap=\"0\" is off: loads")
+case("autoremap-bool", remap_probe(' _autoremap=" true"'), "_autoremap=\" true\": no trimming, invalid bool")
+case("autoremap-bool", remap_probe(' _autoremap="tRue"'), "_autoremap=\"tRue\": invalid bool")
+case("autoremap-bool", remap_probe(' _autoremap="{=}"'), "_autoremap=\"{=}\": read as {_autoremap}, invalid bool")
+case("ref-spaces", remap_probe(' t=" {t} "'), "SubTree t=\" {t} \": outer spaces dropped, the parent's t: clash")
+case("ref-spaces", remap_probe(' t="{ t }"'), "SubTree t=\"{ t }\": the parent's key \" t \", another entry: loads")
+case("ref-spaces", two_keys("{k}", "{ k }"), "{k} and { k }: keys \"k\" and \" k \" differ, loads")
+case("ref-spaces", two_keys("{ k }", "{ k }"), "\"{ k }\" twice: the same key \" k \", clash")
+case("ref-spaces", two_keys("{k}", " {k} "), "\" {k} \" on an int port: the conversion check does not trim, \" {k} \" is not an int")
+
 M_P = '  <TreeNodesModel>\n    <SubTree ID="Sub">\n      <input_port name="target"/>\n    </SubTree>\n  </TreeNodesModel>\n'
 M_D = '  <TreeNodesModel>\n    <SubTree ID="Sub">\n      <input_port name="target" default="cup"/>\n    </SubTree>\n  </TreeNodesModel>\n'
 M_O = '  <TreeNodesModel>\n    <SubTree ID="Sub">\n      <output_port name="result"/>\n    </SubTree>\n  </TreeNodesModel>\n'

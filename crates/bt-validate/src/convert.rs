@@ -1,6 +1,7 @@
 //! BehaviorTree.CPP 4.8.2's string conversions for typed ports, which run when a tree loads.
 
 use bt_core::PortType;
+use bt_core::instantiate::syntax::parse_bool;
 use bt_core::kind::QueueElement;
 
 /// Whether BT.CPP's load-time conversion of `value` to `ty` succeeds. Types BT.CPP does not convert
@@ -10,7 +11,7 @@ pub fn converts(value: &str, ty: PortType) -> bool {
         PortType::Int => int(value).is_some_and(|v| i32::try_from(v).is_ok()),
         // Read as a signed number, then range-checked: "-0" converts, "-5" does not.
         PortType::Unsigned => int(value).is_some_and(|v| u32::try_from(v).is_ok()),
-        PortType::Bool => boolean(value).is_some(),
+        PortType::Bool => parse_bool(value).is_some(),
         PortType::Double => double(value),
         PortType::Queue(element) => value.split(';').all(|item| match element {
             QueueElement::Int => converts(item, PortType::Int),
@@ -33,15 +34,6 @@ fn int(value: &str) -> Option<i64> {
     let text = &value[..digits_from + digits];
     // Longer than any 64-bit value: certainly out of 32-bit range.
     text.parse::<i64>().ok().or(Some(i64::MAX))
-}
-
-/// BT.CPP's `convertFromString<bool>`.
-pub fn boolean(value: &str) -> Option<bool> {
-    match value {
-        "1" | "true" | "True" | "TRUE" => Some(true),
-        "0" | "false" | "False" | "FALSE" => Some(false),
-        _ => None,
-    }
 }
 
 /// `std::stod`: leading whitespace skipped, the longest numeric prefix read, a failure when there is

@@ -1,7 +1,8 @@
 //! Stage 8 of BT.CPP's loader: choosing the main tree and instantiating it, SubTrees expanded
 //! where referenced. Only what the main tree reaches is checked (unused trees get warnings):
 //! attribute classes, undeclared ports, load-time value conversion, blackboard port types,
-//! constructor-required ports, script syntax, SubTree remapping and models, cycles.
+//! constructor-required ports, script syntax, SubTree remapping and models, cycles. Main tree,
+//! remapping, blackboard scopes and the `{key}` syntax are bt-core's [`bt_core::instantiate`].
 
 use super::structure::Registered;
 use super::tick;
@@ -10,115 +11,89 @@ use crate::convert;
 use crate::diagnostic::Diagnostic;
 use crate::script;
 use crate::suggest;
-use bt_core::builtins::{RESERVED_ATTRIBUTES, SCRIPT_HOOKS};
+use bt_core::builtins::SCRIPT_HOOKS;
+use bt_core::instantiate::syntax::{is_port_name, port_key, skips_conversion};
+use bt_core::instantiate::{
+    Blackboards, MainTreeError, ModelPort, ScopeId, SubtreeCall, SubtreeError, Trees, tree_name,
+};
 use bt_core::manifest::{NodeManifest, Requirement};
 use bt_core::tree::{BehaviorTree, Document, Node, NodeForm};
 use bt_core::{NodeKind, PortType, Registry};
-use std::collections::{HashMap, HashSet};
+use std::collections::HashSet;
 
 /// Nodes the validator instantiates beyond the document's own before it gives up on a tree whose
 /// SubTrees multiply (BT.CPP would instantiate them all, slowly).
 const EXTRA_NODE_BUDGET: usize = 1_000_000;
 
-/// Whether BT.CPP treats `name` as a port (first character an ASCII letter, not reserved).
-pub fn is_port_candidate(name: &str) -> bool {
-    // Of the reserved names only `name` and `ID` start with a letter.
-    debug_assert!(RESERVED_ATTRIBUTES.iter().all(|r| r.starts_with('_') || *r == "name" || *r == "ID"));
-    name.as_bytes().first().is_some_and(u8::is_ascii_alphabetic) && name != "name" && name != "ID"
-}
-
-/// The conversion check's notion of a blackboard reference: `{…}`, at least 3 characters, no trimming.
-fn is_reference_literal(value: &str) -> bool {
-    value.len() >= 3 && value.starts_with('{') && value.ends_with('}')
-}
-
-/// The blackboard key a port value refers to (`{key}` with spaces trimmed, `{=}` or `=` for the
-/// port's own name), if it is a reference.
-fn remapped_key<'v>(port: &'v str, value: &'v str) -> Option<&'v str> {
-    if value == "{=}" || value == "=" {
-        return Some(port);
-    }
-    let trimmed = value.trim_matches(' ');
-    (value.len() >= 3 && trimmed.len() >= 3 && trimmed.starts_with('{') && trimmed.ends_with('}'))
-        .then(|| &trimmed[1..trimmed.len() - 1])
-}
-
 /// Runs stage 8 on the main tree. Errors and warnings go to `out`.
-pub fn check(doc: &Document, registry: &Registry, registered: &Registered<'_>, out: &mut Vec<Diagnostic>) {
-    let main = match doc.main_tree_to_execute() {
-        Some(name) => match registered.trees.get(name) {
-            Some(tree) => (name, *tree),
-            None => {
-                let attribute = doc.root_attributes.iter().find(|a| a.name == "main_tree_to_execute");
-                let span = attribute.map_or(doc.root_span, |a| a.value_span);
-                let mut names: Vec<_> = registered.trees.keys().map(AsRef::as_ref).collect();
-                names.sort_unstable();
-                let help = if names.is_empty() {
-                    format!("there is no <BehaviorTree>: put the nodes inside <BehaviorTree ID=\"{name}\">")
-                } else {
-                    format!("the trees are: {}", names.join(", "))
-                };
-                out.push(
-                    Diagnostic::new(Code::MainTree, span, format!("Can't find a tree with name: {name}"))
-                        .with_help(help),
-                );
-                return;
-            }
-        },
-        None if registered.trees.len() == 1 => {
-            let (name, tree) = registered.trees.iter().next().expect("one tree");
-            (name.as_ref(), *tree)
+pub fn check(doc: &Document, registry: &Registry, registered: &Registered, out: &mut Vec<Diagnostic>) {
+    let trees = Trees::new(doc);
+    let (main_name, main) = match trees.main(doc) {
+        Ok(main) => main,
+        Err(error) => {
+            out.push(main_tree_error(doc, &trees, error));
+            return;
         }
-        None => {
-            let help = if registered.trees.is_empty() {
+    };
+    let mut loader = Loader {
+        doc,
+        registry,
+        registered,
+        trees: &trees,
+        out,
+        blackboards: Blackboards::new(main_name),
+        budget: None,
+    };
+    if loader.instantiate(main).is_err() || trees.len() == 1 {
+        return;
+    }
+    // Unused trees: BT.CPP never instantiates them, so their problems are only warnings.
+    let reached: HashSet<&str> = loader.blackboards.trees().collect();
+    for (index, tree) in doc.trees().enumerate() {
+        let name = tree_name(index, tree);
+        let registered_here = trees.get(&name).is_some_and(|t| std::ptr::eq(t, tree));
+        if !registered_here || reached.contains(name.as_ref()) {
+            continue;
+        }
+        for node in tree.walk() {
+            let mut problems = Vec::new();
+            node_checks(node, manifest_of(node, registry), &mut problems);
+            loader.out.extend(problems.into_iter().filter(Diagnostic::is_error).map(|d| {
+                let message = format!("in unused tree '{name}' (not checked by BT.CPP): {}", d.message);
+                Diagnostic {
+                    code: Code::UnusedTree,
+                    severity: Code::UnusedTree.severity(),
+                    message: message.into(),
+                    ..d
+                }
+            }));
+        }
+    }
+}
+
+/// The diagnostic for a document whose main tree BT.CPP cannot choose.
+fn main_tree_error(doc: &Document, trees: &Trees<'_>, error: MainTreeError) -> Diagnostic {
+    match &error {
+        MainTreeError::NotFound(name) => {
+            let attribute = doc.root_attributes.iter().find(|a| a.name == "main_tree_to_execute");
+            let span = attribute.map_or(doc.root_span, |a| a.value_span);
+            let mut names: Vec<_> = trees.iter().map(|(name, _)| name).collect();
+            names.sort_unstable();
+            let help = if names.is_empty() {
+                format!("there is no <BehaviorTree>: put the nodes inside <BehaviorTree ID=\"{name}\">")
+            } else {
+                format!("the trees are: {}", names.join(", "))
+            };
+            Diagnostic::new(Code::MainTree, span, error.to_string()).with_help(help)
+        }
+        MainTreeError::NotSpecified => {
+            let help = if trees.is_empty() {
                 "there is no <BehaviorTree>: put the nodes inside <BehaviorTree ID=\"MainTree\">"
             } else {
                 "with several trees, say which one runs: <root main_tree_to_execute=\"…\">"
             };
-            out.push(
-                Diagnostic::new(Code::MainTree, doc.root_span, "[main_tree_to_execute] was not specified correctly")
-                    .with_help(help),
-            );
-            return;
+            Diagnostic::new(Code::MainTree, doc.root_span, error.to_string()).with_help(help)
         }
-    };
-    let mut loader = Loader { doc, registry, registered, out, scopes: vec![Scope::new(main.0, None)], budget: None };
-    if loader.instantiate(main.1).is_err() || registered.trees.len() == 1 {
-        return;
-    }
-    // Unused trees: BT.CPP never instantiates them, so their problems are only warnings.
-    let reached: HashSet<&str> = loader.scopes.iter().map(|s| s.tree).collect();
-    for (name, tree) in &registered.trees {
-        if !reached.contains(name.as_ref()) {
-            for node in tree.walk() {
-                let mut problems = Vec::new();
-                node_checks(node, manifest_of(node, registry), &mut problems);
-                loader.out.extend(problems.into_iter().filter(Diagnostic::is_error).map(|d| {
-                    let message = format!("in unused tree '{name}' (not checked by BT.CPP): {}", d.message);
-                    Diagnostic {
-                        code: Code::UnusedTree,
-                        severity: Code::UnusedTree.severity(),
-                        message: message.into(),
-                        ..d
-                    }
-                }));
-            }
-        }
-    }
-}
-
-/// One blackboard: a tree instance's, with its SubTree remapping into the parent.
-struct Scope<'a> {
-    tree: &'a str,
-    parent: Option<usize>,
-    entries: HashMap<String, PortType>,
-    remap: HashMap<String, String>,
-    autoremap: bool,
-}
-
-impl<'a> Scope<'a> {
-    fn new(tree: &'a str, parent: Option<usize>) -> Self {
-        Self { tree, parent, entries: HashMap::new(), remap: HashMap::new(), autoremap: false }
     }
 }
 
@@ -128,9 +103,11 @@ struct Stop;
 struct Loader<'a, 'd> {
     doc: &'a Document,
     registry: &'a Registry,
-    registered: &'a Registered<'d>,
+    registered: &'a Registered,
+    trees: &'a Trees<'d>,
     out: &'a mut Vec<Diagnostic>,
-    scopes: Vec<Scope<'a>>,
+    /// One scope per tree instance; an entry is the type of the port that created it.
+    blackboards: Blackboards<'d, PortType>,
     /// Nodes left to instantiate; set when the first SubTree is expanded (before that, every node
     /// instantiated is one of the document's own).
     budget: Option<usize>,
@@ -140,7 +117,7 @@ impl<'d> Loader<'_, 'd> {
     /// Instantiates `tree` depth first with an explicit stack, parents before children and each
     /// SubTree expanded where it is referenced, as BT.CPP does.
     fn instantiate(&mut self, tree: &'d BehaviorTree) -> Result<(), Stop> {
-        let mut stack: Vec<(&'d Node, usize)> = tree.top().map(|n| (n, 0)).into_iter().collect();
+        let mut stack: Vec<(&'d Node, ScopeId)> = tree.top().map(|n| (n, ScopeId::MAIN)).into_iter().collect();
         while let Some((node, scope)) = stack.pop() {
             if let Some(budget) = &mut self.budget {
                 if *budget == 0 {
@@ -179,55 +156,29 @@ impl<'d> Loader<'_, 'd> {
         Ok(())
     }
 
-    /// Remaps a SubTree's blackboard, checks its model and target, and returns the target tree
-    /// with the new scope.
-    fn subtree(&mut self, node: &'d Node, parent: usize) -> Result<(&'d BehaviorTree, usize), Stop> {
-        let mut autoremap = false;
-        let mut remapping: Vec<(String, String)> = Vec::new();
-        for attribute in &node.attributes {
-            let value =
-                if attribute.value == "{=}" { format!("{{{}}}", attribute.name) } else { attribute.value.to_string() };
-            if attribute.name == "_autoremap" {
-                match convert::boolean(&value) {
-                    Some(b) => autoremap = b,
-                    None => {
-                        self.out.push(Diagnostic::new(
-                            Code::BadPortValue,
-                            attribute.value_span,
-                            format!("convertFromString(): invalid bool conversion of _autoremap=\"{value}\""),
-                        ));
-                        return Err(Stop);
+    /// Reads a SubTree's remapping (checked against its model), finds its target and opens the
+    /// target's blackboard scope.
+    fn subtree(&mut self, node: &'d Node, parent: ScopeId) -> Result<(&'d BehaviorTree, ScopeId), Stop> {
+        let model: Vec<ModelPort<'_>> = self.registered.models.get(node.id.as_str()).map_or_else(Vec::new, |ports| {
+            ports.iter().map(|p| ModelPort { name: &p.name, default: p.default.as_deref() }).collect()
+        });
+        let call = match SubtreeCall::parse(node, &model) {
+            Ok(call) => call,
+            Err(error) => {
+                let diagnostic = match &error {
+                    SubtreeError::BadAutoremap(attribute) => {
+                        Diagnostic::new(Code::BadPortValue, attribute.value_span, error.to_string())
                     }
-                }
-            } else if is_port_candidate(&attribute.name) {
-                remapping.push((attribute.name.to_string(), value));
-            }
-        }
-        if let Some(model) = self.registered.models.get(node.id.as_str()) {
-            for port in model {
-                if autoremap || remapping.iter().any(|(name, _)| *name == port.name) {
-                    continue;
-                }
-                match port.default.as_deref().filter(|d| !d.is_empty()) {
-                    Some(default) => remapping.push((port.name.clone(), default.to_owned())),
-                    None => {
-                        self.out.push(
-                            Diagnostic::new(
-                                Code::SubtreeModel,
-                                node.span,
-                                format!(
-                                    "In the <TreeNodesModel> the <Subtree ID=\"{}\"> is defining a mandatory port called [{}], but you are not remapping it",
-                                    node.id, port.name
-                                ),
-                            )
-                            .with_help(format!("add {}=\"{{…}}\" or _autoremap=\"true\"", port.name)),
-                        );
-                        return Err(Stop);
+                    SubtreeError::UnmappedPort { port, .. } => {
+                        Diagnostic::new(Code::SubtreeModel, node.span, error.to_string())
+                            .with_help(format!("add {port}=\"{{…}}\" or _autoremap=\"true\""))
                     }
-                }
+                };
+                self.out.push(diagnostic);
+                return Err(Stop);
             }
-        }
-        let Some(target) = self.registered.trees.get(node.id.as_str()).copied() else {
+        };
+        let Some(target) = self.trees.get(&node.id) else {
             self.out.push(Diagnostic::new(
                 Code::UnknownTree,
                 node.id_span,
@@ -235,9 +186,9 @@ impl<'d> Loader<'_, 'd> {
             ));
             return Err(Stop);
         };
-        let mut ancestor = Some(parent);
-        while let Some(index) = ancestor {
-            if self.scopes[index].tree == node.id {
+        match self.blackboards.enter(parent, node.id.as_str(), &call, |_| PortType::Any) {
+            Ok(scope) => Ok((target, scope)),
+            Err(_) => {
                 self.out.push(
                     Diagnostic::new(
                         Code::SubtreeCycle,
@@ -246,33 +197,17 @@ impl<'d> Loader<'_, 'd> {
                     )
                     .with_help("BehaviorTree.CPP 4.8.2 recurses until it crashes on this tree"),
                 );
-                return Err(Stop);
-            }
-            ancestor = self.scopes[index].parent;
-        }
-        let mut scope = Scope::new(&node.id, Some(parent));
-        scope.autoremap = autoremap;
-        for (name, value) in remapping {
-            match remapped_key(&name, &value) {
-                Some(key) => {
-                    scope.remap.insert(name.clone(), key.to_owned());
-                }
-                // A literal is stored as an untyped string entry of the SubTree's own blackboard.
-                None => {
-                    scope.entries.insert(name, PortType::Any);
-                }
+                Err(Stop)
             }
         }
-        self.scopes.push(scope);
-        Ok((target, self.scopes.len() - 1))
     }
 
     /// Creates the blackboard entries of `node`'s referenced ports and checks their types agree.
-    fn type_blackboard(&mut self, node: &Node, manifest: &NodeManifest, scope: usize) -> Result<(), Stop> {
+    fn type_blackboard(&mut self, node: &Node, manifest: &NodeManifest, scope: ScopeId) -> Result<(), Stop> {
         for port in &manifest.ports {
             let Some(attribute) = node.attributes.iter().find(|a| a.name == port.name) else { continue };
-            let Some(key) = remapped_key(&port.name, &attribute.value) else { continue };
-            match self.entry(scope, key) {
+            let Some(key) = port_key(&port.name, &attribute.value) else { continue };
+            match self.blackboards.get(scope, key).copied() {
                 Some(earlier) => {
                     if earlier.is_strong() && port.ty.is_strong() && earlier != port.ty && earlier != PortType::String {
                         self.out.push(Diagnostic::new(
@@ -287,42 +222,10 @@ impl<'d> Loader<'_, 'd> {
                         return Err(Stop);
                     }
                 }
-                None => self.create_entry(scope, key, port.ty),
+                None => self.blackboards.insert(scope, key, port.ty),
             }
         }
         Ok(())
-    }
-
-    /// Follows `key` through remapping to the scope that owns it.
-    fn owner(&self, mut scope: usize, key: &str) -> (usize, String) {
-        if let Some(root_key) = key.strip_prefix('@') {
-            return (0, root_key.to_owned());
-        }
-        let mut key = key.to_owned();
-        loop {
-            let s = &self.scopes[scope];
-            if s.entries.contains_key(&key) {
-                return (scope, key);
-            }
-            let Some(parent) = s.parent else { return (scope, key) };
-            if let Some(mapped) = s.remap.get(&key) {
-                key = mapped.clone();
-            } else if !s.autoremap || key.starts_with('_') {
-                // Not remapped, and autoremapping skips private `_` keys: the entry is local.
-                return (scope, key);
-            }
-            scope = parent;
-        }
-    }
-
-    fn entry(&self, scope: usize, key: &str) -> Option<PortType> {
-        let (owner, key) = self.owner(scope, key);
-        self.scopes[owner].entries.get(&key).copied()
-    }
-
-    fn create_entry(&mut self, scope: usize, key: &str, ty: PortType) {
-        let (owner, key) = self.owner(scope, key);
-        self.scopes[owner].entries.insert(key, ty);
     }
 }
 
@@ -371,7 +274,7 @@ pub fn node_checks(node: &Node, manifest: Option<&NodeManifest>, out: &mut Vec<D
             );
         }
         let Some(manifest) = manifest else { continue };
-        if !is_port_candidate(&attribute.name) {
+        if !is_port_name(&attribute.name) {
             continue;
         }
         let Some(port) = manifest.port(&attribute.name) else {
@@ -389,10 +292,7 @@ pub fn node_checks(node: &Node, manifest: Option<&NodeManifest>, out: &mut Vec<D
             );
             return false;
         };
-        if port.ty.is_strong()
-            && !is_reference_literal(&attribute.value)
-            && !convert::converts(&attribute.value, port.ty)
-        {
+        if port.ty.is_strong() && !skips_conversion(&attribute.value) && !convert::converts(&attribute.value, port.ty) {
             out.push(Diagnostic::new(
                 Code::BadPortValue,
                 attribute.value_span,
@@ -415,7 +315,7 @@ pub fn node_checks(node: &Node, manifest: Option<&NodeManifest>, out: &mut Vec<D
                     return false;
                 }
                 // An empty Script/Precondition code loads (BT.CPP skips it); blanks do not.
-                Some(a) if port.script && !a.value.is_empty() && !is_reference_literal(&a.value) => {
+                Some(a) if port.script && !a.value.is_empty() && !skips_conversion(&a.value) => {
                     if let Err(reason) = script::check(&a.value) {
                         out.push(Diagnostic::new(
                             Code::Script,

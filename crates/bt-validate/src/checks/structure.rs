@@ -7,6 +7,7 @@
 use crate::codes::Code;
 use crate::diagnostic::Diagnostic;
 use crate::suggest;
+use bt_core::instantiate::tree_name;
 use bt_core::tree::{BehaviorTree, Document, Node, NodeForm, RootItem};
 use bt_core::xml::XmlElement;
 use bt_core::{NodeKind, Registry, Span};
@@ -24,16 +25,14 @@ pub struct ModelPort {
 
 /// What the later stages need from this one.
 #[derive(Debug, Default)]
-pub struct Registered<'a> {
-    /// Trees by registered name; for a repeated ID the later tree.
-    pub trees: HashMap<Cow<'a, str>, &'a BehaviorTree>,
+pub struct Registered {
     /// SubTree models by ID.
     pub models: HashMap<String, Vec<ModelPort>>,
 }
 
 /// Runs stages 2–7 on `doc`, which must have been built with `registry`. Errors go to `out`;
 /// `None` means the load stopped here.
-pub fn check<'a>(doc: &'a Document, registry: &Registry, out: &mut Vec<Diagnostic>) -> Option<Registered<'a>> {
+pub fn check(doc: &Document, registry: &Registry, out: &mut Vec<Diagnostic>) -> Option<Registered> {
     if doc.root_attribute("BTCPP_format").is_none() {
         out.push(
             Diagnostic::new(
@@ -114,10 +113,10 @@ pub fn check<'a>(doc: &'a Document, registry: &Registry, out: &mut Vec<Diagnosti
             return None;
         }
     }
+    let mut trees: HashMap<Cow<'_, str>, &BehaviorTree> = HashMap::new();
     for (index, tree) in doc.trees().enumerate() {
-        let name: Cow<'a, str> =
-            tree.id.as_deref().map_or_else(|| format!("BehaviorTree_{index}").into(), Cow::Borrowed);
-        if let Some(earlier) = registered.trees.insert(name.clone(), tree) {
+        let name = tree_name(index, tree);
+        if let Some(earlier) = trees.insert(name.clone(), tree) {
             out.push(
                 Diagnostic::new(
                     Code::DuplicateTree,
