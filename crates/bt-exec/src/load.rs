@@ -875,4 +875,47 @@ mod tests {
         let unresolved = xml.replace("count=\"{n}\"", "");
         assert!(matches!(load_text(&unresolved, ExecMode::BtCpp), Err(LoadError::BadPort { .. })));
     }
+
+    #[test]
+    fn btcpp_subtree_ports_follow_btcpp_4_8_2() {
+        // The cases of bt-core's remap_values goldens, observed through a leaf's parameter.
+        let xml = |sub: &str, leaf: &str| {
+            format!(
+                r#"<root main_tree_to_execute="Main">
+                <BehaviorTree ID="Main"><SubTree ID="Mid" target="cup" other="mug"/></BehaviorTree>
+                <BehaviorTree ID="Mid"><SubTree ID="Sub"{sub}/></BehaviorTree>
+                <BehaviorTree ID="Sub">{leaf}</BehaviorTree></root>"#
+            )
+        };
+        let param = |mode, sub: &str, leaf: &str| {
+            load_text(&xml(sub, leaf), mode).map(|p| p.nodes[0].params[0].1.to_string()).map_err(|e| e.to_string())
+        };
+        let bt = |sub: &str, leaf: &str| param(ExecMode::BtCpp, sub, leaf);
+        let grasp = r#"<GRASP obj="{target}"/>"#;
+        assert_eq!(bt(r#" target="{=}""#, grasp).as_deref(), Ok("cup"));
+        assert_eq!(bt(r#" target="=""#, grasp).as_deref(), Ok("="), "a bare = on a SubTree is a literal");
+        assert_eq!(bt(r#" target=" {=} ""#, grasp).as_deref(), Ok("{target}"), "key \"=\" has no entry");
+        assert_eq!(bt(r#" target=" {target} ""#, grasp).as_deref(), Ok("cup"));
+        assert_eq!(bt(r#" thing="{ target }""#, r#"<GRASP obj="{thing}"/>"#).as_deref(), Ok("{thing}"));
+        for on in ["true", "True", "TRUE", "1"] {
+            assert_eq!(bt(&format!(r#" _autoremap="{on}""#), grasp).as_deref(), Ok("cup"), "{on}");
+        }
+        for off in ["false", "False", "FALSE", "0"] {
+            assert_eq!(bt(&format!(r#" _autoremap="{off}""#), grasp).as_deref(), Ok("{target}"), "{off}");
+        }
+        for bad in [" true", "yes", ""] {
+            let error = bt(&format!(r#" _autoremap="{bad}""#), grasp).unwrap_err();
+            assert!(error.contains("invalid bool conversion"), "{bad:?}: {error}");
+        }
+        // A node's own port: {=}, a bare = and outer spaces read the entry.
+        let auto = r#" _autoremap="true""#;
+        for value in ["{=}", "=", " {target} "] {
+            assert_eq!(bt(auto, &format!(r#"<GRASP target="{value}"/>"#)).as_deref(), Ok("cup"), "{value:?}");
+        }
+        // Reference mode keeps the authors' rules: only an exact {key} is replaced.
+        let reference = |sub: &str| param(ExecMode::Reference, sub, grasp);
+        assert_eq!(reference(r#" target="{=}""#).as_deref(), Ok("{=}"));
+        assert_eq!(reference(r#" target=" {target} ""#).as_deref(), Ok(" {target} "));
+        assert_eq!(reference(r#" target="{target}" _autoremap="True""#).as_deref(), Ok("cup"));
+    }
 }
