@@ -62,16 +62,16 @@ impl<'t, V> Blackboards<'t, V> {
         mut literal: impl FnMut(&str) -> V,
     ) -> Result<ScopeId, Cycle> {
         let tree = tree.into();
-        let mut chain = vec![tree.to_string()];
-        let mut ancestor = Some(parent);
-        while let Some(id) = ancestor {
-            let scope = &self.scopes[id.0];
-            chain.push(scope.tree.to_string());
-            if scope.tree == tree {
-                chain.reverse();
-                return Err(Cycle { trees: chain });
+        if self.ancestors(parent).any(|scope| scope.tree == tree) {
+            let mut trees: Vec<String> = vec![tree.to_string()];
+            for scope in self.ancestors(parent) {
+                trees.push(scope.tree.to_string());
+                if scope.tree == tree {
+                    break;
+                }
             }
-            ancestor = scope.parent;
+            trees.reverse();
+            return Err(Cycle { trees });
         }
         let mut scope = Scope {
             tree,
@@ -88,6 +88,11 @@ impl<'t, V> Blackboards<'t, V> {
         }
         self.scopes.push(scope);
         Ok(ScopeId(self.scopes.len() - 1))
+    }
+
+    /// `scope` and the scopes above it, innermost first.
+    fn ancestors(&self, scope: ScopeId) -> impl Iterator<Item = &Scope<'t, V>> {
+        std::iter::successors(Some(&self.scopes[scope.0]), |s| s.parent.map(|p| &self.scopes[p.0]))
     }
 
     /// The tree whose instance `scope` is.

@@ -77,5 +77,9 @@ mod tests {
         assert!(is_port_name("obj") && is_port_name("Obj") && is_port_name("x_1"));
         assert!(!is_port_name("name") && !is_port_name("ID") && !is_port_name("_autoremap"));
         assert!(!is_port_name("_description") && !is_port_name("1x") && !is_port_name(""));
+        // The check above leaves out only `name` and `ID`: every other reserved name starts with `_`.
+        for reserved in crate::builtins::RESERVED_ATTRIBUTES {
+            assert!(!is_port_name(reserved), "{reserved}");
+        }
     }
 }
