@@ -58,10 +58,7 @@ mod tests {
     fn episode_prompt_lists_signatures_in_the_given_order() {
         let library = PrimitiveLibrary::pal_v1();
         let prompt = episode_prompt(&library, "put the cup in the sink", &["NAVIGATE_TO", "RELEASE", "GRASP"], &[]);
-        assert_eq!(
-            prompt,
-            "Instruction: put the cup in the sink\nAllowed Actions: [NAVIGATE_TO(obj), RELEASE(), GRASP(obj)]\n"
-        );
+        assert_eq!(prompt, "Instruction: put the cup in the sink\nAllowed Actions: [NAVIGATE_TO(obj), RELEASE(), GRASP(obj)]\n");
         let user = student_user_text(&prompt);
         assert!(user.ends_with("CONSTRAINTS:\n1. Analysis First: You MUST output the scene_analysis block before the XML.\n2. Consistency: The XML must follow the analysis (target/destination).\n3. Schema: Output ONLY the keys shown above; do NOT add extra keys.\n4. Strict Compliance: Use ONLY actions from Allowed Actions. Never hallucinate or invent actions not in the list.\n\nInstruction: put the cup in the sink\nAllowed Actions: [NAVIGATE_TO(obj), RELEASE(), GRASP(obj)]"));
     }
