@@ -17,7 +17,7 @@ pub use model::{DeviceArg, ModelArgs};
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
     /// `--device wgpu` in a build without the `wgpu` feature.
-    #[error("--device wgpu: this binary was built without wgpu; rebuild it with `--features wgpu`")]
+    #[error("--device wgpu: this binary was built without wgpu; rebuild with `--features wgpu`")]
     NoWgpu,
     /// No `--model` (and no `MMBT_MODEL`).
     #[error("--model is required (a model directory or a .gguf file; or set MMBT_MODEL)")]
