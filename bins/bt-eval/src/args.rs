@@ -1,5 +1,7 @@
 //! Command-line arguments.
 
+use crate::shard::Shard;
+use crate::vlm::VlmArgs;
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -52,8 +54,16 @@ pub enum Command {
     /// tables as `sim`.
     ///
     /// `--planner vlm --model PATH` generates every tree with the model (constrained by default;
-    /// `--samples`, `--repair`, `--max-new-tokens`, `--tasks` for a quick run).
+    /// `--samples`, `--repair`, `--max-new-tokens`, `--tasks` for a quick run; needs a bt-eval
+    /// built with `--features vlm`). `--shard I/N` runs one slice of the run for `merge`.
     Bench(BenchArgs),
+    /// Join the `--format json` outputs of `bench --shard 1/N` … `N/N` into the tables of one run
+    /// (the same bytes as the unsharded run would print).
+    ///
+    /// Every shard of the run must be given once, and all must come from the same run (planner,
+    /// model, seed, attempts, tasks, rules, tick semantics, k, difficulty classes, bt-eval
+    /// version).
+    Merge(MergeArgs),
 }
 
 /// Output options shared by the subcommands.
@@ -131,6 +141,10 @@ pub struct BenchArgs {
     /// Only these tasks (ids, activities or numbers, comma-separated); all 15 by default.
     #[arg(long, value_name = "TASK,..", value_delimiter = ',')]
     pub tasks: Vec<String>,
+    /// Run only shard I of N (1-based): a contiguous, deterministic slice of the tasks × prompts ×
+    /// attempts; `bt-eval merge` joins the shards' `--format json` outputs.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<Shard>,
     /// Model options (`--planner vlm`).
     #[command(flatten)]
     pub vlm: VlmArgs,
@@ -142,31 +156,15 @@ pub struct BenchArgs {
     pub output: OutputArgs,
 }
 
-/// `bt-eval bench --planner vlm`: the model and how it generates (the same path as bt-gen).
+/// `bt-eval merge`.
 #[derive(Debug, clap::Args)]
-pub struct VlmArgs {
-    /// A Hugging Face model directory or a .gguf file (required by `--planner vlm`).
-    #[arg(long, value_name = "PATH", env = "MMBT_MODEL")]
-    pub model: Option<PathBuf>,
-    /// Grammar-constrained decoding (the default).
-    #[arg(long, overrides_with = "no_constrain")]
-    pub constrain: bool,
-    /// Unconstrained decoding.
-    #[arg(long)]
-    pub no_constrain: bool,
-    /// Candidates per attempt, each verified (validation + strict dry run in the task's scene);
-    /// the first that passes is run, else the best.
-    #[arg(long, value_name = "N", default_value_t = 1)]
-    pub samples: usize,
-    /// Repair once with the diagnostics when no candidate passes.
-    #[arg(long)]
-    pub repair: bool,
-    /// Most tokens per candidate.
-    #[arg(long, value_name = "N", default_value_t = 768)]
-    pub max_new_tokens: usize,
-    /// Sampling temperature; default greedy for one attempt and one sample, else 0.7 (0: greedy).
-    #[arg(long)]
-    pub temperature: Option<f32>,
+pub struct MergeArgs {
+    /// The shards' JSON outputs, in any order.
+    #[arg(value_name = "SHARD.json", required = true)]
+    pub shards: Vec<PathBuf>,
+    /// Output options.
+    #[command(flatten)]
+    pub output: OutputArgs,
 }
 
 /// Options of the simulated episodes.
@@ -181,6 +179,18 @@ pub struct SimOptions {
     /// The k of Pass@k.
     #[arg(long, value_name = "K", default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
     pub k: u32,
+    /// How the difficulty table groups the tasks.
+    #[arg(long, value_enum, default_value_t = ClassesArg::Paper)]
+    pub difficulty: ClassesArg,
+}
+
+/// Difficulty classes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ClassesArg {
+    /// The paper's Table II: easy 00 01 05 06 15 16 18, medium 07 09 12 17 19, hard 02 13 14.
+    Paper,
+    /// The reference's experiment tracker: low, medium, high (by object count and containers).
+    Tracker,
 }
 
 /// Output formats.
@@ -231,7 +241,7 @@ pub enum PlannerArg {
     /// Available Objects.
     Random,
     /// A local model (`--model`) on each task's own prompt, through bt-gen's generation,
-    /// verification and choice (bt-plan).
+    /// verification and choice (bt-plan); needs a build with `--features vlm`.
     Vlm,
 }
 

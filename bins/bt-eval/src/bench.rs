@@ -7,27 +7,27 @@
 //! * `random`: a baseline that draws 1–12 actions from the prompt's Allowed Actions, each on one
 //!   of its Available Objects (RELEASE on none), from a SplitMix64 generator seeded with
 //!   `--seed`, the task, the prompt and the attempt: the same arguments give the same trees.
-//! * `vlm`: a local model (`--model`) answers each task's own prompt through bt-plan — the path
-//!   `bt-gen --task` takes: grammar-constrained unless `--no-constrain`, `--samples` candidates
-//!   verified by validation and a strict dry run in the task's scene (the first that passes is
-//!   run, else the best), `--repair` once. Attempt *a* samples with seed
-//!   `seed + (a − 1) · (samples + repair)`; the temperature is greedy for one attempt and one
-//!   sample, else 0.7 unless `--temperature` says otherwise. The tree is then scored like any
-//!   other under `--rules` (OmniGibson by default), and the episode's time is the generation's.
+//! * `vlm`: a local model writes each tree ([`crate::vlm`]; built with the `vlm` feature). The tree
+//!   is then scored like any other under `--rules` (OmniGibson by default), and the episode's time
+//!   is the generation's.
+//!
+//! `--shard I/N` runs one slice of the work units ([`crate::shard`]); its `--format json` output
+//! carries the run's description ([`RunInfo`]), the shard and its episodes, from which
+//! `bt-eval merge` prints exactly what the whole run would have ([`emit`]).
 
-use crate::args::{BenchArgs, PlannerArg, VlmArgs};
+use crate::args::{BenchArgs, ClassesArg, ModeArg, OutputArgs, PlannerArg};
 use crate::episodes::{Episode, Prompting, Runner, failure_words};
 use crate::output::{self, Exit};
 use crate::report;
-use anyhow::{Context, Result, bail};
-use bddl_sim::benchmark::{Suite, Task};
-use bt_plan::{BenchmarkPrompt, Event, Planner, PlanRequest, PromptSpec, Scene, Settings, Verifier};
-use indicatif::ProgressBar;
-use std::ops::ControlFlow;
-use std::time::Instant;
+use crate::shard::Shard;
+use crate::vlm::VlmPlanner;
+use anyhow::{Context, Result};
+use bddl_sim::benchmark::{RuleSet, Suite, Task};
 use bddl_sim::planner::{self, Plan, PlanOptions};
 use bddl_sim::primitives::Primitive;
+use serde::{Deserialize, Serialize};
 use serde_json::{Map, json};
+use std::collections::BTreeSet;
 
 /// SplitMix64 (Steele, Lea and Flood 2014): small, fast, and the same on every platform.
 struct SplitMix64(u64);
@@ -89,187 +89,231 @@ fn random_tree(task: &Task, prompting: Prompting, attempt: u32, seed: u64) -> St
     Plan { steps, expanded: 0 }.to_xml()
 }
 
-/// The model planner of `--planner vlm`.
-struct VlmPlanner {
-    planner: Planner,
-    settings: Settings,
-    name: String,
+/// What identifies a benchmark run: the shards of one run agree on all of it, and the notes under
+/// the tables are written from it alone.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// The bt-eval version that ran it.
+    pub version: String,
+    /// `symbolic`, `random` or `vlm`.
+    pub planner: String,
+    /// The model column of the tables.
+    pub model: String,
+    /// How the planner wrote the trees, as the first note says it.
+    pub generation: String,
+    /// The seed.
+    pub seed: u64,
+    /// Attempts per task and prompt.
+    pub attempts: u32,
+    /// The k of Pass@k.
+    pub k: u32,
+    /// The rule set.
+    pub rules: RuleSet,
+    /// The tick semantics (`reference` or `btcpp`).
+    pub mode: String,
+    /// The difficulty classes (`paper` or `tracker`).
+    pub difficulty: String,
+    /// The task ids, in run order.
+    pub tasks: Vec<String>,
 }
 
-impl VlmPlanner {
-    fn open(args: &VlmArgs, attempts: u32, seed: u64) -> Result<VlmPlanner> {
-        let Some(path) = &args.model else { bail!("--planner vlm needs --model PATH (a model directory or a .gguf file)") };
-        let model = vlm_burn::checkpoint::ChatModel::open(path, burn::tensor::Device::flex())
-            .with_context(|| format!("cannot load the model at {}", path.display()))?;
-        let constrain = !args.no_constrain;
-        let temperature = match args.temperature {
-            None if attempts > 1 => Some(bt_plan::planner::DEFAULT_SAMPLING_TEMPERATURE),
-            t => t,
-        };
-        let settings = Settings {
-            samples: args.samples,
-            repair: args.repair,
-            constrain,
-            max_new_tokens: args.max_new_tokens,
-            temperature,
-            seed,
-            ..Settings::default()
-        };
-        let stem = path.file_stem().map_or_else(|| "model".into(), |s| s.to_string_lossy().into_owned());
-        let name = format!("{stem} ({})", if constrain { "constrained" } else { "unconstrained" });
-        Ok(VlmPlanner { planner: Planner::new(model), settings, name })
+impl RunInfo {
+    /// The work units in order: (index into `tasks`, prompting, attempt).
+    pub fn units(&self) -> Vec<(usize, Prompting, u32)> {
+        let mut units = Vec::new();
+        for task in 0..self.tasks.len() {
+            for prompting in Prompting::ALL {
+                units.extend((1..=self.attempts).map(|attempt| (task, prompting, attempt)));
+            }
+        }
+        units
     }
 
-    /// The tree for one attempt and the seconds it took.
-    fn tree(&self, task: &Task, prompting: Prompting, attempt: u32, bar: &ProgressBar) -> Result<(String, f64)> {
-        let kind = match prompting {
-            Prompting::Cot => BenchmarkPrompt::Cot,
-            Prompting::ZeroShot => BenchmarkPrompt::Zs,
-        };
-        let prompt = PromptSpec::benchmark(task, kind)?;
-        let verifier = Verifier::new(&prompt, Some(Scene::from_task(task)));
-        let per_attempt = (self.settings.samples + usize::from(self.settings.repair)) as u64;
-        let settings = Settings {
-            seed: self.settings.seed.wrapping_add(u64::from(attempt - 1) * per_attempt),
-            ..self.settings.clone()
-        };
-        let request = PlanRequest { prompt, image: None, settings };
-        let label = format!("{} {} #{attempt}", task.id, prompting.key());
-        let start = Instant::now();
-        let outcome = self.planner.plan(&request, &verifier, &mut |event| {
-            if let Event::Token { index, count, .. } = event {
-                bar.set_message(format!("{label}: candidate {index}, {count} tokens"));
-            }
-            ControlFlow::Continue(())
-        })?;
-        Ok((outcome.chosen().raw.clone(), start.elapsed().as_secs_f64()))
+    /// The difficulty classes as the option names them.
+    pub fn classes(&self) -> ClassesArg {
+        if self.difficulty == "tracker" { ClassesArg::Tracker } else { ClassesArg::Paper }
     }
+}
+
+/// What a run (or one shard of it) gave.
+#[derive(Debug, Clone)]
+pub struct BenchResult {
+    /// The run.
+    pub run: RunInfo,
+    /// Which slice of its units these are.
+    pub shard: Shard,
+    /// One episode per unit of the slice, in unit order.
+    pub episodes: Vec<Episode>,
+    /// The tasks the symbolic planner found no plan for (run with an empty tree), in run order.
+    pub unplanned: Vec<String>,
+}
+
+fn select_tasks<'a>(suite: &'a Suite, names: &[String]) -> Result<Vec<&'a Task>> {
+    if names.is_empty() {
+        return Ok(suite.tasks().iter().collect());
+    }
+    let mut tasks: Vec<&Task> = Vec::new();
+    for name in names {
+        let task = suite.task(name).map_err(|e| {
+            let known: Vec<&str> = suite.tasks().iter().map(|t| t.id.as_str()).collect();
+            anyhow::anyhow!("{e}; known tasks: {}", known.join(", "))
+        })?;
+        if !tasks.iter().any(|t| t.id == task.id) {
+            tasks.push(task);
+        }
+    }
+    Ok(tasks)
 }
 
 /// `bt-eval bench`.
 pub fn run(args: &BenchArgs) -> Result<Exit> {
     let suite = Suite::behavior1k().context("loading the embedded BEHAVIOR-1K suite")?;
     let runner = Runner::new(crate::offline::validator(None)?, &args.sim);
-    let mut tasks: Vec<&Task> = Vec::new();
-    for name in &args.tasks {
-        let task = bt_plan::find_task(&suite, name)?;
-        if !tasks.iter().any(|t| t.id == task.id) {
-            tasks.push(task);
-        }
-    }
-    if args.tasks.is_empty() {
-        tasks = suite.tasks().iter().collect();
-    }
+    let tasks = select_tasks(&suite, &args.tasks)?;
     let vlm = match args.planner {
         PlannerArg::Vlm => Some(VlmPlanner::open(&args.vlm, args.attempts, args.seed)?),
         _ => None,
     };
-    let model = match (&args.planner, &vlm) {
-        (_, Some(vlm)) => vlm.name.as_str(),
-        (PlannerArg::Random, _) => "random",
-        _ => "symbolic",
+    let (planner_name, model, generation) = match (&args.planner, &vlm) {
+        (_, Some(vlm)) => ("vlm", vlm.name().to_owned(), args.vlm.describe(args.seed)),
+        (PlannerArg::Random, _) => ("random", "random".to_owned(), format!(" (seed {})", args.seed)),
+        _ => (
+            "symbolic",
+            "symbolic".to_owned(),
+            " (it does not read the prompt: both prompts get the same tree)".to_owned(),
+        ),
     };
-    let total = tasks.len() * Prompting::ALL.len() * args.attempts as usize;
-    let bar = output::progress(total, args.output.quiet, "bench");
-    let mut episodes = Vec::with_capacity(total);
-    let mut unplanned = 0usize;
-    for task in tasks.iter().copied() {
-        bar.set_message(task.id.clone());
-        // The symbolic planner ignores the prompt and the attempt: plan once per task.
-        let symbolic = match args.planner {
-            PlannerArg::Symbolic => {
-                match planner::plan(&task.problem, &task.rules_for(runner.rules()), &PlanOptions::default()) {
-                    Ok(plan) => Some(plan.to_xml()),
-                    Err(e) => {
-                        unplanned += 1;
-                        if !args.output.quiet {
-                            bar.suspend(|| eprintln!("bt-eval: warning: {}: no plan: {e}", task.id));
-                        }
-                        Some(String::new())
-                    }
-                }
-            }
-            PlannerArg::Random | PlannerArg::Vlm => None,
-        };
-        for prompting in Prompting::ALL {
-            for attempt in 1..=args.attempts {
-                let (xml, time) = match (&symbolic, &vlm) {
-                    (Some(xml), _) => (xml.clone(), None),
-                    (None, Some(vlm)) => {
-                        let (text, secs) = vlm.tree(task, prompting, attempt, &bar)?;
-                        (text, Some(secs))
-                    }
-                    (None, None) => (random_tree(task, prompting, attempt, args.seed), None),
-                };
-                bar.inc(1);
-                let run = runner.run(task, &xml, None).map_err(anyhow::Error::msg)?;
-                episodes.push(Episode {
-                    task: task.id.clone(),
-                    difficulty: task.difficulty,
-                    model: model.to_owned(),
-                    prompting,
-                    attempt,
-                    bt_valid: run.bt_valid,
-                    loads: run.result.load_error.is_none(),
-                    success: run.result.success,
-                    failure: failure_words(&run.result),
-                    recorded: None,
-                    time,
-                });
-            }
+    let run = RunInfo {
+        version: env!("CARGO_PKG_VERSION").to_owned(),
+        planner: planner_name.to_owned(),
+        model,
+        generation,
+        seed: args.seed,
+        attempts: args.attempts,
+        k: args.sim.k,
+        rules: runner.rules(),
+        mode: match args.sim.mode {
+            ModeArg::Reference => "reference",
+            ModeArg::Btcpp => "btcpp",
         }
+        .to_owned(),
+        difficulty: match args.sim.difficulty {
+            ClassesArg::Paper => "paper",
+            ClassesArg::Tracker => "tracker",
+        }
+        .to_owned(),
+        tasks: tasks.iter().map(|t| t.id.clone()).collect(),
+    };
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
+    let units = run.units();
+    let slice = &units[shard.range(units.len())];
+    let bar = output::progress(slice.len(), args.output.quiet, "bench");
+    let mut episodes = Vec::with_capacity(slice.len());
+    let mut unplanned = Vec::new();
+    // The symbolic planner ignores the prompt and the attempt: plan once per task.
+    let mut symbolic: Option<(usize, String)> = None;
+    for &(index, prompting, attempt) in slice {
+        let task = tasks[index];
+        bar.set_message(task.id.clone());
+        let (xml, time) = match (args.planner, &vlm) {
+            (PlannerArg::Symbolic, _) => {
+                if symbolic.as_ref().is_none_or(|(planned, _)| *planned != index) {
+                    let rules = task.rules_for(runner.rules());
+                    let xml = match planner::plan(&task.problem, &rules, &PlanOptions::default()) {
+                        Ok(plan) => plan.to_xml(),
+                        Err(e) => {
+                            unplanned.push(task.id.clone());
+                            if !args.output.quiet {
+                                bar.suspend(|| eprintln!("bt-eval: warning: {}: no plan: {e}", task.id));
+                            }
+                            String::new()
+                        }
+                    };
+                    symbolic = Some((index, xml));
+                }
+                (symbolic.as_ref().map(|(_, xml)| xml.clone()).unwrap_or_default(), None)
+            }
+            (_, Some(vlm)) => {
+                let (text, secs) = vlm.tree(task, prompting, attempt, &bar)?;
+                (text, Some(secs))
+            }
+            _ => (random_tree(task, prompting, attempt, args.seed), None),
+        };
+        bar.inc(1);
+        let result = runner.run(task, &xml, None).map_err(anyhow::Error::msg)?;
+        episodes.push(Episode {
+            task: task.id.clone(),
+            difficulty: task.difficulty,
+            model: run.model.clone(),
+            prompting,
+            attempt,
+            bt_valid: result.bt_valid,
+            loads: result.result.load_error.is_none(),
+            success: result.result.success,
+            failure: failure_words(&result.result),
+            recorded: None,
+            time,
+        });
     }
     bar.finish_and_clear();
-    let mut notes = vec![format!(
-        "Trees written by the {model} planner{}, {} attempt(s) per task and prompt, run in bddl-sim under the {} rules.",
-        match args.planner {
-            PlannerArg::Symbolic => " (it does not read the prompt: both prompts get the same tree)".to_owned(),
-            PlannerArg::Random => format!(" (seed {})", args.seed),
-            PlannerArg::Vlm => {
-                let v = &args.vlm;
-                format!(
-                    " on each task's own prompt ({} sample(s){}, at most {} new tokens, seed {}; candidates verified under the strict rules)",
-                    v.samples,
-                    if v.repair { ", one repair" } else { "" },
-                    v.max_new_tokens,
-                    args.seed
-                )
-            }
-        },
-        args.attempts,
-        runner.rules(),
-    )];
-    if tasks.len() < suite.tasks().len() {
-        notes.push(format!("Only {} of the {} tasks were run.", tasks.len(), suite.tasks().len()));
-    }
-    if unplanned > 0 {
-        notes.push(format!("{unplanned} task(s) had no plan and were run with an empty tree."));
-    }
-    let tables = report::tables(&suite, &episodes, args.sim.k, &notes);
-    if let Some(dir) = &args.output.plot {
-        crate::plot::sim(dir, &suite, &episodes, args.sim.k)?;
-    }
-    let mut extra = Map::new();
-    extra.insert("command".into(), json!("bench"));
-    extra.insert(
-        "planner".into(),
-        json!(match args.planner {
-            PlannerArg::Symbolic => "symbolic",
-            PlannerArg::Random => "random",
-            PlannerArg::Vlm => "vlm",
-        }),
-    );
-    extra.insert("model".into(), json!(model));
-    extra.insert("rules".into(), json!(runner.rules()));
-    extra.insert("attempts".into(), json!(args.attempts));
-    extra.insert("k".into(), json!(args.sim.k));
-    extra.insert("scored".into(), json!(episodes.len()));
-    extra.insert("episodes".into(), report::episodes_json(&episodes));
-    output::emit(&tables, &args.output, extra)?;
+    let result = BenchResult { run, shard, episodes, unplanned };
+    emit(&suite, &result, &args.output)?;
     if !args.output.quiet {
-        eprintln!("bt-eval: {} attempt(s) run", episodes.len());
+        eprintln!("bt-eval: {} attempt(s) run", result.episodes.len());
     }
     Ok(Exit::Clean)
+}
+
+/// Prints the tables of `result` (and writes its figures): what `bench` prints, and what `merge`
+/// prints for the joined shards.
+pub fn emit(suite: &Suite, result: &BenchResult, output: &OutputArgs) -> Result<()> {
+    let BenchResult { run, shard, episodes, unplanned } = result;
+    let mut notes = vec![format!(
+        "Trees written by the {} planner{}, {} attempt(s) per task and prompt, run in bddl-sim under the {} rules.",
+        run.model, run.generation, run.attempts, run.rules,
+    )];
+    if run.tasks.len() < suite.tasks().len() {
+        notes.push(format!("Only {} of the {} tasks were run.", run.tasks.len(), suite.tasks().len()));
+    }
+    let units = run.units().len();
+    if shard.count > 1 {
+        let range = shard.range(units);
+        notes.push(format!(
+            "Shard {shard}: work units {}–{} of {units} (tasks × prompts × attempts); `bt-eval merge` joins the shards.",
+            range.start + 1,
+            range.end
+        ));
+    }
+    if !unplanned.is_empty() {
+        notes.push(format!("{} task(s) had no plan and were run with an empty tree.", unplanned.len()));
+    }
+    let classes = run.classes();
+    let tables = report::tables(suite, episodes, run.k, classes, &notes);
+    if let Some(dir) = &output.plot {
+        crate::plot::sim(dir, suite, episodes, run.k, classes)?;
+    }
+    let range = shard.range(units);
+    let mut extra = Map::new();
+    extra.insert("command".into(), json!("bench"));
+    extra.insert("planner".into(), json!(run.planner));
+    extra.insert("model".into(), json!(run.model));
+    extra.insert("rules".into(), json!(run.rules));
+    extra.insert("attempts".into(), json!(run.attempts));
+    extra.insert("k".into(), json!(run.k));
+    extra.insert("scored".into(), json!(episodes.len()));
+    extra.insert("run".into(), json!(run));
+    extra.insert(
+        "shard".into(),
+        json!({"index": shard.index, "count": shard.count, "units": units, "first": range.start, "end": range.end}),
+    );
+    extra.insert("unplanned".into(), json!(unplanned));
+    extra.insert("episodes".into(), report::episodes_json(episodes));
+    output::emit(&tables, output, extra)
+}
+
+/// The tasks of `unplanned`, each once, in the order of `tasks`.
+pub fn unplanned_in_order(tasks: &[String], unplanned: &BTreeSet<String>) -> Vec<String> {
+    tasks.iter().filter(|t| unplanned.contains(*t)).cloned().collect()
 }
 
 #[cfg(test)]

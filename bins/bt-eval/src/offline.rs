@@ -6,7 +6,7 @@ use crate::output::{self, Exit};
 use anyhow::{Context, Result};
 use bt_core::{PrimitiveLibrary, Registry};
 use bt_validate::Validator;
-use metrics::offline::{GoldTree, OfflineReport, OfflineScorer, OfflineSummary, SampleScore, Subset};
+use metrics::offline::{GoldTree, OfflineReport, OfflineScorer, OfflineSummary, SampleScore, Subset, summarize};
 use metrics::structure::TagSet;
 use metrics::table::{Cell, Table};
 use serde_json::{Map, Value, json};
@@ -32,6 +32,7 @@ pub fn validator(library: Option<&std::path::Path>) -> Result<Validator> {
 struct GoldLine {
     line: usize,
     id: String,
+    xml: String,
     tree: GoldTree,
 }
 
@@ -77,7 +78,7 @@ fn read_gold(text: &str, file: &str, scorer: &OfflineScorer, issues: &mut Issues
                     );
                 }
                 seen.insert(id.clone(), line);
-                gold.push(GoldLine { line, id, tree });
+                gold.push(GoldLine { line, id, xml, tree });
             }
         }
     }
@@ -162,7 +163,10 @@ pub fn run(args: &OfflineArgs) -> Result<Exit> {
 
     let only: Vec<SampleScore> = scores.iter().map(|(_, s)| s.clone()).collect();
     let report = OfflineReport::new(&only);
-    let tables = vec![table(&report, tags, &issues)];
+    // The ceiling of every column: each reference tree scored as its own prediction.
+    let ceiling: Vec<SampleScore> = gold.iter().map(|g| scorer.score(&g.tree, Some(&g.xml))).collect();
+    let ceiling = summarize(&ceiling);
+    let tables = vec![table(&report, &ceiling, tags, &issues)];
     if let Some(dir) = &args.output.plot {
         crate::plot::offline(dir, &report)?;
     }
@@ -178,7 +182,8 @@ pub fn run(args: &OfflineArgs) -> Result<Exit> {
                 .iter()
                 .map(|(id, s)| {
                     json!({"id": id, "subset": s.subset, "xml_valid": s.xml_valid, "btcpp_valid": s.btcpp_valid,
-                           "structural_match": s.structural_match, "jaccard": s.jaccard, "time": s.time})
+                           "btcpp_valid_reference": s.btcpp_valid_reference, "structural_match": s.structural_match,
+                           "jaccard": s.jaccard, "time": s.time})
                 })
                 .collect(),
         ),
@@ -194,25 +199,34 @@ fn row(name: &str, s: &OfflineSummary) -> Vec<Cell> {
         Cell::Int(s.n),
         Cell::Ratio(s.xml_valid),
         Cell::Ratio(s.btcpp_valid),
+        Cell::Ratio(s.btcpp_valid_reference),
         Cell::Ratio(s.structural),
         Cell::Ratio(s.structural_of_btcpp),
+        Cell::Ratio(s.structural_of_btcpp_reference),
         Cell::MeanStd(s.jaccard_valid, 3),
+        Cell::MeanStd(s.jaccard_valid_reference, 3),
         Cell::MeanStd(s.jaccard_all, 3),
         Cell::MeanStd(s.time, 2),
     ]
 }
 
-fn table(report: &OfflineReport, tags: TagSet, issues: &Issues) -> Table {
+/// The row of each reference tree scored as its own prediction.
+const GOLD_ROW: &str = "gold as prediction";
+
+fn table(report: &OfflineReport, ceiling: &OfflineSummary, tags: TagSet, issues: &Issues) -> Table {
     let mut t = Table::new(
         "Offline structural metrics",
         [
             "subset",
             "n",
             "XML valid",
-            "BT-CPP valid",
+            "BT-CPP valid (mmbt)",
+            "BT-CPP valid (reference)",
             "structural compliance",
-            "structural, of BT-CPP valid",
-            "action Jaccard, BT-CPP-valid outputs only",
+            "structural, of BT-CPP valid (mmbt)",
+            "structural, of BT-CPP valid (reference)",
+            "action Jaccard, BT-CPP-valid (mmbt) only",
+            "action Jaccard, BT-CPP-valid (reference) only",
             "action Jaccard, all outputs (invalid = 0)",
             "time (s)",
         ],
@@ -220,19 +234,30 @@ fn table(report: &OfflineReport, tags: TagSet, issues: &Issues) -> Table {
     t.push(row("all", &report.all));
     t.push(row("linear", &report.linear));
     t.push(row("decorator", &report.decorator));
+    t.push(row(GOLD_ROW, ceiling));
+    let count = |r: metrics::stats::Ratio| format!("{}/{}", r.count, r.total);
     t.note(format!(
         "Structural compliance: the output is well-formed XML and has the reference tree's set of decorator tags \
-         among {{{}}}.",
-        tags.tags().join(", ")
+         among {{{}}}: {} of all samples (linear {}, decorator {}).",
+        tags.tags().join(", "),
+        count(report.all.structural),
+        count(report.linear.structural),
+        count(report.decorator.structural),
     ));
     t.note(
-        "BT-CPP valid: BehaviorTree.CPP 4.8.2 would load the tree with the primitive library registered (bt-validate).",
+        "BT-CPP valid (mmbt): BehaviorTree.CPP 4.8.2 would load the tree with the primitive library registered \
+         (bt-validate). BT-CPP valid (reference): the reference benchmark's check, well-formed with at least one \
+         BehaviorTree, each with an ID and exactly one child element (node types and ports unchecked).",
     );
     t.note(
-        "Action Jaccard over distinct primitives (structural tags excluded), mean ± population std: first over the \
-         BT-CPP-valid outputs only (the reference's convention; its n is the BT-CPP-valid count), then over all \
-         outputs with every invalid one counted as 0.",
+        "Action Jaccard over distinct primitives (structural tags excluded), mean ± population std: over the \
+         outputs valid in each BT-CPP reading only (the reference reports the second; its n is that valid count), \
+         then over all outputs with every output that is not BT-CPP valid (mmbt) counted as 0.",
     );
+    t.note(format!(
+        "{GOLD_ROW}: every reference tree read ({}) scored against itself, the ceiling of each column.",
+        ceiling.n
+    ));
     if let Some(note) = issues.note() {
         t.note(note);
     }

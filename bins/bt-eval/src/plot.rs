@@ -6,8 +6,9 @@
 //! * `offline`: `offline.{png,svg}` — XML validity, BT-CPP validity, structural compliance and both
 //!   Jaccard averages, for all samples and per subset.
 
+use crate::args::ClassesArg;
 use crate::episodes::Episode;
-use crate::report::grouped;
+use crate::report::{class_of, grouped};
 use anyhow::Result;
 use bddl_sim::benchmark::Suite;
 use metrics::offline::{OfflineReport, OfflineSummary};
@@ -20,7 +21,7 @@ fn pct(r: metrics::stats::Ratio) -> Option<f64> {
 }
 
 /// The `sim` / `bench` figures.
-pub fn sim(dir: &Path, suite: &Suite, episodes: &[Episode], k: u32) -> Result<()> {
+pub fn sim(dir: &Path, suite: &Suite, episodes: &[Episode], k: u32, classes: ClassesArg) -> Result<()> {
     let groups = grouped(episodes, |e| Some(AttemptOutcome { success: e.success, bt_valid: e.bt_valid }));
     let labels: Vec<(String, String)> = groups.keys().map(|(m, p)| (m.clone(), p.to_string())).collect();
     let summaries: Vec<_> = groups.values().map(|g| summarize_tasks(g.values(), k)).collect();
@@ -45,7 +46,7 @@ pub fn sim(dir: &Path, suite: &Suite, episodes: &[Episode], k: u32) -> Result<()
         suite.tasks().iter().filter(|t| groups.values().any(|g| g.contains_key(&t.id))).collect();
     let heat = Heatmap {
         title: "Per-task success".into(),
-        rows: tasks.iter().map(|t| format!("{} ({})", t.id, t.difficulty)).collect(),
+        rows: tasks.iter().map(|t| format!("{} ({})", t.id, class_of(t, classes))).collect(),
         columns: labels,
         cells: tasks
             .iter()
@@ -69,9 +70,10 @@ pub fn offline(dir: &Path, report: &OfflineReport) -> Result<()> {
         groups: subsets.iter().map(|(name, s)| ((*name).to_owned(), format!("n = {}", s.n))).collect(),
         series: vec![
             series("XML valid", PALETTE[0], &|s| pct(s.xml_valid)),
-            series("BT-CPP valid", PALETTE[1], &|s| pct(s.btcpp_valid)),
+            series("BT-CPP valid (mmbt)", PALETTE[1], &|s| pct(s.btcpp_valid)),
+            series("BT-CPP valid (reference)", RGBColor(140, 86, 75), &|s| pct(s.btcpp_valid_reference)),
             series("structural compliance", PALETTE[2], &|s| pct(s.structural)),
-            series("Jaccard (BT-CPP-valid only)", PALETTE[3], &|s| s.jaccard_valid.map(|m| 100.0 * m.mean)),
+            series("Jaccard (BT-CPP-valid (mmbt) only)", PALETTE[3], &|s| s.jaccard_valid.map(|m| 100.0 * m.mean)),
             series("Jaccard (all, invalid = 0)", PALETTE[4], &|s| s.jaccard_all.map(|m| 100.0 * m.mean)),
         ],
         size: (900, 540),

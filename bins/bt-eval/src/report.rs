@@ -1,8 +1,9 @@
 //! The simulation tables, shared by `sim` and `bench`.
 
-use crate::episodes::{Episode, Prompting};
-use bddl_sim::benchmark::{Difficulty, Suite};
-use metrics::sim::{AttemptOutcome, SimSummary, TaskAttempts, summarize_tasks};
+use crate::args::ClassesArg;
+use crate::episodes::{Episode, Prompting, Recorded};
+use bddl_sim::benchmark::{Difficulty, Suite, Task};
+use metrics::sim::{AttemptOutcome, PaperDifficulty, SimSummary, TaskAttempts, paper_difficulty, summarize_tasks};
 use metrics::stats::{Ratio, mean_std};
 use metrics::table::{Cell, Table};
 use serde_json::{Value, json};
@@ -38,14 +39,42 @@ fn pass_header(k: u32, what: &str) -> String {
     if k == 1 { format!("Pass@1 ({what})") } else { format!("Pass@{k} ({what})") }
 }
 
-/// All tables: per model × prompting, per difficulty class, the per-task matrix, and the
-/// comparison with recorded outcomes when episodes carry them. `notes` go under the first table.
-pub fn tables(suite: &Suite, episodes: &[Episode], k: u32, notes: &[String]) -> Vec<Table> {
+/// The difficulty class of `task` under `classes`, in words (`unclassified` for a task the paper
+/// does not classify).
+pub fn class_of(task: &Task, classes: ClassesArg) -> String {
+    match classes {
+        ClassesArg::Paper => task
+            .info
+            .folder_id
+            .parse()
+            .ok()
+            .and_then(paper_difficulty)
+            .map_or_else(|| "unclassified".to_owned(), |c| c.to_string()),
+        ClassesArg::Tracker => task.difficulty.to_string(),
+    }
+}
+
+/// The classes of `classes`, in table order.
+fn class_names(classes: ClassesArg) -> Vec<String> {
+    match classes {
+        ClassesArg::Paper => {
+            PaperDifficulty::ALL.iter().map(ToString::to_string).chain(["unclassified".into()]).collect()
+        }
+        ClassesArg::Tracker => {
+            [Difficulty::Low, Difficulty::Medium, Difficulty::High].iter().map(ToString::to_string).collect()
+        }
+    }
+}
+
+/// All tables: per model × prompting, per difficulty class (grouped by `classes`), the per-task
+/// matrix, and the comparison with recorded outcomes when episodes carry them. `notes` go under
+/// the first table.
+pub fn tables(suite: &Suite, episodes: &[Episode], k: u32, classes: ClassesArg, notes: &[String]) -> Vec<Table> {
     let groups = grouped(episodes, ours);
-    let difficulty: BTreeMap<&str, Difficulty> = suite.tasks().iter().map(|t| (t.id.as_str(), t.difficulty)).collect();
+    let class: BTreeMap<&str, String> = suite.tasks().iter().map(|t| (t.id.as_str(), class_of(t, classes))).collect();
     let mut tables = vec![main_table(episodes, &groups, k, notes)];
-    tables.push(difficulty_table(&groups, &difficulty, k));
-    tables.push(matrix(suite, &groups));
+    tables.push(difficulty_table(&groups, &class, classes, k));
+    tables.push(matrix(suite, &groups, &class));
     if episodes.iter().any(|e| e.recorded.is_some()) {
         tables.push(agreement_table(episodes, k));
         tables.push(disagreements(episodes));
@@ -65,7 +94,8 @@ fn main_table(
         "prompting".into(),
         "tasks".into(),
         "attempts".into(),
-        "BT-valid".into(),
+        "BT-valid (of attempts)".into(),
+        "BT-valid (of tasks, first attempt)".into(),
         "SR (first attempt)".into(),
         pass_header(k, &format!("any success in attempts 1–{k}")),
         pass_header(k, "unbiased estimator"),
@@ -87,7 +117,11 @@ fn main_table(
         }
         t.push(row);
     }
-    t.note("BT-valid: share of all attempts whose tree BehaviorTree.CPP 4.8.2 would load (bt-validate).");
+    t.note(
+        "BT-valid: whether BehaviorTree.CPP 4.8.2 would load the tree (bt-validate), as the share of all attempts \
+         and as the share of tasks whose attempt 1 does (the paper's denominator: tasks; tasks without an attempt 1 \
+         are left out).",
+    );
     t.note(
         "SR: share of tasks whose attempt 1 reached the BDDL goal (tasks without an attempt 1 are left out). \
          Pass@k (any): share of tasks with a success among attempts 1..k. Pass@k (unbiased): mean over the tasks \
@@ -99,35 +133,58 @@ fn main_table(
     t
 }
 
-fn rates(s: &SimSummary) -> [Cell; 3] {
-    [Cell::Ratio(s.bt_valid), Cell::Ratio(s.sr), Cell::Ratio(s.pass_any)]
+fn rates(s: &SimSummary) -> [Cell; 4] {
+    [Cell::Ratio(s.bt_valid), Cell::Ratio(s.bt_valid_tasks), Cell::Ratio(s.sr), Cell::Ratio(s.pass_any)]
 }
 
 fn difficulty_table(
     groups: &BTreeMap<Group, BTreeMap<String, TaskAttempts>>,
-    difficulty: &BTreeMap<&str, Difficulty>,
+    class: &BTreeMap<&str, String>,
+    classes: ClassesArg,
     k: u32,
 ) -> Table {
     let mut t = Table::new(
         "SR and Pass@k by difficulty class",
-        ["model", "prompting", "difficulty", "tasks", "SR (first attempt)", &pass_header(k, "any")],
+        [
+            "model",
+            "prompting",
+            "difficulty",
+            "tasks",
+            "BT-valid (of tasks, first attempt)",
+            "SR (first attempt)",
+            &pass_header(k, "any"),
+        ],
     );
     for ((model, prompting), tasks) in groups {
-        for class in [Difficulty::Low, Difficulty::Medium, Difficulty::High] {
+        for name in class_names(classes) {
             let of_class: Vec<&TaskAttempts> =
-                tasks.iter().filter(|(id, _)| difficulty.get(id.as_str()) == Some(&class)).map(|(_, a)| a).collect();
+                tasks.iter().filter(|(id, _)| class.get(id.as_str()) == Some(&name)).map(|(_, a)| a).collect();
+            // The paper classifies every suite task: no empty "unclassified" rows.
+            if of_class.is_empty() && name == "unclassified" {
+                continue;
+            }
             let s = summarize_tasks(of_class, k);
             t.push([
                 Cell::text(model),
                 Cell::text(prompting.to_string()),
-                Cell::text(class.to_string()),
+                Cell::text(name),
                 Cell::Int(s.tasks),
+                Cell::Ratio(s.bt_valid_tasks),
                 Cell::Ratio(s.sr),
                 Cell::Ratio(s.pass_any),
             ]);
         }
     }
-    t.note("Difficulty classes of the reference's experiment tracker: low = 1–3 objects, no containers; medium = 4–8 objects or open/close containers; high = many objects or complex constraints.");
+    t.note(match classes {
+        ClassesArg::Paper => {
+            "Difficulty classes of the paper's Table II: easy = tasks 00 01 05 06 15 16 18; medium = 07 09 12 17 19; \
+             hard = 02 13 14 (`--difficulty tracker` for the reference's experiment tracker's classes)."
+        }
+        ClassesArg::Tracker => {
+            "Difficulty classes of the reference's experiment tracker: low = 1–3 objects, no containers; medium = \
+             4–8 objects or open/close containers; high = many objects or complex constraints."
+        }
+    });
     t
 }
 
@@ -143,7 +200,11 @@ fn marks(attempts: &TaskAttempts) -> String {
         .collect()
 }
 
-fn matrix(suite: &Suite, groups: &BTreeMap<Group, BTreeMap<String, TaskAttempts>>) -> Table {
+fn matrix(
+    suite: &Suite,
+    groups: &BTreeMap<Group, BTreeMap<String, TaskAttempts>>,
+    class: &BTreeMap<&str, String>,
+) -> Table {
     let mut columns = vec!["task".to_owned(), "difficulty".into()];
     columns.extend(groups.keys().map(|(m, p)| format!("{m} / {p}")));
     let mut t = Table::new("Per-task outcomes (attempts in order)", columns);
@@ -151,7 +212,7 @@ fn matrix(suite: &Suite, groups: &BTreeMap<Group, BTreeMap<String, TaskAttempts>
         if !groups.values().any(|g| g.contains_key(&task.id)) {
             continue;
         }
-        let mut row = vec![Cell::text(&task.id), Cell::text(task.difficulty.to_string())];
+        let mut row = vec![Cell::text(&task.id), Cell::text(class.get(task.id.as_str()).cloned().unwrap_or_default())];
         row.extend(groups.values().map(|g| g.get(&task.id).map_or(Cell::Missing, |a| Cell::text(marks(a)))));
         t.push(row);
     }
@@ -256,4 +317,94 @@ pub fn episodes_json(episodes: &[Episode]) -> Value {
             })
             .collect(),
     )
+}
+
+/// An episode back from [`episodes_json`] (`bt-eval merge`); the message names what is wrong.
+pub fn episode_from_json(value: &Value) -> Result<Episode, String> {
+    let field = |name: &str| value.get(name).ok_or_else(|| format!("no `{name}`"));
+    let text = |name: &str| field(name)?.as_str().map(str::to_owned).ok_or_else(|| format!("`{name}` is not a string"));
+    let flag = |name: &str| field(name)?.as_bool().ok_or_else(|| format!("`{name}` is not true or false"));
+    let optional_flag = |name: &str| match value.get(name) {
+        None | Some(Value::Null) => Ok(None),
+        Some(v) => v.as_bool().map(Some).ok_or_else(|| format!("`{name}` is not true, false or null")),
+    };
+    let prompting = text("prompting")?;
+    let recorded = match (optional_flag("recorded_success")?, optional_flag("recorded_loads")?) {
+        (Some(success), Some(loaded)) => Some(Recorded { success, loaded }),
+        (None, None) => None,
+        _ => return Err("`recorded_success` and `recorded_loads` must both be set or both null".into()),
+    };
+    Ok(Episode {
+        task: text("task")?,
+        difficulty: serde_json::from_value(field("difficulty")?.clone())
+            .map_err(|_| "`difficulty` is not low, medium or high".to_owned())?,
+        model: text("model")?,
+        prompting: Prompting::parse(&prompting).ok_or_else(|| format!("unknown prompting `{prompting}`"))?,
+        attempt: field("attempt")?
+            .as_u64()
+            .and_then(|n| u32::try_from(n).ok())
+            .filter(|&n| n >= 1)
+            .ok_or("`attempt` is not a number from 1")?,
+        bt_valid: flag("bt_valid")?,
+        loads: flag("loads")?,
+        success: flag("success")?,
+        failure: match value.get("failure") {
+            None | Some(Value::Null) => None,
+            Some(Value::String(s)) => Some(s.clone()),
+            Some(_) => return Err("`failure` is not a string or null".into()),
+        },
+        recorded,
+        time: match value.get("time") {
+            None | Some(Value::Null) => None,
+            Some(v) => Some(v.as_f64().ok_or("`time` is not a number")?),
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn episodes_survive_json() {
+        let episodes = [
+            Episode {
+                task: "00_turning_on_radio".into(),
+                difficulty: Difficulty::Low,
+                model: "m".into(),
+                prompting: Prompting::ZeroShot,
+                attempt: 2,
+                bt_valid: true,
+                loads: false,
+                success: false,
+                failure: Some("does not load: x".into()),
+                recorded: Some(Recorded { success: true, loaded: false }),
+                time: Some(0.1 + 0.2),
+            },
+            Episode {
+                task: "t".into(),
+                difficulty: Difficulty::High,
+                model: "n".into(),
+                prompting: Prompting::Cot,
+                attempt: 1,
+                bt_valid: false,
+                loads: true,
+                success: true,
+                failure: None,
+                recorded: None,
+                time: None,
+            },
+        ];
+        let json = serde_json::to_string(&episodes_json(&episodes)).expect("JSON");
+        let back: Vec<Value> = serde_json::from_str(&json).expect("JSON");
+        for (e, v) in episodes.iter().zip(&back) {
+            let got = episode_from_json(v).expect("an episode");
+            assert_eq!(format!("{got:?}"), format!("{e:?}"));
+        }
+        let mut bad = back[1].clone();
+        bad["attempt"] = serde_json::json!(0);
+        assert_eq!(episode_from_json(&bad).unwrap_err(), "`attempt` is not a number from 1");
+        bad["recorded_success"] = serde_json::json!(true);
+        assert!(episode_from_json(&bad).unwrap_err().contains("both be set"));
+    }
 }

@@ -150,9 +150,9 @@ pub fn run(args: &SimArgs) -> Result<Exit> {
         }
     )];
     notes.extend(issues.note());
-    let tables = report::tables(&suite, &episodes, args.sim.k, &notes);
+    let tables = report::tables(&suite, &episodes, args.sim.k, args.sim.difficulty, &notes);
     if let Some(dir) = &args.output.plot {
-        crate::plot::sim(dir, &suite, &episodes, args.sim.k)?;
+        crate::plot::sim(dir, &suite, &episodes, args.sim.k, args.sim.difficulty)?;
     }
     let mut extra = Map::new();
     extra.insert("command".into(), json!("sim"));

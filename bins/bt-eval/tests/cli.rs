@@ -1,7 +1,8 @@
 //! End-to-end tests of the `bt-eval` binary: `bench` with no arguments (the README's main
 //! command), `offline` and `sim` on the examples in `data/examples/eval/` (with hand-computed
 //! numbers and their bad lines), `sim` on the reference calibration runs when
-//! `../shared/data/` is present, the three output formats and the figures.
+//! `../shared/data/` is present, the three output formats and the figures, and a sharded bench
+//! merged back (the same bytes as the whole run).
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -51,13 +52,18 @@ fn bench_with_no_arguments_solves_every_task() {
     assert_eq!(out.status.code(), Some(0), "{stdout}{}", text(&out.stderr));
     for prompting in ["cot", "zero-shot"] {
         let line = format!(
-            "| symbolic | {prompting} | 15 | 45 | 100.0 % (45/45) | 100.0 % (15/15) | 100.0 % (15/15) | 1.000 ± 0.000 |"
+            "| symbolic | {prompting} | 15 | 45 | 100.0 % (45/45) | 100.0 % (15/15) | 100.0 % (15/15) | 100.0 % (15/15) | 1.000 ± 0.000 |"
         );
         assert!(stdout.contains(&line), "{line}\n{stdout}");
     }
     assert!(stdout.contains("### SR and Pass@k by difficulty class"), "{stdout}");
-    assert!(stdout.contains("| symbolic | cot | medium | 7 | 100.0 % (7/7) | 100.0 % (7/7) |"), "{stdout}");
-    assert!(stdout.contains("| 14_carrying_in_groceries | medium | ✓✓✓ | ✓✓✓ |"), "{stdout}");
+    // The paper's Table II classes: easy 7, medium 5, hard 3 tasks.
+    for (class, n) in [("easy", 7), ("medium", 5), ("hard", 3)] {
+        let line =
+            format!("| symbolic | cot | {class} | {n} | 100.0 % ({n}/{n}) | 100.0 % ({n}/{n}) | 100.0 % ({n}/{n}) |");
+        assert!(stdout.contains(&line), "{line}\n{stdout}");
+    }
+    assert!(stdout.contains("| 14_carrying_in_groceries | hard | ✓✓✓ | ✓✓✓ |"), "{stdout}");
     assert!(!stdout.contains("recorded"), "{stdout}");
     assert!(text(&out.stderr).contains("90 attempt(s) run"), "{}", text(&out.stderr));
     // Deterministic: the same bytes again.
@@ -79,7 +85,10 @@ fn bench_formats_and_the_random_planner() {
     let out = bt_eval(&["bench", "--format", "csv", "-q"]);
     let csv = text(&out.stdout);
     assert!(csv.starts_with("# Simulation: BT-valid, SR and Pass@k per model × prompting\n"), "{csv}");
-    assert!(csv.contains("\nsymbolic,cot,15,45,1.0000,45,45,1.0000,15,15,1.0000,15,15,1.0000,0.0000,15\n"), "{csv}");
+    assert!(
+        csv.contains("\nsymbolic,cot,15,45,1.0000,45,45,1.0000,15,15,1.0000,15,15,1.0000,15,15,1.0000,0.0000,15\n"),
+        "{csv}"
+    );
     assert!(text(&out.stderr).is_empty(), "--quiet: {}", text(&out.stderr));
 
     let random = |seed: &str| bt_eval(&["bench", "--planner", "random", "--seed", seed, "--format", "json", "-q"]);
@@ -104,14 +113,32 @@ fn offline_on_the_examples() {
     assert_eq!(out.status.code(), Some(1), "{stdout}{stderr}");
     // By hand: 4 scored samples. ep1 (raw text, RELEASE missing: J 3/4), ep2 (PULL_OPEN: XML-valid,
     // not BT-CPP valid), ep3 (identical: J 1), ep4 (broken XML).
+    // ep2's PULL_OPEN is no PAL node: invalid for mmbt, valid in the reference's reading (J 1/3).
+    // Reference-valid Jaccard: (3/4 + 1/3 + 1) / 3 = 0.694, population std 0.275.
     assert!(
         stdout.contains(
-            "| all | 4 | 75.0 % (3/4) | 50.0 % (2/4) | 75.0 % (3/4) | 100.0 % (2/2) | 0.875 ± 0.125 | 0.438 ± 0.446 | 14.19 ± 4.02 |"
+            "| all | 4 | 75.0 % (3/4) | 50.0 % (2/4) | 75.0 % (3/4) | 75.0 % (3/4) | 100.0 % (2/2) | 100.0 % (3/3) \
+             | 0.875 ± 0.125 | 0.694 ± 0.275 | 0.438 ± 0.446 | 14.19 ± 4.02 |"
         ),
         "{stdout}"
     );
-    assert!(stdout.contains("| linear | 2 | 100.0 % (2/2) | 50.0 % (1/2) | 100.0 % (2/2) |"), "{stdout}");
-    assert!(stdout.contains("| decorator | 2 | 50.0 % (1/2) | 50.0 % (1/2) | 50.0 % (1/2) |"), "{stdout}");
+    assert!(
+        stdout.contains("| linear | 2 | 100.0 % (2/2) | 50.0 % (1/2) | 100.0 % (2/2) | 100.0 % (2/2) |"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("| decorator | 2 | 50.0 % (1/2) | 50.0 % (1/2) | 50.0 % (1/2) | 50.0 % (1/2) |"),
+        "{stdout}"
+    );
+    // The five distinct references scored against themselves: every column at its ceiling.
+    assert!(
+        stdout.contains(
+            "| gold as prediction | 5 | 100.0 % (5/5) | 100.0 % (5/5) | 100.0 % (5/5) | 100.0 % (5/5) | 100.0 % (5/5) \
+             | 100.0 % (5/5) | 1.000 ± 0.000 | 1.000 ± 0.000 | 1.000 ± 0.000 | – |"
+        ),
+        "{stdout}"
+    );
+    assert!(stdout.contains("3/4 of all samples (linear 2/2, decorator 1/2)"), "{stdout}");
     for expected in [
         "gold.jsonl:6: duplicate id `ep1_pick_cup` (first on line 1); skipped",
         "pred.jsonl:6: duplicate id `ep3_apple_retry` (first on line 3); skipped",
@@ -127,8 +154,9 @@ fn offline_on_the_examples() {
     let doc = json(&out);
     let all = row(&doc, "Offline structural metrics", "subset", "all");
     assert_eq!(all["n"], 5);
-    assert_eq!(ratio(&all["BT-CPP valid"]), (2, 5));
-    let jaccard_valid = &all["action Jaccard, BT-CPP-valid outputs only"];
+    assert_eq!(ratio(&all["BT-CPP valid (mmbt)"]), (2, 5));
+    assert_eq!(ratio(&all["BT-CPP valid (reference)"]), (3, 5));
+    let jaccard_valid = &all["action Jaccard, BT-CPP-valid (mmbt) only"];
     assert_eq!((jaccard_valid["mean"].as_f64(), jaccard_valid["n"].as_u64()), (Some(0.875), Some(2)));
     let jaccard_all = &all["action Jaccard, all outputs (invalid = 0)"];
     assert_eq!((jaccard_all["mean"].as_f64(), jaccard_all["n"].as_u64()), (Some(0.35), Some(5)));
@@ -136,6 +164,7 @@ fn offline_on_the_examples() {
     let samples = doc["samples"].as_array().expect("samples");
     let ep2 = samples.iter().find(|s| s["id"] == "ep2_open_drawer").expect("ep2");
     assert_eq!((ep2["xml_valid"].as_bool(), ep2["btcpp_valid"].as_bool()), (Some(true), Some(false)));
+    assert_eq!(ep2["btcpp_valid_reference"].as_bool(), Some(true));
     assert!(text(&out.stderr).contains("4 input line(s) skipped"), "{}", text(&out.stderr));
 }
 
@@ -153,9 +182,20 @@ fn sim_on_the_examples() {
     let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
     assert_eq!(out.status.code(), Some(1), "{stdout}{stderr}");
     // cot: radio attempt 1 succeeds, attempt 2 (TURN_ON) does not; water (raw text) succeeds.
-    assert!(stdout.contains("| demo | cot | 2 | 3 | 66.7 % (2/3) | 100.0 % (2/2) | 100.0 % (2/2) | – |"), "{stdout}");
-    assert!(stdout.contains("| demo | zero-shot | 2 | 2 | 0.0 % (0/2) | 0.0 % (0/2) | 0.0 % (0/2) | – |"), "{stdout}");
+    assert!(
+        stdout.contains("| demo | cot | 2 | 3 | 66.7 % (2/3) | 100.0 % (2/2) | 100.0 % (2/2) | 100.0 % (2/2) | – |"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("| demo | zero-shot | 2 | 2 | 0.0 % (0/2) | 0.0 % (0/2) | 0.0 % (0/2) | 0.0 % (0/2) | – |"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("| 00_turning_on_radio | easy | ✓✗ | ✗ |"), "{stdout}");
+    // The tracker's classes on request.
+    let out = bt_eval(&["sim", "--pred", &example("sim.jsonl"), "--difficulty", "tracker", "-q"]);
+    let stdout = text(&out.stdout);
     assert!(stdout.contains("| 00_turning_on_radio | low | ✓✗ | ✗ |"), "{stdout}");
+    assert!(stdout.contains("| demo | cot | low | 1 |"), "{stdout}");
     for expected in [
         "sim.jsonl:6: attempt 1 of demo / cot / 17_bringing_water is given twice (first on line 4); skipped",
         "sim.jsonl:7: unknown task `99_making_tea`",
@@ -232,21 +272,32 @@ fn figures_are_written() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+#[cfg(feature = "vlm")]
 /// The tiny random SmolVLM2 fixture with its text context raised from 512 to 8192 positions (the
 /// benchmark prompts are longer than 512 of its tokens; RoPE has no learned positions).
 fn tiny_model(name: &str) -> PathBuf {
     let source = root().join("data/fixtures/tiny_vlms/smolvlm2_tiny");
     let dir = temp_dir(name);
     std::fs::create_dir_all(&dir).expect("temp dir");
-    for file in ["chat_template.jinja", "generation_config.json", "model.safetensors", "preprocessor_config.json", "processor_config.json", "tokenizer.json", "tokenizer_config.json"] {
+    for file in [
+        "chat_template.jinja",
+        "generation_config.json",
+        "model.safetensors",
+        "preprocessor_config.json",
+        "processor_config.json",
+        "tokenizer.json",
+        "tokenizer_config.json",
+    ] {
         std::fs::copy(source.join(file), dir.join(file)).expect(file);
     }
-    let mut config: Value = serde_json::from_str(&std::fs::read_to_string(source.join("config.json")).expect("config")).expect("JSON");
+    let mut config: Value =
+        serde_json::from_str(&std::fs::read_to_string(source.join("config.json")).expect("config")).expect("JSON");
     config["text_config"]["max_position_embeddings"] = serde_json::json!(8192);
     std::fs::write(dir.join("config.json"), config.to_string()).expect("write config");
     dir
 }
 
+#[cfg(feature = "vlm")]
 #[test]
 fn bench_with_a_model_planner() {
     let dir = tiny_model("vlm");
@@ -268,11 +319,131 @@ fn bench_with_a_model_planner() {
     assert_eq!(doc["scored"], 2);
     assert!(doc["episodes"][0]["model"].as_str().expect("model").ends_with("(unconstrained)"));
 
-    let out = Command::new(env!("CARGO_BIN_EXE_bt-eval")).args(["bench", "--planner", "vlm"]).env_remove("MMBT_MODEL").output().expect("runs");
+    let out = Command::new(env!("CARGO_BIN_EXE_bt-eval"))
+        .args(["bench", "--planner", "vlm"])
+        .env_remove("MMBT_MODEL")
+        .output()
+        .expect("runs");
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out.stderr).contains("--planner vlm needs --model"), "{}", text(&out.stderr));
     let out = bt_eval(&[&args[..], &["--tasks", "nope"]].concat());
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out.stderr).contains("known tasks: 00_turning_on_radio"), "{}", text(&out.stderr));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[cfg(not(feature = "vlm"))]
+#[test]
+fn the_model_planner_needs_the_feature() {
+    let out = bt_eval(&["bench", "--planner", "vlm", "--model", "/nonexistent/model", "--tasks", "00"]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = text(&out.stderr);
+    assert!(stderr.contains("built without the model planner") && stderr.contains("--features vlm"), "{stderr}");
+    assert!(out.stdout.is_empty());
+    let help = text(&bt_eval(&["bench", "--help"]).stdout);
+    assert!(help.contains("vlm") && help.contains("--features vlm"), "{help}");
+}
+
+/// Runs `bt-eval bench ARGS --shard i/n` for every shard into files, returning their paths.
+fn shard_files(dir: &Path, args: &[&str], count: usize) -> Vec<String> {
+    std::fs::create_dir_all(dir).expect("temp dir");
+    (1..=count)
+        .map(|i| {
+            let spec = format!("{i}/{count}");
+            let out = bt_eval(&[args, &["--shard", &spec, "--format", "json", "-q"]].concat());
+            assert_eq!(out.status.code(), Some(0), "{spec}: {}", text(&out.stderr));
+            let path = dir.join(format!("shard-{i}-of-{count}.json"));
+            std::fs::write(&path, &out.stdout).expect("write shard");
+            path.to_string_lossy().into_owned()
+        })
+        .collect()
+}
+
+#[test]
+fn shards_merge_into_the_unsharded_run() {
+    let dir = temp_dir("shards");
+    for (name, args) in [("symbolic", vec!["bench"]), ("random", vec!["bench", "--planner", "random", "--seed", "5"])] {
+        let files = shard_files(&dir.join(name), &args, 3);
+        // Each shard runs its own third of the 90 units.
+        let sizes: Vec<usize> = files
+            .iter()
+            .map(|f| {
+                let doc: Value = serde_json::from_str(&std::fs::read_to_string(f).expect("read")).expect("JSON");
+                doc["episodes"].as_array().map_or(0, Vec::len)
+            })
+            .collect();
+        assert_eq!(sizes, [30, 30, 30], "{name}");
+        // In any order.
+        let given = [files[2].as_str(), files[0].as_str(), files[1].as_str()];
+        for format in ["json", "markdown", "csv"] {
+            let whole = bt_eval(&[&args[..], &["--format", format, "-q"]].concat());
+            let merged = bt_eval(&[&["merge"][..], &given, &["--format", format, "-q"]].concat());
+            assert_eq!(merged.status.code(), Some(0), "{name} {format}: {}", text(&merged.stderr));
+            assert!(
+                merged.stdout == whole.stdout,
+                "{name} {format}:\n{}\n---\n{}",
+                text(&merged.stdout),
+                text(&whole.stdout)
+            );
+        }
+        // More shards than a task has units, and the whole run as shard 1/1, merge too.
+        let seven = shard_files(&dir.join(format!("{name}-7")), &args, 7);
+        let refs: Vec<&str> = seven.iter().map(String::as_str).collect();
+        let merged = bt_eval(&[&["merge"][..], &refs, &["--format", "json", "-q"]].concat());
+        assert_eq!(
+            merged.stdout,
+            bt_eval(&[&args[..], &["--format", "json", "-q"]].concat()).stdout,
+            "{name} 7 shards"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_shards_are_refused() {
+    for spec in ["0/3", "4/3", "1/0", "garbage", "1/x", "-1/3"] {
+        let out = bt_eval(&["bench", "--shard", spec]);
+        assert_eq!(out.status.code(), Some(2), "{spec}");
+        assert!(text(&out.stderr).contains("--shard"), "{spec}: {}", text(&out.stderr));
+        assert!(out.stdout.is_empty(), "{spec}");
+    }
+    assert!(text(&bt_eval(&["bench", "--shard", "4/3"]).stderr).contains("numbered from 1 to the count"));
+
+    let dir = temp_dir("bad-shards");
+    let quick = ["bench", "--planner", "random", "--attempts", "1", "--tasks", "00,01"];
+    let three = shard_files(&dir.join("three"), &quick, 3);
+    let two = shard_files(&dir.join("two"), &quick, 2);
+    let other_seed = shard_files(&dir.join("seed"), &[&quick[..], &["--seed", "9"]].concat(), 3);
+    let symbolic = shard_files(&dir.join("symbolic"), &["bench", "--attempts", "1", "--tasks", "00,01"], 3);
+    let merge = |files: &[&str]| {
+        let out = bt_eval(&[&["merge", "-q"][..], files].concat());
+        assert_eq!(out.status.code(), Some(2), "{files:?}: {}", text(&out.stdout));
+        assert!(out.stdout.is_empty());
+        text(&out.stderr)
+    };
+    let (a, b, c) = (three[0].as_str(), three[1].as_str(), three[2].as_str());
+    assert!(merge(&[a, b, a, c]).contains("are both shard 1/3"));
+    assert!(merge(&[a, c]).contains("shard(s) 2/3 of the run are missing"));
+    assert!(merge(&[a, &two[1]]).contains("shards of one run have the same count"));
+    assert!(merge(&[a, b, &other_seed[2]]).contains("are shards of different runs: `generation`"));
+    assert!(merge(&[a, b, &symbolic[2]]).contains("are shards of different runs"));
+    // A tampered shard: an episode dropped, or another task's.
+    let mut doc: Value = serde_json::from_str(&std::fs::read_to_string(b).expect("read")).expect("JSON");
+    let moved = doc["episodes"][0].clone();
+    doc["episodes"].as_array_mut().expect("episodes").clear();
+    let short = dir.join("short.json");
+    std::fs::write(&short, doc.to_string()).expect("write");
+    assert!(merge(&[a, &short.to_string_lossy(), c]).contains("has 1 work unit(s), the file 0 episode(s)"));
+    let mut wrong = moved;
+    wrong["task"] = Value::from("05_setting_mousetraps");
+    doc["episodes"] = Value::Array(vec![wrong]);
+    std::fs::write(&short, doc.to_string()).expect("write");
+    assert!(merge(&[a, &short.to_string_lossy(), c]).contains("episode 1 is 05_setting_mousetraps"));
+    // Not a bench document at all.
+    let sim = dir.join("sim.json");
+    std::fs::write(&sim, bt_eval(&["sim", "--pred", &example("sim.jsonl"), "--format", "json", "-q"]).stdout)
+        .expect("write");
+    assert!(merge(&[&sim.to_string_lossy()]).contains("is not the JSON output of `bt-eval bench --format json`"));
+    assert!(merge(&["/nonexistent/shard.json"]).contains("reading /nonexistent/shard.json"));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -7,19 +7,22 @@
 //! | metric | definition | edge cases |
 //! |---|---|---|
 //! | **XML validity** | the tree is well-formed XML 1.0 (bt-validate `xml_valid`) | no tree in the text, or no prediction: invalid |
-//! | **BT-CPP validity** | BehaviorTree.CPP 4.8.2 would load it with the primitive library registered (bt-validate `btcpp_valid`) | stricter than the reference's check (≥ 1 `BehaviorTree`, each with an `ID` and one child): unknown node IDs, undeclared ports and a missing main tree fail here |
+//! | **BT-CPP validity** (mmbt's, strict) | BehaviorTree.CPP 4.8.2 would load it with the primitive library registered (bt-validate `btcpp_valid`) | stricter than the reference's check: unknown node IDs, undeclared ports and a missing main tree fail here |
+//! | **BT-CPP validity** (the reference's reading) | well-formed, ≥ 1 `BehaviorTree`, each with an `ID` and exactly one child element ([`TreeShape::reference_btcpp`]) | what the reference's `validate_btcpp_format` reported |
 //! | **Structural compliance** | the prediction is well-formed and its decorator-tag set ([`TreeShape::decorators`]) equals the reference tree's | judged on every sample, whether or not it is BT-CPP valid; a linear reference requires none of the tags; a reference that is not well-formed has the empty set (as in the reference code) |
 //! | **Action Jaccard** | [`jaccard`] of the two action sets ([`TreeShape::actions`]: distinct primitives, structural tags excluded) | 0 when either tree is not well-formed, and 0 when both sets are empty |
 //!
 //! Aggregates ([`summarize`]) over `n` samples:
 //!
-//! * XML, BT-CPP and structural compliance as [`Ratio`]s over all `n` samples; also structural
-//!   compliance among the BT-CPP-valid ones (`structural_of_btcpp`).
-//! * **Jaccard, two conventions, labelled as such wherever printed**:
-//!   [`OfflineSummary::jaccard_valid`] averages over the BT-CPP-valid predictions only (what the
-//!   reference reports, its `n` is the BT-CPP-valid count: a model that emits one perfect tree and
+//! * XML, BT-CPP (both readings) and structural compliance as [`Ratio`]s over all `n` samples;
+//!   also structural compliance among the BT-CPP-valid ones, under each reading
+//!   (`structural_of_btcpp`, `structural_of_btcpp_reference`).
+//! * **Jaccard, three conventions, labelled as such wherever printed**:
+//!   [`OfflineSummary::jaccard_valid`] averages over the (strictly) BT-CPP-valid predictions only,
+//!   [`OfflineSummary::jaccard_valid_reference`] over those valid in the reference's reading (what
+//!   the reference reports; its `n` is that valid count: a model that emits one perfect tree and
 //!   227 broken ones scores 1.0), [`OfflineSummary::jaccard_all`] over all `n` samples with every
-//!   invalid prediction counted as 0.
+//!   strictly invalid prediction counted as 0.
 //! * Time: mean ± population std over the samples that carry a time (`None` if none does).
 //! * [`OfflineReport`] holds the summary of all samples and of the linear and decorator subsets.
 //!
@@ -32,7 +35,7 @@
 //! assert_eq!(gold.subset, Subset::Linear); // inferred: no decorator tag
 //! let good = scorer.score(&gold, Some(r#"<root main_tree_to_execute="MainTree"><BehaviorTree ID="MainTree">
 //!     <Sequence><Action ID="GRASP" obj="cup"/></Sequence></BehaviorTree></root>"#));
-//! assert!(good.xml_valid && good.btcpp_valid && good.structural_match);
+//! assert!(good.xml_valid && good.btcpp_valid && good.btcpp_valid_reference && good.structural_match);
 //! assert_eq!(good.jaccard, 0.5);
 //! let broken = scorer.score(&gold, Some("<root><BehaviorTree ID=\"MainTree\">"));
 //! assert!(!broken.xml_valid && !broken.structural_match && broken.jaccard == 0.0);
@@ -97,6 +100,8 @@ pub struct SampleScore {
     pub xml_valid: bool,
     /// BehaviorTree.CPP would load it.
     pub btcpp_valid: bool,
+    /// It passes the reference's BT-CPP format check.
+    pub btcpp_valid_reference: bool,
     /// Well-formed, and the same decorator-tag set as the reference.
     pub structural_match: bool,
     /// Action Jaccard (0 for a prediction that is not well-formed).
@@ -147,6 +152,7 @@ impl OfflineScorer {
             subset: gold.subset,
             xml_valid: false,
             btcpp_valid: false,
+            btcpp_valid_reference: false,
             structural_match: false,
             jaccard: 0.0,
             time: None,
@@ -157,6 +163,7 @@ impl OfflineScorer {
         score.btcpp_valid = report.btcpp_valid;
         let shape = if report.xml_valid { tree_text(output).and_then(|t| TreeShape::from_xml(&t)) } else { None };
         if let Some(shape) = shape {
+            score.btcpp_valid_reference = shape.reference_btcpp;
             let empty = TreeShape::default();
             let reference = gold.shape.as_ref().unwrap_or(&empty);
             score.structural_match = shape.decorators(self.tags) == reference.decorators(self.tags);
@@ -177,12 +184,19 @@ pub struct OfflineSummary {
     pub xml_valid: Ratio,
     /// BT-CPP-valid predictions, of all.
     pub btcpp_valid: Ratio,
+    /// Predictions valid in the reference's BT-CPP reading, of all.
+    pub btcpp_valid_reference: Ratio,
     /// Structurally compliant predictions, of all.
     pub structural: Ratio,
     /// Structurally compliant predictions among the BT-CPP-valid ones.
     pub structural_of_btcpp: Ratio,
-    /// Action Jaccard over the BT-CPP-valid predictions only (the reference's convention).
+    /// Structurally compliant predictions among those valid in the reference's reading.
+    pub structural_of_btcpp_reference: Ratio,
+    /// Action Jaccard over the BT-CPP-valid predictions only.
     pub jaccard_valid: Option<MeanStd>,
+    /// Action Jaccard over the predictions valid in the reference's reading only (the reference's
+    /// number).
+    pub jaccard_valid_reference: Option<MeanStd>,
     /// Action Jaccard over all samples, invalid predictions counted as 0.
     pub jaccard_all: Option<MeanStd>,
     /// Seconds per prediction, over those that carry one.
@@ -197,11 +211,16 @@ pub fn summarize<'a>(scores: impl IntoIterator<Item = &'a SampleScore>) -> Offli
         s.xml_valid.add(score.xml_valid);
         s.btcpp_valid.add(score.btcpp_valid);
         s.structural.add(score.structural_match);
+        s.btcpp_valid_reference.add(score.btcpp_valid_reference);
         if score.btcpp_valid {
             s.structural_of_btcpp.add(score.structural_match);
         }
+        if score.btcpp_valid_reference {
+            s.structural_of_btcpp_reference.add(score.structural_match);
+        }
     }
     s.jaccard_valid = mean_std(scores.iter().filter(|x| x.btcpp_valid).map(|x| x.jaccard));
+    s.jaccard_valid_reference = mean_std(scores.iter().filter(|x| x.btcpp_valid_reference).map(|x| x.jaccard));
     s.jaccard_all = mean_std(scores.iter().map(|x| if x.btcpp_valid { x.jaccard } else { 0.0 }));
     s.time = mean_std(scores.iter().filter_map(|x| x.time));
     s
@@ -292,6 +311,9 @@ mod tests {
                 (false, false, false)
             ]
         );
+        // The reference's reading accepts sample 3 (GRAB is an unknown node, not a shape error).
+        let reference: Vec<bool> = s.iter().map(|x| x.btcpp_valid_reference).collect();
+        assert_eq!(reference, [true, true, true, false, true, false]);
         let j: Vec<f64> = s.iter().map(|x| x.jaccard).collect();
         // Sample 3: {GRAB, GRASP} vs {NAVIGATE_TO, GRASP, PLACE_ON_TOP, RELEASE} = 1/5 (kept per
         // sample, but not averaged in: it is not BT-CPP valid).
@@ -308,6 +330,11 @@ mod tests {
         assert_eq!(all.btcpp_valid, Ratio::new(3, 6));
         assert_eq!(all.structural, Ratio::new(2, 6));
         assert_eq!(all.structural_of_btcpp, Ratio::new(2, 3));
+        assert_eq!(all.btcpp_valid_reference, Ratio::new(4, 6));
+        assert_eq!(all.structural_of_btcpp_reference, Ratio::new(2, 4));
+        // Reference-valid only: (1 + 0.75 + 0.2 + 1) / 4.
+        let reference = all.jaccard_valid_reference.unwrap();
+        assert!((reference.mean - 2.95 / 4.0).abs() < 1e-12 && reference.n == 4);
         // Valid only: (1 + 0.75 + 1) / 3; all: (1 + 0.75 + 0 + 0 + 1 + 0) / 6.
         let valid = all.jaccard_valid.unwrap();
         assert!((valid.mean - 2.75 / 3.0).abs() < 1e-12 && valid.n == 3);

@@ -9,13 +9,18 @@
 //! | **SR** ([`TaskAttempts::first_attempt`]) | attempt 1 succeeded | no attempt 1: undefined (the task leaves the SR average), even when later attempts exist |
 //! | **Pass@k, the paper's** ([`TaskAttempts::pass_any`]) | any of attempts 1..=k succeeded | attempts numbered above k are ignored; missing attempts count as not successful; none of 1..=k present: undefined |
 //! | **Pass@k, unbiased** ([`TaskAttempts::pass_unbiased`], [`pass_at_k`]) | 1 − C(n−c, k) / C(n, k) over all `n` attempts with `c` successes (Chen et al. 2021): the probability that k attempts drawn without replacement contain a success | undefined when n < k or k = 0; equals the paper's when n = k |
-//! | **BT-valid** | per attempt: the tree loads | |
+//! | **BT-valid** | per attempt: the tree loads; per task ([`TaskAttempts::first_attempt_valid`]): attempt 1's tree loads | per task: no attempt 1: undefined, as for SR |
 //!
 //! This is how the reference's `experiments/sync_results.py` computed them: SR from
 //! `experiment_1` alone, Pass@3 from whichever of `experiment_{1,2,3}` exist. Over tasks
 //! ([`summarize_tasks`]): SR and Pass@k (paper) are the share of tasks, among those where they are
 //! defined, that score 1 (a [`Ratio`]: 9/15); the unbiased Pass@k is the mean over the tasks where
-//! it is defined; BT-valid is the share of all attempts.
+//! it is defined; BT-valid is reported both as the share of all attempts and as the share of tasks
+//! whose attempt 1 is BT-valid (the paper's denominator is the tasks, like SR's).
+//!
+//! The paper's Table II groups the 15 tasks into three difficulty classes by their number
+//! ([`paper_difficulty`]); the reference's experiment tracker has its own low / medium / high
+//! classes, which the suite carries.
 //!
 //! ```
 //! use metrics::sim::{AttemptOutcome, TaskAttempts, pass_at_k};
@@ -107,6 +112,11 @@ impl TaskAttempts {
         self.attempts.get(&1).map(|o| o.success)
     }
 
+    /// Per-task BT validity: whether attempt 1's tree is BT-valid; `None` without an attempt 1.
+    pub fn first_attempt_valid(&self) -> Option<bool> {
+        self.attempts.get(&1).map(|o| o.bt_valid)
+    }
+
     /// The paper's Pass@k: whether any of attempts 1..=k succeeded; `None` when none of them exists.
     pub fn pass_any(&self, k: u32) -> Option<bool> {
         let mut first_k = self.attempts.range(1..=k).peekable();
@@ -143,6 +153,8 @@ pub struct SimSummary {
     pub attempts: usize,
     /// BT-valid attempts, of all attempts.
     pub bt_valid: Ratio,
+    /// Tasks whose attempt 1 is BT-valid, of the tasks that have an attempt 1.
+    pub bt_valid_tasks: Ratio,
     /// Tasks whose attempt 1 succeeded, of the tasks that have an attempt 1.
     pub sr: Ratio,
     /// Tasks with a success among attempts 1..=k, of the tasks with any of them.
@@ -159,6 +171,7 @@ pub fn summarize_tasks<'a>(tasks: impl IntoIterator<Item = &'a TaskAttempts>, k:
         tasks: 0,
         attempts: 0,
         bt_valid: Ratio::default(),
+        bt_valid_tasks: Ratio::default(),
         sr: Ratio::default(),
         pass_any: Ratio::default(),
         pass_unbiased: None,
@@ -174,6 +187,9 @@ pub fn summarize_tasks<'a>(tasks: impl IntoIterator<Item = &'a TaskAttempts>, k:
         if let Some(sr) = task.first_attempt() {
             s.sr.add(sr);
         }
+        if let Some(valid) = task.first_attempt_valid() {
+            s.bt_valid_tasks.add(valid);
+        }
         if let Some(pass) = task.pass_any(k) {
             s.pass_any.add(pass);
         }
@@ -181,6 +197,44 @@ pub fn summarize_tasks<'a>(tasks: impl IntoIterator<Item = &'a TaskAttempts>, k:
     }
     s.pass_unbiased = mean_std(unbiased);
     s
+}
+
+/// The paper's Table II difficulty classes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PaperDifficulty {
+    /// Tasks 00, 01, 05, 06, 15, 16, 18.
+    Easy,
+    /// Tasks 07, 09, 12, 17, 19.
+    Medium,
+    /// Tasks 02, 13, 14.
+    Hard,
+}
+
+impl PaperDifficulty {
+    /// The three, in table order.
+    pub const ALL: [PaperDifficulty; 3] = [PaperDifficulty::Easy, PaperDifficulty::Medium, PaperDifficulty::Hard];
+}
+
+impl std::fmt::Display for PaperDifficulty {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            PaperDifficulty::Easy => "easy",
+            PaperDifficulty::Medium => "medium",
+            PaperDifficulty::Hard => "hard",
+        })
+    }
+}
+
+/// The paper's class of the BEHAVIOR-1K task numbered `task` (its folder prefix: 0 for
+/// `00_turning_on_radio`); `None` for a task the paper does not classify.
+pub fn paper_difficulty(task: u32) -> Option<PaperDifficulty> {
+    match task {
+        0 | 1 | 5 | 6 | 15 | 16 | 18 => Some(PaperDifficulty::Easy),
+        7 | 9 | 12 | 17 | 19 => Some(PaperDifficulty::Medium),
+        2 | 13 | 14 => Some(PaperDifficulty::Hard),
+        _ => None,
+    }
 }
 
 #[cfg(test)]
@@ -236,6 +290,8 @@ mod tests {
         let s = summarize_tasks(&tasks, 3);
         assert_eq!((s.tasks, s.attempts), (4, 10));
         assert_eq!(s.bt_valid, Ratio::new(7, 10));
+        // Per task, attempt 1: valid, invalid, invalid; the fourth task has no attempt 1.
+        assert_eq!(s.bt_valid_tasks, Ratio::new(1, 3));
         assert_eq!(s.sr, Ratio::new(1, 3));
         assert_eq!(s.pass_any, Ratio::new(3, 4));
         let u = s.pass_unbiased.unwrap();
@@ -243,5 +299,18 @@ mod tests {
         let s1 = summarize_tasks(&tasks, 1);
         assert_eq!(s1.pass_any, Ratio::new(1, 3)); // = SR when k = 1 and every attempt 1 exists
         assert_eq!(s1.pass_unbiased.unwrap().n, 4);
+    }
+
+    #[test]
+    fn paper_classes_cover_the_fifteen_tasks() {
+        let suite = [0, 1, 2, 5, 6, 7, 9, 12, 13, 14, 15, 16, 17, 18, 19];
+        let count = |class| suite.iter().filter(|&&t| paper_difficulty(t) == Some(class)).count();
+        assert_eq!(
+            (count(PaperDifficulty::Easy), count(PaperDifficulty::Medium), count(PaperDifficulty::Hard)),
+            (7, 5, 3)
+        );
+        assert_eq!(paper_difficulty(2), Some(PaperDifficulty::Hard));
+        assert_eq!(paper_difficulty(11), None);
+        assert_eq!(PaperDifficulty::Medium.to_string(), "medium");
     }
 }

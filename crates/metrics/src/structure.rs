@@ -16,6 +16,11 @@
 //!   contributes its tag (`<GRASP obj="cup"/>` → `GRASP`). Condition and SubTree IDs never count;
 //!   an `Action` without an `ID` (or with an empty one) contributes nothing. Actions inside
 //!   SubTree definitions count, once each like every other.
+//! * **The reference's BT-CPP shape** ([`TreeShape::reference_btcpp`]): the reference benchmark's
+//!   `validate_btcpp_format` accepts a well-formed document with at least one `<BehaviorTree>`
+//!   element (the document element included) where every one has an `ID` attribute (any value)
+//!   and exactly one child element (comments and text do not count). Unknown node types, ports
+//!   and the main tree are not checked; bt-validate's BT-CPP verdict is the strict reading.
 //!
 //! ```
 //! use metrics::structure::{TagSet, TreeShape, jaccard};
@@ -27,6 +32,7 @@
 //! assert_eq!(tree.decorators(TagSet::Paper).into_iter().collect::<Vec<_>>(), ["Condition", "RetryUntilSuccessful"]);
 //! assert_eq!(tree.decorators(TagSet::Reference).len(), 3); // + Inverter
 //! assert_eq!(tree.actions.iter().map(String::as_str).collect::<Vec<_>>(), ["GRASP", "PLACE_ON_TOP"]);
+//! assert!(tree.reference_btcpp);
 //! assert!(TreeShape::from_xml("<root><BehaviorTree ID=\"M\">").is_none());
 //! assert_eq!(jaccard(&tree.actions, &["GRASP".to_owned()].into()), 0.5);
 //! ```
@@ -116,6 +122,8 @@ pub struct TreeShape {
     pub tags: BTreeSet<String>,
     /// The distinct primitives (see the [module docs](self)).
     pub actions: BTreeSet<String>,
+    /// The reference's BT-CPP format check passes (see the [module docs](self)).
+    pub reference_btcpp: bool,
 }
 
 impl TreeShape {
@@ -130,11 +138,17 @@ impl TreeShape {
 
     fn from_document(doc: &XmlDocument) -> TreeShape {
         let mut shape = TreeShape::default();
+        let (mut trees, mut well_shaped) = (0usize, true);
         // An explicit stack: documents may nest thousands of levels.
         let mut stack: Vec<&XmlNode> = doc.nodes.iter().rev().collect();
         while let Some(node) = stack.pop() {
             let Some(element) = node.as_element() else { continue };
             let tag = element.name.as_str();
+            if tag == "BehaviorTree" {
+                trees += 1;
+                let children = element.children.iter().filter(|c| c.as_element().is_some()).count();
+                well_shaped &= element.attribute("ID").is_some() && children == 1;
+            }
             if tag == "Action" {
                 if let Some(id) = element.attribute("ID").map(str::trim).filter(|id| !id.is_empty()) {
                     shape.actions.insert(id.to_owned());
@@ -145,6 +159,7 @@ impl TreeShape {
             shape.tags.insert(tag.to_owned());
             stack.extend(element.children.iter().rev());
         }
+        shape.reference_btcpp = trees > 0 && well_shaped;
         shape
     }
 
@@ -253,5 +268,23 @@ mod tests {
         if let Some(shape) = shape {
             assert_eq!(shape.tags, set(&["Sequence"]));
         }
+    }
+
+    #[test]
+    fn the_reference_btcpp_shape() {
+        let shaped = |xml: &str| TreeShape::from_xml(xml).expect("well-formed").reference_btcpp;
+        assert!(shaped(r#"<root><BehaviorTree ID="M"><!-- c --> text <GRAB/></BehaviorTree></root>"#));
+        // Unknown nodes, no main tree, an empty ID: all accepted.
+        assert!(shaped(r#"<root main_tree_to_execute="X"><BehaviorTree ID=""><Foo/></BehaviorTree></root>"#));
+        assert!(shaped(r#"<BehaviorTree ID="M"><Sequence/></BehaviorTree>"#));
+        assert!(!shaped("<root/>"));
+        assert!(!shaped(r#"<root><BehaviorTree><Sequence/></BehaviorTree></root>"#));
+        assert!(!shaped(r#"<root><BehaviorTree ID="M"/></root>"#));
+        assert!(!shaped(r#"<root><BehaviorTree ID="M"><A/><B/></BehaviorTree></root>"#));
+        // Every tree counts, nested ones too.
+        assert!(!shaped(
+            r#"<root><BehaviorTree ID="M"><Sequence/></BehaviorTree><BehaviorTree ID="S"><A/><B/></BehaviorTree></root>"#
+        ));
+        assert!(!shaped(r#"<root><BehaviorTree ID="M"><Sequence><BehaviorTree/></Sequence></BehaviorTree></root>"#));
     }
 }

@@ -1,0 +1,158 @@
+//! `bench --planner vlm`: the model flags and the model planner, in one place.
+//!
+//! A local model (`--model`) answers each task's own prompt through bt-plan — the path
+//! `bt-gen --task` takes: grammar-constrained unless `--no-constrain`, `--samples` candidates
+//! verified by validation and a strict dry run in the task's scene (the first that passes is run,
+//! else the best), `--repair` once. Attempt *a* samples with seed
+//! `seed + (a − 1) · (samples + repair)`; the temperature is greedy for one attempt and one
+//! sample, else 0.7 unless `--temperature` says otherwise.
+//!
+//! The planner links burn, so it is built only with the `vlm` feature; without it the flags are
+//! still accepted and [`VlmPlanner::open`] says how to rebuild.
+
+#[cfg(feature = "vlm")]
+use crate::episodes::Prompting;
+use anyhow::Result;
+use bddl_sim::benchmark::Task;
+use indicatif::ProgressBar;
+use std::path::PathBuf;
+
+/// `bt-eval bench --planner vlm`: the model and how it generates (the same path as bt-gen).
+#[derive(Debug, clap::Args)]
+pub struct VlmArgs {
+    /// A Hugging Face model directory or a .gguf file (required by `--planner vlm`).
+    #[arg(long, value_name = "PATH", env = "MMBT_MODEL")]
+    pub model: Option<PathBuf>,
+    /// Grammar-constrained decoding (the default).
+    #[arg(long, overrides_with = "no_constrain")]
+    pub constrain: bool,
+    /// Unconstrained decoding.
+    #[arg(long)]
+    pub no_constrain: bool,
+    /// Candidates per attempt, each verified (validation + strict dry run in the task's scene);
+    /// the first that passes is run, else the best.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub samples: usize,
+    /// Repair once with the diagnostics when no candidate passes.
+    #[arg(long)]
+    pub repair: bool,
+    /// Most tokens per candidate.
+    #[arg(long, value_name = "N", default_value_t = 768)]
+    pub max_new_tokens: usize,
+    /// Sampling temperature; default greedy for one attempt and one sample, else 0.7 (0: greedy).
+    #[arg(long)]
+    pub temperature: Option<f32>,
+}
+
+impl VlmArgs {
+    /// How the trees were generated, for the notes under the tables.
+    pub fn describe(&self, seed: u64) -> String {
+        format!(
+            " on each task's own prompt ({} sample(s){}, at most {} new tokens, seed {seed}; candidates verified under the strict rules)",
+            self.samples,
+            if self.repair { ", one repair" } else { "" },
+            self.max_new_tokens,
+        )
+    }
+}
+
+/// The model planner of `--planner vlm`.
+#[cfg(feature = "vlm")]
+pub struct VlmPlanner {
+    planner: bt_plan::Planner,
+    settings: bt_plan::Settings,
+    name: String,
+}
+
+/// The model planner of `--planner vlm`: not built in (no value can exist).
+#[cfg(not(feature = "vlm"))]
+pub enum VlmPlanner {}
+
+#[cfg(not(feature = "vlm"))]
+impl VlmPlanner {
+    /// Refuses: this bt-eval was built without the `vlm` feature.
+    pub fn open(_args: &VlmArgs, _attempts: u32, _seed: u64) -> Result<VlmPlanner> {
+        anyhow::bail!(
+            "--planner vlm: this bt-eval was built without the model planner; rebuild with \
+             `cargo build --release -p bt-eval --features vlm` (or `cargo run -p bt-eval --features vlm -- bench ...`)"
+        )
+    }
+
+    /// The model's name in the tables.
+    pub fn name(&self) -> &str {
+        match *self {}
+    }
+
+    /// The tree for one attempt and the seconds it took.
+    pub fn tree(
+        &self,
+        _task: &Task,
+        _prompting: crate::episodes::Prompting,
+        _attempt: u32,
+        _bar: &ProgressBar,
+    ) -> Result<(String, f64)> {
+        match *self {}
+    }
+}
+
+#[cfg(feature = "vlm")]
+impl VlmPlanner {
+    /// Loads the model of `args` (on the CPU) for `attempts` attempts per task and prompt.
+    pub fn open(args: &VlmArgs, attempts: u32, seed: u64) -> Result<VlmPlanner> {
+        use anyhow::Context;
+        let Some(path) = &args.model else {
+            anyhow::bail!("--planner vlm needs --model PATH (a model directory or a .gguf file)")
+        };
+        let model = vlm_burn::checkpoint::ChatModel::open(path, burn::tensor::Device::flex())
+            .with_context(|| format!("cannot load the model at {}", path.display()))?;
+        let constrain = !args.no_constrain;
+        let temperature = match args.temperature {
+            None if attempts > 1 => Some(bt_plan::planner::DEFAULT_SAMPLING_TEMPERATURE),
+            t => t,
+        };
+        let settings = bt_plan::Settings {
+            samples: args.samples,
+            repair: args.repair,
+            constrain,
+            max_new_tokens: args.max_new_tokens,
+            temperature,
+            seed,
+            ..bt_plan::Settings::default()
+        };
+        let stem = path.file_stem().map_or_else(|| "model".into(), |s| s.to_string_lossy().into_owned());
+        let name = format!("{stem} ({})", if constrain { "constrained" } else { "unconstrained" });
+        Ok(VlmPlanner { planner: bt_plan::Planner::new(model), settings, name })
+    }
+
+    /// The model's name in the tables.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The tree for one attempt and the seconds it took.
+    pub fn tree(&self, task: &Task, prompting: Prompting, attempt: u32, bar: &ProgressBar) -> Result<(String, f64)> {
+        use bt_plan::{BenchmarkPrompt, Event, PlanRequest, PromptSpec, Scene, Settings, Verifier};
+        use std::ops::ControlFlow;
+        let kind = match prompting {
+            Prompting::Cot => BenchmarkPrompt::Cot,
+            Prompting::ZeroShot => BenchmarkPrompt::Zs,
+        };
+        let prompt = PromptSpec::benchmark(task, kind)?;
+        let verifier = Verifier::new(&prompt, Some(Scene::from_task(task)));
+        let per_attempt = (self.settings.samples + usize::from(self.settings.repair)) as u64;
+        let settings = Settings {
+            seed: self.settings.seed.wrapping_add(u64::from(attempt - 1) * per_attempt),
+            ..self.settings.clone()
+        };
+        let request = PlanRequest { prompt, image: None, settings };
+        let label = format!("{} {} #{attempt}", task.id, prompting.key());
+        let start = std::time::Instant::now();
+        let outcome = self.planner.plan(&request, &verifier, &mut |event| {
+            if let Event::Token { index, count, .. } = event {
+                bar.set_message(format!("{label}: candidate {index}, {count} tokens"));
+            }
+            ControlFlow::Continue(())
+        })?;
+        Ok((outcome.chosen().raw.clone(), start.elapsed().as_secs_f64()))
+    }
+}
