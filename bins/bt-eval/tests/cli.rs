@@ -191,11 +191,14 @@ fn sim_on_the_examples() {
         "{stdout}"
     );
     assert!(stdout.contains("| 00_turning_on_radio | easy | ✓✗ | ✗ |"), "{stdout}");
+    // Table II: 00 is easy, 17 medium.
+    assert!(stdout.contains("| demo | cot | easy | 1 | 100.0 % (1/1) | 100.0 % (1/1) | 100.0 % (1/1) |"), "{stdout}");
+    assert!(stdout.contains("| demo | cot | medium | 1 | 100.0 % (1/1) |"), "{stdout}");
     // The tracker's classes on request.
     let out = bt_eval(&["sim", "--pred", &example("sim.jsonl"), "--difficulty", "tracker", "-q"]);
     let stdout = text(&out.stdout);
     assert!(stdout.contains("| 00_turning_on_radio | low | ✓✗ | ✗ |"), "{stdout}");
-    assert!(stdout.contains("| demo | cot | low | 1 |"), "{stdout}");
+    assert!(stdout.contains("| demo | cot | low | 2 | 100.0 % (2/2) |"), "{stdout}");
     for expected in [
         "sim.jsonl:6: attempt 1 of demo / cot / 17_bringing_water is given twice (first on line 4); skipped",
         "sim.jsonl:7: unknown task `99_making_tea`",
@@ -401,8 +404,8 @@ fn shards_merge_into_the_unsharded_run() {
 
 #[test]
 fn bad_shards_are_refused() {
-    for spec in ["0/3", "4/3", "1/0", "garbage", "1/x", "-1/3"] {
-        let out = bt_eval(&["bench", "--shard", spec]);
+    for spec in ["0/3", "4/3", "1/0", "garbage", "1/x", "-1/3", ""] {
+        let out = bt_eval(&["bench", &format!("--shard={spec}")]);
         assert_eq!(out.status.code(), Some(2), "{spec}");
         assert!(text(&out.stderr).contains("--shard"), "{spec}: {}", text(&out.stderr));
         assert!(out.stdout.is_empty(), "{spec}");
