@@ -10,7 +10,6 @@
 //! The planner links burn, so it is built only with the `vlm` feature; without it the flags are
 //! still accepted and [`VlmPlanner::open`] says how to rebuild.
 
-#[cfg(feature = "vlm")]
 use crate::episodes::Prompting;
 use anyhow::Result;
 use bddl_sim::benchmark::Task;
@@ -87,7 +86,7 @@ impl VlmPlanner {
     pub fn tree(
         &self,
         _task: &Task,
-        _prompting: crate::episodes::Prompting,
+        _prompting: Prompting,
         _attempt: u32,
         _bar: &ProgressBar,
     ) -> Result<(String, f64)> {

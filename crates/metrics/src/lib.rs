@@ -4,16 +4,17 @@
 //! paper's text leaves them open (see `../shared/spec/reference-pipeline.md` §6 for the reference):
 //!
 //! * [`offline`] — a predicted tree against the reference tree of the same sample: **XML
-//!   validity**, **BT-CPP validity** (bt-validate: BehaviorTree.CPP 4.8.2 would load it),
+//!   validity**, **BT-CPP validity** in two readings (bt-validate's: BehaviorTree.CPP 4.8.2
+//!   would load it; the reference's: every `BehaviorTree` has an `ID` and exactly one child),
 //!   **structural compliance** (equal decorator-tag sets: the paper's five tags
 //!   {RetryUntilSuccessful, Fallback, Condition, Timeout, SubTree} by default, the reference code's
 //!   nine as [`structure::TagSet::Reference`]), **action Jaccard** over distinct primitives with
-//!   both averaging conventions (over BT-CPP-valid outputs only, as the reference reports it, and
-//!   over all outputs with invalid = 0), counts on the linear and decorator subsets, time
-//!   mean ± std.
+//!   three averaging conventions (over the outputs valid in either BT-CPP reading only, the
+//!   reference's number being its own reading's, and over all outputs with invalid = 0), counts on
+//!   the linear and decorator subsets, time mean ± std.
 //! * [`sim`] — simulation episodes grouped by task: **SR** (first attempt), **Pass@k** (the
 //!   paper's "any success among the first k attempts", and the unbiased estimator for n ≥ k
-//!   samples), **BT-valid**.
+//!   samples), **BT-valid** per attempt and per task; the paper's Table II difficulty classes.
 //! * [`structure`] — what the structural metrics read from a tree (tag set, action set, Jaccard).
 //! * [`stats`] — ratios and mean ± population std.
 //! * [`table`] — result tables rendered as markdown, CSV or JSON.
