@@ -248,6 +248,50 @@ fn sim_reproduces_the_calibration_runs() {
 }
 
 #[test]
+fn offline_ceilings_on_the_paper_test_split() {
+    let path = root().join("../shared/data/paper_splits.jsonl");
+    if !path.exists() {
+        eprintln!("SKIPPED: {} is absent; the gold ceilings were not measured", path.display());
+        return;
+    }
+    // The 228 test references (Table I's), as their own predictions.
+    let dir = temp_dir("ceilings");
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let gold: Vec<String> = std::fs::read_to_string(&path)
+        .expect("read")
+        .lines()
+        .enumerate()
+        .filter_map(|(i, line)| {
+            let r: Value = serde_json::from_str(line).expect("JSON");
+            (r["split"] == "test")
+                .then(|| serde_json::json!({"id": i, "xml": r["xml"], "subset": r["subset"]}).to_string())
+        })
+        .collect();
+    let file = dir.join("gold.jsonl");
+    std::fs::write(&file, gold.join("\n")).expect("write");
+    let file = file.to_string_lossy();
+    let out = bt_eval(&["offline", "--gold", &file, "--pred", &file, "--format", "json", "-q"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let doc = json(&out);
+    let ceiling = row(&doc, "Offline structural metrics", "subset", "gold as prediction");
+    assert_eq!(ceiling["n"], 228);
+    // 85 of the test trees use lexical synonyms (GRAB, MOVE_TO) that BT.CPP with the PAL library
+    // rejects; the reference's shape check accepts all 228.
+    assert_eq!(ratio(&ceiling["BT-CPP valid (mmbt)"]), (143, 228));
+    assert_eq!(ratio(&ceiling["BT-CPP valid (reference)"]), (228, 228));
+    assert_eq!(ratio(&ceiling["structural compliance"]), (228, 228));
+    assert_eq!(
+        ratio(&row(&doc, "Offline structural metrics", "subset", "linear")["structural compliance"]),
+        (152, 152)
+    );
+    assert_eq!(
+        ratio(&row(&doc, "Offline structural metrics", "subset", "decorator")["structural compliance"]),
+        (76, 76)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn figures_are_written() {
     let dir = temp_dir("plots");
     let out = bt_eval(&["bench", "--attempts", "1", "-q", "--plot", &dir.to_string_lossy()]);

@@ -9,8 +9,8 @@
 //!   **structural compliance** (equal decorator-tag sets: the paper's five tags
 //!   {RetryUntilSuccessful, Fallback, Condition, Timeout, SubTree} by default, the reference code's
 //!   nine as [`structure::TagSet::Reference`]), **action Jaccard** over distinct primitives with
-//!   three averaging conventions (over the outputs valid in each BT-CPP reading only (the
-//!   reference reports its own reading's), and over all outputs with invalid = 0), counts on
+//!   three averaging conventions (over the outputs valid in each BT-CPP reading only — the
+//!   reference reports its own reading's — and over all outputs with invalid = 0), counts on
 //!   the linear and decorator subsets, time mean ± std.
 //! * [`sim`] — simulation episodes grouped by task: **SR** (first attempt), **Pass@k** (the
 //!   paper's "any success among the first k attempts", and the unbiased estimator for n ≥ k
