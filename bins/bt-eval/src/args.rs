@@ -134,10 +134,6 @@ pub struct BenchArgs {
     /// Attempts per task and prompt.
     #[arg(long, value_name = "N", default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
     pub attempts: u32,
-    /// The seed of the random planner and of the model's sampling (the symbolic planner is
-    /// deterministic without one).
-    #[arg(long, value_name = "N", default_value_t = 0)]
-    pub seed: u64,
     /// Only these tasks (ids, activities or numbers, comma-separated); all 15 by default.
     #[arg(long, value_name = "TASK,..", value_delimiter = ',')]
     pub tasks: Vec<String>,
@@ -145,7 +141,8 @@ pub struct BenchArgs {
     /// attempts; `bt-eval merge` joins the shards' `--format json` outputs.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<Shard>,
-    /// Model options (`--planner vlm`).
+    /// Model options (`--planner vlm`); their `--seed` also seeds the random planner (the
+    /// symbolic planner is deterministic without one).
     #[command(flatten)]
     pub vlm: VlmArgs,
     /// Simulation options.

@@ -171,12 +171,12 @@ pub fn run(args: &BenchArgs) -> Result<Exit> {
     let runner = Runner::new(crate::offline::validator(None)?, &args.sim);
     let tasks = select_tasks(&suite, &args.tasks)?;
     let vlm = match args.planner {
-        PlannerArg::Vlm => Some(VlmPlanner::open(&args.vlm, args.attempts, args.seed)?),
+        PlannerArg::Vlm => Some(VlmPlanner::open(&args.vlm, args.attempts)?),
         _ => None,
     };
     let (planner_name, model, generation) = match (&args.planner, &vlm) {
-        (_, Some(vlm)) => ("vlm", vlm.name().to_owned(), args.vlm.describe(args.seed)),
-        (PlannerArg::Random, _) => ("random", "random".to_owned(), format!(" (seed {})", args.seed)),
+        (_, Some(vlm)) => ("vlm", vlm.name().to_owned(), args.vlm.describe()),
+        (PlannerArg::Random, _) => ("random", "random".to_owned(), format!(" (seed {})", args.vlm.decode.seed)),
         _ => (
             "symbolic",
             "symbolic".to_owned(),
@@ -188,7 +188,7 @@ pub fn run(args: &BenchArgs) -> Result<Exit> {
         planner: planner_name.to_owned(),
         model,
         generation,
-        seed: args.seed,
+        seed: args.vlm.decode.seed,
         attempts: args.attempts,
         k: args.sim.k,
         rules: runner.rules(),
@@ -237,7 +237,7 @@ pub fn run(args: &BenchArgs) -> Result<Exit> {
                 let (text, secs) = vlm.tree(task, prompting, attempt, &bar)?;
                 (text, Some(secs))
             }
-            _ => (random_tree(task, prompting, attempt, args.seed), None),
+            _ => (random_tree(task, prompting, attempt, args.vlm.decode.seed), None),
         };
         bar.inc(1);
         let result = runner.run(task, &xml, None).map_err(anyhow::Error::msg)?;

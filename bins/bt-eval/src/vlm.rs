@@ -14,43 +14,29 @@ use crate::episodes::Prompting;
 use anyhow::Result;
 use bddl_sim::benchmark::Task;
 use indicatif::ProgressBar;
-use std::path::PathBuf;
 
-/// `bt-eval bench --planner vlm`: the model and how it generates (the same path as bt-gen).
+/// `bt-eval bench --planner vlm`: the model and how it generates — bt-gen's own flags
+/// (bt-cli), so `--adapter`, `--nf4`, `--device` and every decoding option mean the same here.
 #[derive(Debug, clap::Args)]
 pub struct VlmArgs {
-    /// A Hugging Face model directory or a .gguf file (required by `--planner vlm`).
-    #[arg(long, value_name = "PATH", env = "MMBT_MODEL")]
-    pub model: Option<PathBuf>,
-    /// Grammar-constrained decoding (the default).
-    #[arg(long, overrides_with = "no_constrain")]
-    pub constrain: bool,
-    /// Unconstrained decoding.
-    #[arg(long)]
-    pub no_constrain: bool,
-    /// Candidates per attempt, each verified (validation + strict dry run in the task's scene);
-    /// the first that passes is run, else the best.
-    #[arg(long, value_name = "N", default_value_t = 1)]
-    pub samples: usize,
-    /// Repair once with the diagnostics when no candidate passes.
-    #[arg(long)]
-    pub repair: bool,
-    /// Most tokens per candidate.
-    #[arg(long, value_name = "N", default_value_t = 768)]
-    pub max_new_tokens: usize,
-    /// Sampling temperature; default greedy for one attempt and one sample, else 0.7 (0: greedy).
-    #[arg(long)]
-    pub temperature: Option<f32>,
+    /// The model, adapter, quantisation and device.
+    #[command(flatten)]
+    pub model: bt_cli::ModelArgs,
+    /// Decoding options; `--seed` also seeds the random planner.
+    #[command(flatten)]
+    pub decode: bt_cli::DecodeArgs,
 }
 
 impl VlmArgs {
     /// How the trees were generated, for the notes under the tables.
-    pub fn describe(&self, seed: u64) -> String {
+    pub fn describe(&self) -> String {
+        let d = &self.decode;
         format!(
-            " on each task's own prompt ({} sample(s){}, at most {} new tokens, seed {seed}; candidates verified under the strict rules)",
-            self.samples,
-            if self.repair { ", one repair" } else { "" },
-            self.max_new_tokens,
+            " on each task's own prompt ({} sample(s){}, at most {} new tokens, seed {}; candidates verified under the strict rules)",
+            d.samples,
+            if d.repair { ", one repair" } else { "" },
+            d.max_new_tokens,
+            d.seed,
         )
     }
 }
@@ -70,7 +56,7 @@ pub enum VlmPlanner {}
 #[cfg(not(feature = "vlm"))]
 impl VlmPlanner {
     /// Refuses: this bt-eval was built without the `vlm` feature.
-    pub fn open(_args: &VlmArgs, _attempts: u32, _seed: u64) -> Result<VlmPlanner> {
+    pub fn open(_args: &VlmArgs, _attempts: u32) -> Result<VlmPlanner> {
         anyhow::bail!(
             "--planner vlm: this bt-eval was built without the model planner; rebuild with \
              `cargo build --release -p bt-eval --features vlm` (or `cargo run -p bt-eval --features vlm -- bench ...`)"
@@ -96,30 +82,15 @@ impl VlmPlanner {
 
 #[cfg(feature = "vlm")]
 impl VlmPlanner {
-    /// Loads the model of `args` (on the CPU) for `attempts` attempts per task and prompt.
-    pub fn open(args: &VlmArgs, attempts: u32, seed: u64) -> Result<VlmPlanner> {
-        use anyhow::Context;
-        let Some(path) = &args.model else {
-            anyhow::bail!("--planner vlm needs --model PATH (a model directory or a .gguf file)")
-        };
-        let model = vlm_burn::checkpoint::ChatModel::open(path, burn::tensor::Device::flex())
-            .with_context(|| format!("cannot load the model at {}", path.display()))?;
-        let constrain = !args.no_constrain;
-        let temperature = match args.temperature {
-            None if attempts > 1 => Some(bt_plan::planner::DEFAULT_SAMPLING_TEMPERATURE),
-            t => t,
-        };
-        let settings = bt_plan::Settings {
-            samples: args.samples,
-            repair: args.repair,
-            constrain,
-            max_new_tokens: args.max_new_tokens,
-            temperature,
-            seed,
-            ..bt_plan::Settings::default()
-        };
-        let stem = path.file_stem().map_or_else(|| "model".into(), |s| s.to_string_lossy().into_owned());
-        let name = format!("{stem} ({})", if constrain { "constrained" } else { "unconstrained" });
+    /// Loads the model of `args` for `attempts` attempts per task and prompt.
+    pub fn open(args: &VlmArgs, attempts: u32) -> Result<VlmPlanner> {
+        let model = args.model.open()?;
+        let mut settings = args.decode.settings();
+        if settings.temperature.is_none() && attempts > 1 {
+            settings.temperature = Some(bt_plan::planner::DEFAULT_SAMPLING_TEMPERATURE);
+        }
+        let how = if settings.constrain { "constrained" } else { "unconstrained" };
+        let name = format!("{} ({how})", args.model.display_name());
         Ok(VlmPlanner { planner: bt_plan::Planner::new(model), settings, name })
     }
 

@@ -103,11 +103,13 @@ pub struct GenerateArgs {
     /// to dry-run candidates in under strict rules.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["task", "jsonl"])]
     pub scene: Option<PathBuf>,
-    /// Batch mode: one request per line, the model loaded once. A line is {"id", "prompt"}
-    /// (an episode prompt: `Instruction:`, `Allowed Actions: [...]`, optional conditions and
-    /// constraints, as in the paper's records), {"id", "instruction", "actions", "conditions",
-    /// "objects"}, or {"id", "task", "prompting": "cot"|"zs"}. Answers go to --out, one JSON
-    /// object per line, in input order; a rerun skips the ids --out already holds.
+    /// Batch mode: one request per line, the model loaded once. A line is {"id",
+    /// "student_prompt"} (an episode prompt as the paper's records write it: `Instruction:`,
+    /// `Allowed Actions: [...]`, optional conditions and constraints; `bt-data paper-splits`
+    /// writes such files), {"id", "instruction", "actions", "conditions", "objects"}, or {"id",
+    /// "task", "prompting": "cot"|"zs"}. Answers ({"id", "output", "seconds", ...}, what
+    /// `bt-eval offline --pred` reads) go to --out, one line each, in input order; a rerun
+    /// skips the ids --out already holds.
     #[arg(long, value_name = "PROMPTS", requires = "out")]
     pub jsonl: Option<PathBuf>,
     /// With --jsonl: the answers file (appended to; created if needed).

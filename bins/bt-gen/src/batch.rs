@@ -22,12 +22,12 @@ use serde_json::json;
 
 use crate::args::GenerateArgs;
 
-/// One input line.
+/// One input line (other fields, such as the `subset` of `bt-data paper-splits`' prompt files,
+/// are ignored).
 #[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
 struct Line {
     id: serde_json::Value,
-    prompt: Option<String>,
+    student_prompt: Option<String>,
     instruction: Option<String>,
     actions: Option<Vec<String>>,
     conditions: Option<Vec<String>>,
@@ -133,13 +133,14 @@ fn resolve(line: Line, suite: &mut Option<Suite>) -> Result<Job> {
         other => bail!("the id must be a string or a number, not {other}"),
     };
     let objects = line.objects.unwrap_or_default();
-    let (prompt, scene) = match (line.prompt, line.instruction, line.task) {
-        (Some(text), None, None) => (PromptSpec::episode(&text, &objects)?, None),
-        (None, Some(instruction), None) => {
+    // An episode prompt is the paper's own text; its instruction, if also given, is only a label.
+    let (prompt, scene) = match (line.student_prompt, line.task, line.instruction) {
+        (Some(text), None, _) => (PromptSpec::episode(&text, &objects)?, None),
+        (None, None, Some(instruction)) => {
             let actions = line.actions.context("a line with `instruction` needs `actions`")?;
             (PromptSpec::student(&instruction, &actions, &line.conditions.unwrap_or_default(), &objects)?, None)
         }
-        (None, None, Some(name)) => {
+        (None, Some(name), None) => {
             let suite = match suite {
                 Some(s) => s,
                 None => suite.insert(Suite::behavior1k().context("loading the embedded BEHAVIOR-1K suite")?),
@@ -150,7 +151,7 @@ fn resolve(line: Line, suite: &mut Option<Suite>) -> Result<Job> {
                 .with_context(|| format!("prompting must be `cot` or `zs`, not {prompting:?}"))?;
             (PromptSpec::benchmark(task, kind)?, Some(Scene::from_task(task)))
         }
-        _ => bail!("a line needs exactly one of `prompt`, `instruction` or `task`"),
+        _ => bail!("a line needs one of `student_prompt`, `instruction` (with `actions`) or `task`"),
     };
     Ok(Job { id, prompt, scene })
 }

@@ -176,9 +176,9 @@ fn batch_mode_answers_every_line_once_in_order_and_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let prompts = dir.path().join("prompts.jsonl");
     let lines = [
-        r#"{"id": "a", "prompt": "Instruction: pick the cup.\nAllowed Actions: [NAVIGATE_TO(obj), GRASP(obj)]\nAllowed Conditions: [IS_VISIBLE]\n"}"#,
+        r#"{"id": "a", "subset": "decorator", "student_prompt": "Instruction: pick the cup.\nAllowed Actions: [NAVIGATE_TO(obj), GRASP(obj)]\nAllowed Conditions: [IS_VISIBLE]\n"}"#,
         r#"{"id": 7, "instruction": "open the door", "actions": ["NAVIGATE_TO", "OPEN"], "objects": ["door"]}"#,
-        r#"{"id": "lexical", "prompt": "Instruction: grab the cup\nAllowed Actions: [GRAB(obj), PLACE_ON_TOP(obj, surface)]\n"}"#,
+        r#"{"id": "lexical", "instruction": "grab the cup", "student_prompt": "Instruction: grab the cup\nAllowed Actions: [GRAB(obj), PLACE_ON_TOP(obj, surface)]\n"}"#,
         r#"{"id": "task", "task": "01", "prompting": "zs"}"#,
     ];
     std::fs::write(&prompts, lines.join("\n") + "\n").unwrap();
