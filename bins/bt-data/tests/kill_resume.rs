@@ -96,9 +96,11 @@ fn sigkill_at_random_points_then_resume_loses_and_duplicates_nothing() {
     let mut finals = 0;
     let last = loop {
         let output = Command::new(BIN).args(build_args(true)).env("OPENAI_API_KEY", SECRET).output().unwrap();
-        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
         finals += 1;
         let done = committed::<EpisodeRecord>(&out, "episodes").unwrap().len();
+        // Status 1: episodes failed for good in this run (logged; the next resume retries them).
+        let expected = if done == EPISODES { 0 } else { 1 };
+        assert_eq!(output.status.code(), Some(expected), "{}", String::from_utf8_lossy(&output.stderr));
         if done == EPISODES || finals == 5 {
             break output;
         }
@@ -110,6 +112,21 @@ fn sigkill_at_random_points_then_resume_loses_and_duplicates_nothing() {
     );
     eprintln!("{}", String::from_utf8_lossy(&last.stdout));
 
+    // A corrupt manifest line mid-file: only its record is redone.
+    let manifest = out.join("episodes.manifest.jsonl");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    let corrupted: Vec<String> = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| if i == 4 { l.replace("\"end\"", "\"e#d\"") } else { l.into() })
+        .collect();
+    std::fs::write(&manifest, corrupted.join("\n") + "\n").unwrap();
+    let repaired = Command::new(BIN).args(build_args(true)).env("OPENAI_API_KEY", SECRET).output().unwrap();
+    let report = String::from_utf8_lossy(&repaired.stdout).into_owned();
+    assert!(report.contains("corrupt manifest line(s) 5 removed"), "{report}");
+    assert!(report.contains("records: 1 new, 39 from earlier runs; 0 failed"), "{report}");
+    outputs.push(repaired);
+
     let records: Vec<EpisodeRecord> = committed(&out, "episodes").unwrap();
     let mut keys: Vec<&str> = records.iter().map(|r| r.key.as_str()).collect();
     keys.sort_unstable();
@@ -118,7 +135,7 @@ fn sigkill_at_random_points_then_resume_loses_and_duplicates_nothing() {
     let expected: Vec<String> = (0..EPISODES).map(|i| format!("synthetic_tabletop_0.1.0/episode_{i:03}")).collect();
     assert_eq!(keys, expected.iter().map(String::as_str).collect::<Vec<_>>());
     let lines = std::fs::read_to_string(out.join("episodes.jsonl")).unwrap();
-    assert_eq!(lines.lines().count(), EPISODES, "no stray lines after the last resume");
+    assert_eq!(lines.lines().count(), EPISODES + 1, "no stray lines but the redone record's first copy");
     let corpus = corpus();
     for record in &records {
         let recorded = corpus.iter().find(|c| c.instruction == record.instruction).unwrap();

@@ -11,7 +11,9 @@
 //! * [`build`]: the resumable, concurrent, shardable build loop over an append-only store;
 //! * [`augment`]: lexical augmentation (replayable byte for byte);
 //! * [`records`], [`split`], [`stats`]: the two-turn training records, the split by source
-//!   dataset, and the report.
+//!   dataset, and the report;
+//! * [`paper`]: the paper's published split file turned into training records and the offline
+//!   evaluation's reference and prompt files.
 //!
 //! See `docs/dataset.md` for the pipeline, the output layout and the reliability guarantees.
 
@@ -20,6 +22,7 @@ pub mod build;
 pub mod corpus;
 pub mod file_error;
 pub mod frames;
+pub mod paper;
 pub mod records;
 pub mod rlds;
 pub mod split;

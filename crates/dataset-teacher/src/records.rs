@@ -3,6 +3,7 @@
 
 use crate::teacher::Usage;
 use bt_core::PrimitiveLibrary;
+use bt_core::prompt::student_user_text;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -133,24 +134,32 @@ pub enum ChatPart {
     },
 }
 
-/// The two-turn training conversation of a record, with `image` as the image path:
-/// user = system prompt, a blank line, the student prompt (without its final newline), then the
-/// image; assistant = scene analysis, `Plan:`, tree (both stripped).
-pub fn chat_record(system_prompt: &str, record: &EpisodeRecord, image: &str) -> ChatRecord {
-    let prompt = record.student_prompt.strip_suffix('\n').unwrap_or(&record.student_prompt);
-    let answer = format!("{}\nPlan:\n{}", record.scene_analysis.trim(), record.conformance_xml.trim());
+/// A two-turn conversation: the user text (then the image, if any) and the answer, as given.
+pub fn conversation(user_text: String, image: Option<&str>, answer: String) -> ChatRecord {
+    let mut user = vec![ChatPart::Text { text: user_text }];
+    user.extend(image.map(|image| ChatPart::Image { image: image.into() }));
     ChatRecord {
         messages: vec![
-            ChatMessage {
-                role: "user".into(),
-                content: vec![
-                    ChatPart::Text { text: format!("{system_prompt}\n\n{prompt}") },
-                    ChatPart::Image { image: image.into() },
-                ],
-            },
+            ChatMessage { role: "user".into(), content: user },
             ChatMessage { role: "assistant".into(), content: vec![ChatPart::Text { text: answer }] },
         ],
     }
+}
+
+/// The answer of a training record: the scene analysis, `Plan:` on its own line, the tree.
+pub fn answer_text(scene_analysis: &str, tree: &str) -> String {
+    format!("{scene_analysis}\nPlan:\n{tree}")
+}
+
+/// The two-turn training conversation of a record, with `image` as the image path:
+/// user = the student user text (system prompt, a blank line, the student prompt without its
+/// final newline), then the image; assistant = scene analysis, `Plan:`, tree (both stripped).
+pub fn chat_record(record: &EpisodeRecord, image: &str) -> ChatRecord {
+    conversation(
+        student_user_text(&record.student_prompt),
+        Some(image),
+        answer_text(record.scene_analysis.trim(), record.conformance_xml.trim()),
+    )
 }
 
 /// Serialises as Python's `json.dumps(value, ensure_ascii=False)`: `", "` and `": "` separators.
@@ -214,9 +223,10 @@ mod tests {
             usage: Usage::default(),
             augmentation: None,
         };
-        let line = python_json(&chat_record("SYS é", &record, "images/d/episode_000/frame0.jpg"));
+        let line = python_json(&chat_record(&record, "images/d/episode_000/frame0.jpg"));
+        let system = bt_core::prompt::STUDENT_SYSTEM_PROMPT.replace('"', "\\\"").replace('\n', "\\n");
         let expected = format!(
-            "{{\"messages\": [{{\"role\": \"user\", \"content\": [{{\"type\": \"text\", \"text\": \"SYS é\\n\\nInstruction: drop the cup\\nAllowed Actions: [RELEASE()]\"}}, {{\"type\": \"image\", \"image\": \"images/d/episode_000/frame0.jpg\"}}]}}, {{\"role\": \"assistant\", \"content\": [{{\"type\": \"text\", \"text\": \"scene_analysis:\\n  target: \\\"cup\\\"\\nPlan:\\n{}\"}}]}}]}}",
+            "{{\"messages\": [{{\"role\": \"user\", \"content\": [{{\"type\": \"text\", \"text\": \"{system}\\n\\nInstruction: drop the cup\\nAllowed Actions: [RELEASE()]\"}}, {{\"type\": \"image\", \"image\": \"images/d/episode_000/frame0.jpg\"}}]}}, {{\"role\": \"assistant\", \"content\": [{{\"type\": \"text\", \"text\": \"scene_analysis:\\n  target: \\\"cup\\\"\\nPlan:\\n{}\"}}]}}]}}",
             TREE.replace('"', "\\\"").replace('\n', "\\n")
         );
         assert_eq!(line, expected);

@@ -3,9 +3,9 @@
 
 use crate::augment::run::EPISODES_LEXICAL;
 use crate::build::run::EPISODES;
-use crate::build::store::{StoreError, committed};
+use crate::build::store::{StoreError, committed, require_records};
+use crate::file_error::{FileError, write_atomically};
 use crate::records::{EpisodeRecord, chat_record, python_json};
-use crate::teacher::prompts::STUDENT_SYSTEM_PROMPT;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -47,30 +47,22 @@ pub type SplitSummary = BTreeMap<String, usize>;
 /// in build order, then the augmented ones; image paths stay `images/<dataset>/<episode>/…`,
 /// reachable from the split directory through an `images` link to `<out>/images`.
 pub fn write_splits(out: &Path, variant: Variant) -> Result<SplitSummary, SplitError> {
+    require_records(out, variant.stems()[0])?;
     let mut by_split: BTreeMap<String, Vec<String>> = BTreeMap::new();
     for stem in variant.stems() {
         let records: Vec<EpisodeRecord> = committed(out, stem)?;
         for record in records {
-            let line = python_json(&chat_record(STUDENT_SYSTEM_PROMPT, &record, &record.student_image));
+            let line = python_json(&chat_record(&record, &record.student_image));
             by_split.entry(record.split.clone()).or_default().push(line);
         }
     }
     let mut summary = SplitSummary::new();
     for (split, lines) in by_split {
         let dir = out.join(variant.dir()).join(&split);
-        let io = |path: &Path| {
-            let path = path.display().to_string();
-            move |source| SplitError::Io { path: path.clone(), source }
-        };
-        std::fs::create_dir_all(&dir).map_err(io(&dir))?;
         let mut text = lines.join("\n");
         text.push('\n');
-        let file = dir.join("train_e2e.jsonl");
-        crate::build::run::write_atomically(&file, text.as_bytes()).map_err(|e| SplitError::Io {
-            path: file.display().to_string(),
-            source: std::io::Error::other(e.to_string()),
-        })?;
-        link_images(&dir).map_err(io(&dir))?;
+        write_atomically(&dir.join("train_e2e.jsonl"), text.as_bytes())?;
+        link_images(&dir).map_err(|source| SplitError::Io { path: dir.display().to_string(), source })?;
         summary.insert(split, lines.len());
     }
     Ok(summary)
@@ -96,7 +88,10 @@ pub enum SplitError {
     /// Reading records failed.
     #[error(transparent)]
     Store(#[from] StoreError),
-    /// Writing failed.
+    /// Writing a training file failed.
+    #[error(transparent)]
+    File(#[from] FileError),
+    /// Linking the images failed.
     #[error("{path}: {source}")]
     Io {
         /// The path.

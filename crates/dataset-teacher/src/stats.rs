@@ -3,7 +3,7 @@
 
 use crate::augment::run::EPISODES_LEXICAL;
 use crate::build::run::{EPISODES, FAILURES, FailureRecord};
-use crate::build::store::{StoreError, committed};
+use crate::build::store::{StoreError, committed, require_records};
 use crate::records::{EpisodeRecord, action_ids, action_occurrences};
 use crate::split::AUGMENTED;
 use crate::teacher::Usage;
@@ -46,8 +46,9 @@ pub struct Stats {
 }
 
 impl Stats {
-    /// Reads the records of `out`.
+    /// Reads the records of `out`, which must hold a build's `episodes` records.
     pub fn of_dir(out: &Path) -> Result<Self, StoreError> {
+        require_records(out, EPISODES)?;
         let base: Vec<EpisodeRecord> = committed(out, EPISODES)?;
         let augmented: Vec<EpisodeRecord> = committed(out, AUGMENTED)?;
         let lexical: Vec<EpisodeRecord> = committed(out, EPISODES_LEXICAL)?;

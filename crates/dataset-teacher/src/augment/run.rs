@@ -7,9 +7,10 @@ use super::lexical::{
 };
 use super::structural::{StructuralConfig, TextTeacher, actions_of, augment_record, select_decorator, select_episodes};
 use crate::build::run::{EPISODES, FailureRecord};
-use crate::build::store::{Store, StoreError, committed};
+use crate::build::store::{Store, StoreError, committed, require_records};
+use crate::file_error::{FileError, read_text};
 use crate::records::EpisodeRecord;
-use crate::split::AUGMENTED;
+use crate::split::{AUGMENTED, AUGMENTED_LEXICAL};
 use crate::teacher::Usage;
 use rand::SeedableRng;
 use serde::Deserialize;
@@ -114,6 +115,45 @@ pub struct LoggedEpisode {
     pub transformations: Vec<LexicalChange>,
 }
 
+/// Reads a recorded lexical log (the reference's `augmentation_log.json`).
+pub fn read_lexical_log(path: &Path) -> Result<LexicalLog, FileError> {
+    serde_json::from_str(&read_text(path)?).map_err(|e| FileError::invalid(path, e))
+}
+
+/// The lexical variants of a build: `episodes_lexical` from `episodes`, and
+/// `augmented_lexical` from `augmented` when the structural pass has run; drawn with `seed`, or
+/// replayed from `log` (its base and augmented episodes told apart by `source`). Returns each
+/// output's stem and summary.
+pub fn lexical_variants(
+    out: &Path,
+    seed: u64,
+    log: Option<&LexicalLog>,
+    config: &LexicalConfig,
+) -> Result<Vec<(&'static str, LexicalSummary)>, AugmentError> {
+    require_records(out, EPISODES)?;
+    let mut summaries = Vec::new();
+    for (input, output) in [(EPISODES, EPISODES_LEXICAL), (AUGMENTED, AUGMENTED_LEXICAL)] {
+        if input == AUGMENTED && require_records(out, AUGMENTED).is_err() {
+            continue;
+        }
+        let summary = match log {
+            Some(log) => {
+                let augmented = input == AUGMENTED;
+                let episodes = log
+                    .episodes
+                    .iter()
+                    .filter(|e| (e.source.as_deref() == Some("augmented")) == augmented)
+                    .cloned()
+                    .collect();
+                lexical_replay(out, input, output, &LexicalLog { episodes }, config)?
+            }
+            None => lexical_pass(out, input, output, seed, config)?,
+        };
+        summaries.push((output, summary));
+    }
+    Ok(summaries)
+}
+
 /// Like [`lexical_pass`], but the changes are those a recorded log gives for each record
 /// (records it does not name, or names as preserved, stay unchanged).
 pub fn lexical_replay(
@@ -206,6 +246,7 @@ pub async fn structural_pass(
     seed: u64,
     config: &StructuralConfig,
 ) -> Result<StructuralSummary, AugmentError> {
+    require_records(out, EPISODES)?;
     let records: Vec<EpisodeRecord> = committed(out, EPISODES)?;
     let mut by_split: BTreeMap<&str, Vec<&EpisodeRecord>> = BTreeMap::new();
     for record in &records {

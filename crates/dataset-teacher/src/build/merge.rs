@@ -72,7 +72,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeSummary, BuildError>
         store.append(&record.key, record)?;
         summary.records += 1;
     }
-    super::run::write_atomically(&out.join(PLAN_FILE), plan_text.as_bytes())?;
+    crate::file_error::write_atomically(&out.join(PLAN_FILE), plan_text.as_bytes())?;
     Ok(summary)
 }
 

@@ -82,9 +82,34 @@ pub struct Skipped {
     pub reason: String,
 }
 
+/// What a plan was made from: a resumed run must name the same.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PlanInput {
+    /// The RLDS root, canonical (as given when it cannot be resolved).
+    pub rlds: PathBuf,
+    /// Episodes kept per identical instruction.
+    pub max_per_instruction: usize,
+}
+
+impl PlanInput {
+    /// The input of a plan of `rlds` with `max_per_instruction`.
+    pub fn new(rlds: &Path, max_per_instruction: usize) -> Self {
+        Self { rlds: rlds.canonicalize().unwrap_or_else(|_| rlds.to_owned()), max_per_instruction }
+    }
+}
+
+impl std::fmt::Display for PlanInput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} (at most {} episodes per instruction)", self.rlds.display(), self.max_per_instruction)
+    }
+}
+
 /// The plan of a run, frozen in `plan.json` so that resumed runs and shards agree.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Plan {
+    /// What it was made from (absent in plans written before it was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input: Option<PlanInput>,
     /// Episodes to annotate, in order.
     pub episodes: Vec<PlannedEpisode>,
     /// Episodes left out: unreadable, empty or filtered instructions, over the cap.
@@ -109,7 +134,8 @@ impl Plan {
         if dirs.is_empty() {
             return Err(PlanError::NoDatasets(root.to_owned()));
         }
-        let mut plan = Plan { episodes: Vec::new(), skipped: Vec::new() };
+        let input = Some(PlanInput::new(root, max_per_instruction));
+        let mut plan = Plan { input, episodes: Vec::new(), skipped: Vec::new() };
         let mut per_instruction: HashMap<String, usize> = HashMap::new();
         for dir in dirs {
             let dataset = TfdsDataset::open(&dir)?;

@@ -2,8 +2,9 @@
 //! append-only store; resumable after a kill at any point.
 
 use super::config::BuildConfig;
-use super::plan::{Plan, PlannedEpisode, ShardSpec};
+use super::plan::{Plan, PlanInput, PlannedEpisode, ShardSpec};
 use super::store::{Store, StoreError};
+use crate::file_error::write_atomically;
 use crate::frames::{FrameEmbedder, KeyFrames, ThumbnailEmbedder};
 use crate::records::{EpisodeRecord, Source, stable_hash, student_prompt};
 use crate::rlds::{Episode, KeyTable};
@@ -54,6 +55,34 @@ pub enum BuildError {
         /// What happened.
         message: String,
     },
+    /// A file could not be read or written.
+    #[error(transparent)]
+    Io(#[from] crate::file_error::FileError),
+    /// `--resume` named another input than the one the build was planned from.
+    #[error(
+        "{plan}: this build was planned from {was}, not {now}: resume with the same --rlds and \
+         settings, or build into another --out"
+    )]
+    ChangedInput {
+        /// The frozen plan.
+        plan: PathBuf,
+        /// What it was made from.
+        was: super::plan::PlanInput,
+        /// What this run names.
+        now: super::plan::PlanInput,
+    },
+    /// The teacher failed in a way no retry can cure, so every episode would fail: the build
+    /// stopped (records committed so far are kept).
+    #[error(
+        "{key}: {reason}\nthe build stopped: no episode can succeed until this is fixed (committed records \
+         are kept; run again with --resume)"
+    )]
+    TeacherUnusable {
+        /// The episode that met it.
+        key: String,
+        /// The teacher's error.
+        reason: String,
+    },
     /// The teacher client could not be set up.
     #[error("teacher client: {0}")]
     Client(#[from] crate::teacher::ClientError),
@@ -91,6 +120,9 @@ pub struct BuildSummary {
     pub cost_usd: f64,
     /// Wall-clock seconds.
     pub seconds: f64,
+    /// The record file's corrupt manifest lines (1-based) that this run removed: their records
+    /// were redone.
+    pub dropped_manifest_lines: Vec<usize>,
 }
 
 impl BuildSummary {
@@ -108,6 +140,10 @@ impl std::fmt::Display for BuildSummary {
             "records: {} new, {} from earlier runs; {} failed",
             self.succeeded, self.already_done, self.failed
         )?;
+        if !self.dropped_manifest_lines.is_empty() {
+            let lines: Vec<String> = self.dropped_manifest_lines.iter().map(usize::to_string).collect();
+            writeln!(f, "corrupt manifest line(s) {} removed; their records were redone", lines.join(", "))?;
+        }
         writeln!(f, "architect answers rejected and re-asked: {}", self.architect_rejections)?;
         writeln!(
             f,
@@ -122,23 +158,17 @@ fn file_error(path: &Path, e: impl std::fmt::Display) -> BuildError {
     BuildError::File { path: path.to_owned(), message: e.to_string() }
 }
 
-/// Writes `bytes` to `path` through a temporary file and a rename, so a kill leaves either the
-/// old file or the new one.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), BuildError> {
-    if let Some(parent) = path.parent() {
-        std::fs::create_dir_all(parent).map_err(|e| file_error(parent, e))?;
-    }
-    let temporary = path.with_extension(format!("tmp{}", std::process::id()));
-    std::fs::write(&temporary, bytes).map_err(|e| file_error(&temporary, e))?;
-    std::fs::rename(&temporary, path).map_err(|e| file_error(path, e))
-}
-
 /// The plan of `out`: the frozen one when resuming, else a fresh scan (frozen on the way).
 pub fn load_or_scan_plan(options: &BuildOptions) -> Result<Plan, BuildError> {
     let path = options.out.join(PLAN_FILE);
+    let now = PlanInput::new(&options.rlds, options.config.max_per_instruction);
     if options.resume && path.exists() {
         let text = std::fs::read_to_string(&path).map_err(|e| file_error(&path, e))?;
-        return serde_json::from_str(&text).map_err(|e| file_error(&path, e));
+        let plan: Plan = serde_json::from_str(&text).map_err(|e| file_error(&path, e))?;
+        return match plan.input.clone() {
+            Some(was) if was != now => Err(BuildError::ChangedInput { plan: path, was, now }),
+            _ => Ok(plan),
+        };
     }
     let plan = Plan::scan(&options.rlds, &KeyTable::embedded(), options.config.max_per_instruction)?;
     write_atomically(&path, serde_json::to_string_pretty(&plan).expect("plans serialize").as_bytes())?;
@@ -237,6 +267,9 @@ async fn process(shared: Arc<Shared>, episode: PlannedEpisode) -> Result<Outcome
                 .expect("appending does not panic")?;
             Ok(Outcome::Done { rejected: annotation.rejected.len(), usage: annotation.usage })
         }
+        Err(failure) if failure.permanent => {
+            Err(BuildError::TeacherUnusable { key, reason: failure.reasons.last().cloned().unwrap_or_default() })
+        }
         Err(failure) => {
             let stage = match failure.stage {
                 Stage::SceneAnalysis => "scene_analysis",
@@ -278,6 +311,7 @@ pub fn build_with(options: &BuildOptions, embedder: Arc<dyn FrameEmbedder>) -> R
         planned: mine.len(),
         skipped: plan.skipped.len(),
         already_done: mine.len() - pending.len(),
+        dropped_manifest_lines: store.dropped_manifest_lines().to_vec(),
         ..BuildSummary::default()
     };
     let failures_path = options.out.join(format!("{}.jsonl", options.shard.stem(FAILURES)));

@@ -1,5 +1,8 @@
 //! An OpenAI-compatible Chat Completions client: images as base64 data URLs, retries with
 //! backoff on 429, 5xx, timeouts, connection errors and unreadable answers, token accounting.
+//! Errors that no retry can cure (a rejected key, a missing endpoint, a bad URL, a host that does
+//! not resolve) are not retried; answers are read up to [`MAX_RESPONSE_BYTES`]; the API key is
+//! replaced by `<redacted>` in everything the server sends back.
 
 use base64::Engine;
 use rand::Rng;
@@ -8,6 +11,12 @@ use std::time::Duration;
 
 /// The paper's teacher model.
 pub const DEFAULT_MODEL: &str = "gpt-5-mini";
+
+/// The largest answer read (a completion of a few thousand tokens is some kilobytes).
+pub const MAX_RESPONSE_BYTES: usize = 4 << 20;
+
+/// What stands for the API key in text the server sent.
+pub const REDACTED: &str = "<redacted>";
 
 /// An API key. Its `Debug` and `Display` never show it, so it cannot reach logs or errors.
 #[derive(Clone, Default)]
@@ -22,6 +31,14 @@ impl ApiKey {
     /// Whether a key is set.
     pub fn is_set(&self) -> bool {
         self.0.is_some()
+    }
+
+    /// `text` with every occurrence of the key replaced by [`REDACTED`].
+    pub fn scrub(&self, text: &str) -> String {
+        match &self.0 {
+            Some(key) => text.replace(key.as_str(), REDACTED),
+            None => text.to_owned(),
+        }
     }
 }
 
@@ -137,6 +154,40 @@ pub enum ClientError {
         /// What is wrong.
         message: String,
     },
+    /// A setting is out of range (a negative or infinite timeout or backoff).
+    #[error("teacher settings: {0}")]
+    Settings(String),
+    /// No request can reach the endpoint: the base URL is unusable or its host does not resolve.
+    #[error("the teacher cannot be reached: {message}")]
+    Unreachable {
+        /// Why.
+        message: String,
+    },
+}
+
+impl ClientError {
+    /// Whether every later request would fail the same way: the key is rejected (401, 403), the
+    /// endpoint or model does not exist (404), or the endpoint cannot be reached at all. A build
+    /// stops on such an error instead of failing episode after episode.
+    pub fn is_permanent(&self) -> bool {
+        matches!(self, ClientError::Unreachable { .. } | ClientError::Http { status: 401 | 403 | 404, .. })
+    }
+
+    fn scrubbed(self, key: &ApiKey) -> Self {
+        match self {
+            ClientError::Http { status, attempts, message } => {
+                ClientError::Http { status, attempts, message: key.scrub(&message) }
+            }
+            ClientError::Transport { attempts, message } => {
+                ClientError::Transport { attempts, message: key.scrub(&message) }
+            }
+            ClientError::Malformed { attempts, message } => {
+                ClientError::Malformed { attempts, message: key.scrub(&message) }
+            }
+            ClientError::Unreachable { message } => ClientError::Unreachable { message: key.scrub(&message) },
+            ClientError::Settings(message) => ClientError::Settings(message),
+        }
+    }
 }
 
 /// One answer and what it cost (retries included).
@@ -193,6 +244,7 @@ enum FailureKind {
     Http(u16),
     Transport,
     Malformed,
+    Unreachable,
 }
 
 impl Failure {
@@ -202,15 +254,36 @@ impl Failure {
             FailureKind::Http(status) => ClientError::Http { status, attempts, message },
             FailureKind::Transport => ClientError::Transport { attempts, message },
             FailureKind::Malformed => ClientError::Malformed { attempts, message },
+            FailureKind::Unreachable => ClientError::Unreachable { message },
         }
     }
 }
 
 impl ChatClient {
-    /// A client for `config`.
+    /// A client for `config`; the base URL must be an `http` or `https` URL with a host.
     pub fn new(config: ClientConfig) -> Result<Self, ClientError> {
+        let unusable = |why: String| ClientError::Unreachable {
+            message: format!("the base URL {:?} is not usable: {why}", config.base_url),
+        };
+        let url = reqwest::Url::parse(&config.base_url).map_err(|e| unusable(e.to_string()))?;
+        if !matches!(url.scheme(), "http" | "https") {
+            return Err(unusable(format!("the scheme is {:?}, not http or https", url.scheme())));
+        }
+        if url.host_str().is_none_or(str::is_empty) {
+            return Err(unusable("it names no host".into()));
+        }
+        let timeout = Duration::try_from_secs_f64(config.timeout_s).ok().filter(|t| !t.is_zero()).ok_or_else(|| {
+            ClientError::Settings(format!("timeout_s = {} is not a positive number", config.timeout_s))
+        })?;
+        for (name, value) in
+            [("retry_base_sleep_s", config.retry_base_sleep_s), ("retry_max_sleep_s", config.retry_max_sleep_s)]
+        {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ClientError::Settings(format!("{name} = {value} is not a finite number, 0 or more")));
+            }
+        }
         let http = reqwest::Client::builder()
-            .timeout(Duration::from_secs_f64(config.timeout_s))
+            .timeout(timeout)
             .build()
             .map_err(|e| ClientError::Transport { attempts: 0, message: e.to_string() })?;
         Ok(Self { http, config })
@@ -273,7 +346,7 @@ impl ChatClient {
             };
             attempt += 1;
             if !failure.retryable || attempt > self.config.max_retries {
-                return Err(failure.into_error(attempt));
+                return Err(failure.into_error(attempt).scrubbed(&self.config.api_key));
             }
             let sleep = self.backoff(attempt - 1, failure.retry_after);
             tracing::debug!(attempt, sleep, "teacher request failed; retrying");
@@ -294,26 +367,44 @@ impl ChatClient {
         if let Some(key) = &self.config.api_key.0 {
             request = request.bearer_auth(key);
         }
-        let transport = |e: reqwest::Error| Failure {
-            retryable: true,
-            retry_after: None,
-            kind: FailureKind::Transport,
-            message: describe_transport(&e),
+        let transport = |e: reqwest::Error| {
+            let unreachable = e.is_builder() || resolution_failed(&e);
+            Failure {
+                retryable: !unreachable,
+                retry_after: None,
+                kind: if unreachable { FailureKind::Unreachable } else { FailureKind::Transport },
+                message: describe_transport(&e),
+            }
         };
-        let response = request.send().await.map_err(transport)?;
+        let mut response = request.send().await.map_err(transport)?;
         let status = response.status();
         let retry_after = response
             .headers()
             .get(reqwest::header::RETRY_AFTER)
             .and_then(|v| v.to_str().ok())
             .and_then(|v| v.trim().parse::<f64>().ok());
-        let text = response.text().await.map_err(transport)?;
+        let mut body = Vec::new();
+        let mut over_cap = response.content_length().is_some_and(|n| n > MAX_RESPONSE_BYTES as u64);
+        while !over_cap && let Some(chunk) = response.chunk().await.map_err(transport)? {
+            over_cap = body.len() + chunk.len() > MAX_RESPONSE_BYTES;
+            let room = MAX_RESPONSE_BYTES - body.len();
+            body.extend_from_slice(&chunk[..chunk.len().min(room)]);
+        }
+        let text = String::from_utf8_lossy(&body);
         if !status.is_success() {
             return Err(Failure {
                 retryable: status.as_u16() == 429 || status.is_server_error() || status.as_u16() == 408,
                 retry_after,
                 kind: FailureKind::Http(status.as_u16()),
-                message: shorten(&text),
+                message: shorten(&self.config.api_key.scrub(&text)),
+            });
+        }
+        if over_cap {
+            return Err(Failure {
+                retryable: false,
+                retry_after: None,
+                kind: FailureKind::Malformed,
+                message: format!("the answer is longer than {MAX_RESPONSE_BYTES} bytes"),
             });
         }
         let malformed =
@@ -325,6 +416,7 @@ impl ChatClient {
             .next()
             .and_then(|c| c.message.content)
             .ok_or_else(|| malformed("no choices[0].message.content".into()))?;
+        let content = self.config.api_key.scrub(&content);
         let used = parsed.usage.map_or(Usage::default(), |u| Usage {
             requests: 0,
             prompt_tokens: u.prompt_tokens,
@@ -334,9 +426,12 @@ impl ChatClient {
     }
 }
 
-/// A transport error without the URL (which is configuration, not news) or anything secret.
+/// A transport error without the URL (which is configuration, not news) or anything secret:
+/// its kind, then every cause in the chain.
 fn describe_transport(error: &reqwest::Error) -> String {
-    let kind = if error.is_timeout() {
+    let kind = if error.is_builder() {
+        "the request could not be built"
+    } else if error.is_timeout() {
         "timed out"
     } else if error.is_connect() {
         "connection failed"
@@ -345,8 +440,25 @@ fn describe_transport(error: &reqwest::Error) -> String {
     } else {
         "request failed"
     };
-    let cause = std::error::Error::source(error).map(|s| format!(": {s}")).unwrap_or_default();
-    format!("{kind}{cause}")
+    let mut text = kind.to_owned();
+    let mut cause = std::error::Error::source(error);
+    while let Some(source) = cause {
+        text.push_str(&format!(": {source}"));
+        cause = source.source();
+    }
+    text
+}
+
+/// Whether the host name did not resolve (hyper's connector names that cause `dns error`).
+fn resolution_failed(error: &reqwest::Error) -> bool {
+    let mut cause = std::error::Error::source(error);
+    while let Some(source) = cause {
+        if source.to_string() == "dns error" {
+            return true;
+        }
+        cause = source.source();
+    }
+    false
 }
 
 /// The first 200 characters of a server message.

@@ -49,6 +49,9 @@ pub struct TeacherFailure {
     pub reasons: Vec<String>,
     /// Tokens used before giving up.
     pub usage: Usage,
+    /// Whether the last reason is an endpoint error no retry can cure
+    /// ([`ClientError::is_permanent`]): every other episode would fail the same way.
+    pub permanent: bool,
 }
 
 /// The teacher loop for one model endpoint.
@@ -84,11 +87,16 @@ impl Teacher {
             Ok(completion) => {
                 usage.add(completion.usage);
                 parse::scene_analysis(&completion.content)
-                    .ok_or_else(|| "the Scene Analysis answer is empty".to_owned())
+                    .ok_or_else(|| ("the Scene Analysis answer is empty".to_owned(), false))
             }
-            Err(e) => Err(e.to_string()),
+            Err(e) => Err((e.to_string(), e.is_permanent())),
         }
-        .map_err(|reason| TeacherFailure { stage: Stage::SceneAnalysis, reasons: vec![reason], usage })?;
+        .map_err(|(reason, permanent)| TeacherFailure {
+            stage: Stage::SceneAnalysis,
+            reasons: vec![reason],
+            usage,
+            permanent,
+        })?;
 
         let architect_prompt = prompts::render(
             &self.prompts.architect,
@@ -110,6 +118,10 @@ impl Teacher {
                         None => Err("no XML tree in the Architect answer".to_owned()),
                     }
                 }
+                Err(e) if e.is_permanent() => {
+                    rejected.push(e.to_string());
+                    return Err(TeacherFailure { stage: Stage::Architect, reasons: rejected, usage, permanent: true });
+                }
                 Err(e) => Err(e.to_string()),
             };
             match verdict {
@@ -117,6 +129,6 @@ impl Teacher {
                 Err(reason) => rejected.push(reason),
             }
         }
-        Err(TeacherFailure { stage: Stage::Architect, reasons: rejected, usage })
+        Err(TeacherFailure { stage: Stage::Architect, reasons: rejected, usage, permanent: false })
     }
 }
