@@ -49,7 +49,7 @@ fn missing_directories_and_files_exit_2_with_a_message() {
         assert!(stderr.starts_with(&expected), "{args:?}: {stderr}");
     }
     assert!(!dir.path().join("missing").exists(), "nothing was created");
-    let usage = bt_data(&["build", "--rlds", empty, "--out", empty, "--timeout-s", "-1"]);
+    let usage = bt_data(&["build", "--rlds", empty, "--out", empty, "--timeout-s=-1"]);
     assert_eq!(usage.status.code(), Some(2));
     assert!(text(&usage.stderr).contains("--timeout-s"), "{}", text(&usage.stderr));
 }

@@ -123,7 +123,7 @@ fn an_echoed_key_is_written_nowhere_and_failed_episodes_exit_1_with_counts() {
     // The key sits across the 200-character cut of a logged message.
     let echo = Endpoint::start(StatusCode::BAD_REQUEST, |headers| {
         let auth = headers.get("authorization").and_then(|v| v.to_str().ok()).unwrap_or("none");
-        format!("{{\"error\": {{\"message\": \"{}request refused for {auth}, see the docs\"}}}}", "x".repeat(180))
+        format!("{{\"error\": {{\"message\": \"{}request refused for {auth}, see the docs\"}}}}", "x".repeat(130))
     });
     let output = build(&rlds, &out, &echo.url(), false);
     let stderr = text(&output.stderr);
@@ -137,7 +137,8 @@ fn an_echoed_key_is_written_nowhere_and_failed_episodes_exit_1_with_counts() {
         let reason = failure["reasons"][0].as_str().unwrap();
         assert!(reason.starts_with("HTTP 400 after 1 attempt(s)") && reason.contains("Bearer <redacted>"), "{reason}");
     }
-    assert_eq!(files_containing(dir.path(), SECRET), Vec::<PathBuf>::new());
+    let prefix = &SECRET[..12];
+    assert_eq!(files_containing(dir.path(), prefix), Vec::<PathBuf>::new(), "not even a part of the key");
     assert!(!stderr.contains(SECRET) && !text(&output.stdout).contains(SECRET));
 }
 

@@ -211,6 +211,8 @@ struct Shared {
     out: PathBuf,
     seed: u64,
     library: bt_core::PrimitiveLibrary,
+    /// Set when the teacher failed for good: no further episode is started.
+    stopped: std::sync::atomic::AtomicBool,
 }
 
 enum Outcome {
@@ -268,6 +270,7 @@ async fn process(shared: Arc<Shared>, episode: PlannedEpisode) -> Result<Outcome
             Ok(Outcome::Done { rejected: annotation.rejected.len(), usage: annotation.usage })
         }
         Err(failure) if failure.permanent => {
+            shared.stopped.store(true, std::sync::atomic::Ordering::SeqCst);
             Err(BuildError::TeacherUnusable { key, reason: failure.reasons.last().cloned().unwrap_or_default() })
         }
         Err(failure) => {
@@ -334,6 +337,7 @@ pub fn build_with(options: &BuildOptions, embedder: Arc<dyn FrameEmbedder>) -> R
         out: options.out.clone(),
         seed: options.config.seed,
         library: bt_core::PrimitiveLibrary::pal_v1(),
+        stopped: std::sync::atomic::AtomicBool::new(false),
     });
     let bar = progress_bar(options.progress, pending.len(), summary.already_done);
     let runtime =
@@ -343,6 +347,10 @@ pub fn build_with(options: &BuildOptions, embedder: Arc<dyn FrameEmbedder>) -> R
         let mut tasks = tokio::task::JoinSet::new();
         for episode in pending {
             let permit = limit.clone().acquire_owned().await.expect("the semaphore is never closed");
+            // Set before the failing episode released its permit, so seen here.
+            if shared.stopped.load(std::sync::atomic::Ordering::SeqCst) {
+                break;
+            }
             let shared = shared.clone();
             tasks.spawn(async move {
                 let outcome = process(shared, episode).await;
