@@ -49,13 +49,23 @@ pub fn run(args: &GenerateArgs, prompts: &Path, out: &Path) -> Result<ExitCode> 
     let jobs = read_jobs(prompts)?;
     let done = answered_ids(out)?;
     let todo: Vec<&Job> = jobs.iter().filter(|j| !done.contains(&j.id)).collect();
-    eprintln!("bt-gen: {} requests, {} already answered in {}, {} to go", jobs.len(), jobs.len() - todo.len(), out.display(), todo.len());
+    eprintln!(
+        "bt-gen: {} requests, {} already answered in {}, {} to go",
+        jobs.len(),
+        jobs.len() - todo.len(),
+        out.display(),
+        todo.len()
+    );
     if todo.is_empty() {
         return Ok(ExitCode::SUCCESS);
     }
     let model = args.model.open()?;
     let planner = Planner::new(model);
-    let mut file = OpenOptions::new().create(true).append(true).open(out).with_context(|| format!("cannot open {}", out.display()))?;
+    let mut file = OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(out)
+        .with_context(|| format!("cannot open {}", out.display()))?;
     let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(todo.len() as u64) };
     bar.set_style(
         ProgressStyle::with_template("{bar:30} {pos}/{len} [{elapsed} < {eta}] {msg}").expect("static template"),
@@ -93,7 +103,9 @@ pub fn run(args: &GenerateArgs, prompts: &Path, out: &Path) -> Result<ExitCode> 
         });
         let mut text = serde_json::to_string(&line)?;
         text.push('\n');
-        file.write_all(text.as_bytes()).and_then(|()| file.flush()).with_context(|| format!("cannot write {}", out.display()))?;
+        file.write_all(text.as_bytes())
+            .and_then(|()| file.flush())
+            .with_context(|| format!("cannot write {}", out.display()))?;
         bar.inc(1);
     }
     bar.finish_and_clear();

@@ -112,11 +112,18 @@ mod tests {
                 continue;
             };
             // Two-parameter and synonym signatures come from lexical augmentation, not the library.
-            if lines[1] != format!("Allowed Actions: [{}]", actions.iter().map(|a| signature(&library, a)).collect::<Vec<_>>().join(", ")) {
+            if lines[1]
+                != format!(
+                    "Allowed Actions: [{}]",
+                    actions.iter().map(|a| signature(&library, a)).collect::<Vec<_>>().join(", ")
+                )
+            {
                 continue;
             }
             let conditions = match lines.get(2) {
-                Some(l) if l.starts_with("Allowed Conditions: [") => ids(l, "Allowed Conditions: [").unwrap_or_default(),
+                Some(l) if l.starts_with("Allowed Conditions: [") => {
+                    ids(l, "Allowed Conditions: [").unwrap_or_default()
+                }
                 _ => Vec::new(),
             };
             let (a, c): (Vec<&str>, Vec<&str>) =

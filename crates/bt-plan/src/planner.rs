@@ -86,15 +86,13 @@ impl Settings {
     /// The sampling of candidate `index`.
     pub fn sampling(&self, index: usize) -> Sampling {
         match self.temperature() {
-            Some(temperature) => {
-                Sampling::Sample(SampleParams {
-                    temperature,
-                    top_k: self.top_k,
-                    top_p: self.top_p,
-                    min_p: self.min_p,
-                    seed: self.seed.wrapping_add(index as u64),
-                })
-            }
+            Some(temperature) => Sampling::Sample(SampleParams {
+                temperature,
+                top_k: self.top_k,
+                top_p: self.top_p,
+                min_p: self.min_p,
+                seed: self.seed.wrapping_add(index as u64),
+            }),
             None => Sampling::Greedy,
         }
     }

@@ -79,7 +79,8 @@ impl PromptSpec {
         let action_ids: Vec<&str> = actions.iter().map(String::as_str).collect();
         let condition_ids: Vec<&str> = conditions.iter().map(String::as_str).collect();
         let user_text = student_user_text(&episode_prompt(&library, instruction.trim(), &action_ids, &condition_ids));
-        let spec = PromptSpec { user_text, actions, conditions, objects, numbered_instances: false, constrainable: true };
+        let spec =
+            PromptSpec { user_text, actions, conditions, objects, numbered_instances: false, constrainable: true };
         spec.check()?;
         Ok(spec)
     }
@@ -105,7 +106,11 @@ impl PromptSpec {
         let written_as_library = |signatures: &[String], is_condition: bool| {
             signatures.iter().all(|s| {
                 let id = signature_id(s);
-                if is_condition { library.conditions.contains_key(id) && s == id } else { signature(&library, id) == *s }
+                if is_condition {
+                    library.conditions.contains_key(id) && s == id
+                } else {
+                    signature(&library, id) == *s
+                }
             })
         };
         let constrainable = written_as_library(&actions, false) && written_as_library(&conditions, true);
@@ -275,7 +280,10 @@ mod tests {
         let spec = PromptSpec::episode(text, &[]).unwrap();
         assert_eq!(spec.user_text, student_user_text(text));
         assert!(spec.user_text.ends_with("* Constraints: Robustness: retry the grasp."), "{}", spec.user_text);
-        assert_eq!((spec.actions.clone(), spec.conditions.clone()), (strings(&["NAVIGATE_TO", "GRASP"]), strings(&["IS_VISIBLE"])));
+        assert_eq!(
+            (spec.actions.clone(), spec.conditions.clone()),
+            (strings(&["NAVIGATE_TO", "GRASP"]), strings(&["IS_VISIBLE"]))
+        );
         assert!(spec.constrainable && spec.constraint_spec().is_some());
         // Lexical augmentation: a synonym and a two-parameter placement.
         let lexical = "Instruction: put the cup on the table\nAllowed Actions: [GRAB(obj), PLACE_ON_TOP(obj, surface), RELEASE()]\n";

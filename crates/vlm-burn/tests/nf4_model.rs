@@ -68,8 +68,9 @@ fn a_bitsandbytes_checkpoint_runs_as_the_float_one_quantised_at_load() {
         VlmInput { ids: golden["input_ids"].ids(), pixels: Some(golden["pixel_values"].tensor::<4>(&Device::flex())) };
     let bnb = smolvlm(&tiny_dir("nf4").join("smolvlm2_tiny_bnb4"), None);
     let ours = smolvlm(&tiny_dir("smolvlm2_tiny"), Some(Nf4Params::default()));
-    let from_bnb = host(bnb.sequence_logits(&input).unwrap());
-    let from_ours = host(ours.sequence_logits(&input).unwrap());
+    let rows = 0..input.ids.len();
+    let from_bnb = host(bnb.sequence_logits(&input, rows.clone()).unwrap());
+    let from_ours = host(ours.sequence_logits(&input, rows).unwrap());
     assert_eq!(from_bnb, from_ours, "same codes, same logits");
     // transformers' float model with every linear replaced by the checkpoint's weights
     // dequantised as `Linear4bit` does on GPU (bnb's CPU `dequantize_4bit` splits blocks per row

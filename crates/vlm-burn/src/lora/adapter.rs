@@ -105,7 +105,10 @@ impl LoraAdapter {
         let dtype = dtype.safetensors();
         let mut entries = Vec::with_capacity(2 * self.modules.len());
         for m in self.modules.values() {
-            let (a, b) = (format!("{PEFT_PREFIX}{}.lora_A.weight", m.peft_path), format!("{PEFT_PREFIX}{}.lora_B.weight", m.peft_path));
+            let (a, b) = (
+                format!("{PEFT_PREFIX}{}.lora_A.weight", m.peft_path),
+                format!("{PEFT_PREFIX}{}.lora_B.weight", m.peft_path),
+            );
             entries.push(float_entry(a, dtype, vec![m.rank, m.d_in], &m.a));
             entries.push(float_entry(b, dtype, vec![m.d_out, m.rank], &m.b));
         }
