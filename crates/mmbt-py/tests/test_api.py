@@ -26,7 +26,9 @@ def test_suite_runs_a_planned_tree_and_reports_failures():
     assert len(suite) == 15 == len(suite.tasks())
     task = suite.task("00")
     assert task.id == "00_turning_on_radio" and task.activity == "turning_on_radio" and task.goal_conditions >= 1
-    assert "Instruction" in task.prompt("cot") or task.prompt("cot")
+    assert task.prompt("cot") and task.prompt("zs") and task.prompt("cot") != task.prompt("zs")
+    with pytest.raises(mmbt.MmbtError, match="condition must be"):
+        task.prompt("few-shot")
     empty = task.run(TREE.format('<Sequence><Action ID="NAVIGATE_TO" obj="radio"/></Sequence>'), trace=True)
     assert empty["task"] == task.id and not empty["success"] and empty["unsatisfied"]
     assert empty["trace"] and empty["trace"][0]["action"] == "NAVIGATE_TO"
