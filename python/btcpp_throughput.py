@@ -22,7 +22,8 @@ import behaviortreepy as bt  # noqa: E402
 def main():
     here = os.path.dirname(os.path.abspath(__file__))
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--corpus", default=os.path.join(here, "../../shared/data/teacher_corpus.jsonl"))
+    reference = os.environ.get("MMBT_REFERENCE_DATA", os.path.join(here, "../data/reference"))
+    parser.add_argument("--corpus", default=os.path.join(reference, "teacher_corpus.jsonl"))
     parser.add_argument("--library", default=os.path.join(here, "../data/primitives/pal_v1.json"))
     parser.add_argument("--repeat", type=int, default=20)
     args = parser.parse_args()

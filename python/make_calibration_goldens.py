@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Generate crates/bt-validate/tests/fixtures/calibration_oracle.jsonl.
 
-For every line i of shared/data/b1k_calibration.jsonl, two cases:
+For every line i of data/reference/b1k_calibration.jsonl (or of that file in
+$MMBT_REFERENCE_DATA), two cases:
 
   cal-<i>-bt_xml  xml = the record's `bt_xml` (skipped when null or empty)
   cal-<i>-vlm     xml = the tree extracted from `vlm_output`: markdown fence
@@ -30,7 +31,8 @@ sys.dont_write_bytecode = True
 
 from make_cases import find_oracle_python, run_oracle, xml_valid  # noqa: E402
 
-DEFAULT_DATA = os.path.join(os.path.dirname(ROOT), "shared", "data", "b1k_calibration.jsonl")
+REFERENCE_DATA = os.environ.get("MMBT_REFERENCE_DATA", os.path.join(ROOT, "data", "reference"))
+DEFAULT_DATA = os.path.join(REFERENCE_DATA, "b1k_calibration.jsonl")
 DEFAULT_OUT = os.path.join(ROOT, "crates", "bt-validate", "tests", "fixtures", "calibration_oracle.jsonl")
 
 ROOT_OPEN = re.compile(r"<root(?=[\s>/])")

@@ -1,12 +1,11 @@
 //! Episodes per second: the calibration corpus's recorded trees replayed in the symbolic world
 //! (`bddl_sim::episode::run_episode`, OmniGibson rules, each record's mapping), on one core.
-//! Uses the records whose task is in the embedded 15-task suite; reads
-//! `../shared/data/b1k_calibration.jsonl`, or the committed sample of bt-sim's tests when absent.
+//! Uses the records of `data/reference/b1k_calibration.jsonl` whose task is in the embedded
+//! 15-task suite.
 
 use bddl_sim::benchmark::Suite;
 use bddl_sim::episode::{EpisodeSetup, mapping_from_json, run_episode};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use std::path::Path;
 
 struct Episode {
     task: usize,
@@ -15,10 +14,8 @@ struct Episode {
 }
 
 fn episodes(suite: &Suite) -> Vec<Episode> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let shared = root.join("../shared/data/b1k_calibration.jsonl");
-    let path = if shared.exists() { shared } else { root.join("bins/bt-sim/tests/fixtures/calibration_sample.jsonl") };
-    let text = std::fs::read_to_string(&path).expect("calibration records readable");
+    let path = mmbt_benches::reference_data("b1k_calibration.jsonl");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     text.lines()
         .filter_map(|line| serde_json::from_str::<serde_json::Value>(line).ok())
         .filter_map(|record| {

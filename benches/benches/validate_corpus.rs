@@ -1,34 +1,26 @@
 //! Throughput of bt-validate on the whole teacher corpus (1,622 trees), the reference point for
 //! "≥ 10× BehaviorTree.CPP's load throughput" (compare with `python/btcpp_throughput.py`).
-//! Falls back to the committed case corpus when ../shared/data is absent.
 
 use bt_validate::{Options, Validator};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use std::path::Path;
 
-fn corpus() -> (String, Vec<String>) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let teacher = root.join("../shared/data/teacher_corpus.jsonl");
-    let (name, path, field) = if teacher.exists() {
-        ("teacher_corpus", teacher, "conformance_xml")
-    } else {
-        eprintln!("../shared/data is absent: benchmarking the committed case corpus instead");
-        ("case_corpus", root.join("crates/bt-validate/tests/fixtures/cases.jsonl"), "xml")
-    };
-    let text = std::fs::read_to_string(&path).expect("corpus readable");
-    let trees = text
-        .lines()
-        .map(|l| serde_json::from_str::<serde_json::Value>(l).expect("JSONL")[field].as_str().expect("xml").to_owned())
-        .collect();
-    (name.to_owned(), trees)
+fn corpus() -> Vec<String> {
+    let path = mmbt_benches::reference_data("teacher_corpus.jsonl");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    text.lines()
+        .map(|l| {
+            let record = serde_json::from_str::<serde_json::Value>(l).expect("JSONL");
+            record["conformance_xml"].as_str().expect("xml").to_owned()
+        })
+        .collect()
 }
 
 fn validate_corpus(c: &mut Criterion) {
-    let (name, trees) = corpus();
+    let (name, trees) = ("teacher_corpus", corpus());
     let validator = Validator::new(bt_core::Registry::pal_v1(), Options::default());
     let mut group = c.benchmark_group("validate_corpus");
     group.throughput(Throughput::Elements(trees.len() as u64));
-    group.bench_function(&name, |b| {
+    group.bench_function(name, |b| {
         b.iter(|| trees.iter().filter(|t| validator.validate(t).btcpp_valid).count());
     });
     // The validator is shared by reference across threads: every core works on its own share.

@@ -1,5 +1,15 @@
 //! Benchmarks live in `benches/`; this library holds what the benches and bench binaries share.
 
+use std::path::PathBuf;
+
+/// The reference data file `name`: `data/reference/<name>`, or `$MMBT_REFERENCE_DATA/<name>`
+/// when that variable names another copy.
+pub fn reference_data(name: &str) -> PathBuf {
+    std::env::var_os("MMBT_REFERENCE_DATA")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/reference"), PathBuf::from)
+        .join(name)
+}
+
 /// Deterministic pseudo-random values in `[-scale, scale)` (a sum of two uniforms, so roughly
 /// bell-shaped), for weights and inputs that are the same on every run.
 pub fn values(n: usize, seed: u64, scale: f32) -> Vec<f32> {

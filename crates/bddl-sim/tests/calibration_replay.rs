@@ -1,8 +1,9 @@
-//! Replays every recorded run of `../shared/data/b1k_calibration.jsonl` (`MMBT_B1K_CALIBRATION`
-//! overrides the path) with [`run_episode`] under `Rules::omnigibson_for_task(task)`, the record's
-//! mapping and the task's alias table, on bddl 3.6.0's problems (`BDDL_ACTIVITY_DIR`), and compares
-//! `success`, `bt_success` and the satisfied condition sets with the recorded `result`. Skipped with
-//! a message when the data is absent.
+//! Replays every recorded run of `data/reference/b1k_calibration.jsonl` with [`run_episode`] under
+//! `Rules::omnigibson_for_task(task)`, the record's mapping and the task's alias table, on bddl
+//! 3.6.0's problems (`BDDL_ACTIVITY_DIR`), and compares `success`, `bt_success` and the satisfied
+//! condition sets with the recorded `result`. Skipped with a message without `BDDL_ACTIVITY_DIR`.
+
+mod common;
 
 use bddl_sim::bddl::{Binder, Formula, Problem, parse_problem};
 use bddl_sim::episode::{EpisodeSetup, mapping_from_json, run_episode};
@@ -14,8 +15,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Agreement reached when this test was written (floors against regressions): `success`,
-/// `bt_success`, exact satisfied sets. The remaining disagreements are physics noise (spec g.5,
-/// b.2's closed fridge, task 14's car lid, task 06's sampled initial scene, task 07's packing).
+/// `bt_success`, exact satisfied sets. The remaining disagreements are physics noise (identical
+/// plans that both succeeded and failed, the closed fridge, task 14's car lid, task 06's sampled
+/// initial scene, task 07's packing).
 const SUCCESS_FLOOR: usize = 103;
 const BT_FLOOR: usize = 103;
 const SETS_FLOOR: usize = 96;
@@ -112,12 +114,7 @@ fn calibration_runs_replay() {
         eprintln!("SKIPPED: BDDL_ACTIVITY_DIR is not set (point it at bddl 3.6.0's activity_definitions)");
         return;
     };
-    let path = std::env::var("MMBT_B1K_CALIBRATION")
-        .map_or_else(|_| root().join("../shared/data/b1k_calibration.jsonl"), PathBuf::from);
-    let Ok(text) = std::fs::read_to_string(&path) else {
-        eprintln!("SKIPPED: {} is absent; the calibration runs were not replayed", path.display());
-        return;
-    };
+    let text = common::reference_text("b1k_calibration.jsonl");
     let aliases = std::fs::read_to_string(root().join("data/benchmarks/behavior1k/aliases.json"))
         .map(|t| AliasFile::from_json(&t).expect("aliases.json is well-formed"))
         .unwrap_or_default();

@@ -1,6 +1,8 @@
 //! The reference's alias tables (`data/benchmarks/behavior1k/aliases.json`) against the bddl 3.6.0
 //! problems (`BDDL_ACTIVITY_DIR`, skipped with a message when unset) and the recorded mappings
-//! (`../shared/data/b1k_calibration.jsonl`, skipped when absent).
+//! (`data/reference/b1k_calibration.jsonl`).
+
+mod common;
 
 use bddl_sim::bddl::{instance_synset, is_wildcard, parse_problem};
 use bddl_sim::grounding::{AliasFile, AliasValue, Grounder, Rule};
@@ -116,8 +118,8 @@ fn every_alias_value_is_declared_in_the_tasks_problem() {
 }
 
 /// Task → mapping (BDDL instance → scene name) from the calibration records.
-fn mappings() -> Option<BTreeMap<String, Vec<(String, String)>>> {
-    let text = std::fs::read_to_string(root().join("../shared/data/b1k_calibration.jsonl")).ok()?;
+fn mappings() -> BTreeMap<String, Vec<(String, String)>> {
+    let text = common::reference_text("b1k_calibration.jsonl");
     let mut out = BTreeMap::new();
     for line in text.lines().filter(|l| !l.trim().is_empty()) {
         let record: serde_json::Value = serde_json::from_str(line).expect("calibration line is JSON");
@@ -125,15 +127,12 @@ fn mappings() -> Option<BTreeMap<String, Vec<(String, String)>>> {
         let pairs = mapping.iter().filter_map(|(k, v)| Some((k.clone(), v.as_str()?.to_owned()))).collect();
         out.entry(task.to_owned()).or_insert(pairs);
     }
-    Some(out)
+    out
 }
 
 #[test]
 fn recorded_tasks_ground_aliases_suffixes_scene_names_and_categories() {
-    let Some(mappings) = mappings() else {
-        eprintln!("SKIP: ../shared/data/b1k_calibration.jsonl is absent");
-        return;
-    };
+    let mappings = mappings();
     let Ok(dir) = std::env::var("BDDL_ACTIVITY_DIR") else {
         eprintln!("SKIP: BDDL_ACTIVITY_DIR is not set (point it at bddl 3.6.0's activity_definitions)");
         return;
@@ -185,7 +184,7 @@ fn recorded_tasks_ground_aliases_suffixes_scene_names_and_categories() {
         mappings.len()
     );
     assert!(shadowed.contains(&"01_picking_up_trash: can_of_soda_115 → can__of__soda.n.01_3".to_owned()));
-    // Spec (c)'s category examples.
+    // Names that the recorded runs resolved by category.
     let resolve = |task: &str, name: &str| {
         let mapping = &mappings[task];
         let text = problem_text(Path::new(&dir), task).expect("problem");

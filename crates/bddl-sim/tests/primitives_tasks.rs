@@ -1,6 +1,8 @@
-//! Short hand-written plans on real paper tasks (bddl 3.6.0 problems via `BDDL_ACTIVITY_DIR`,
-//! mappings from `../shared/data/b1k_calibration.jsonl`; each skipped with a message when absent):
+//! Short hand-written plans on real paper tasks (bddl 3.6.0 problems via `BDDL_ACTIVITY_DIR`, each
+//! skipped with a message when unset; mappings from `data/reference/b1k_calibration.jsonl`):
 //! grounding + primitives + goal evaluation under both rule sets.
+
+mod common;
 
 use bddl_sim::bddl::{Problem, parse_problem};
 use bddl_sim::episode::mapping_from_json;
@@ -20,10 +22,7 @@ fn setup(task: &str) -> Option<(Problem, World, Grounder)> {
         eprintln!("SKIP: BDDL_ACTIVITY_DIR is not set (point it at bddl 3.6.0's activity_definitions)");
         return None;
     };
-    let Ok(calibration) = std::fs::read_to_string(root().join("../shared/data/b1k_calibration.jsonl")) else {
-        eprintln!("SKIP: ../shared/data/b1k_calibration.jsonl is absent");
-        return None;
-    };
+    let calibration = common::reference_text("b1k_calibration.jsonl");
     let mapping: Vec<(String, String)> = calibration
         .lines()
         .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())

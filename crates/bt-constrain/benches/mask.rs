@@ -1,6 +1,5 @@
 //! Constraint overhead per decoded token: mask computation, logit masking and commit, replaying
-//! an answer (the first teacher-corpus record when ../shared/data is present, else a PAL
-//! sample text) under each tokenizer found:
+//! an answer (the first teacher-corpus record of `data/reference/`) under each tokenizer found:
 //! * `$BT_CONSTRAIN_TOKENIZER` (any tokenizer.json),
 //! * `data/fixtures/smollm2/tokenizer.json` (SmolLM2, 49,152 tokens),
 //! * `data/fixtures/tiny_vlms/smolvlm2_tiny/tokenizer.json` (the tiny test model),
@@ -17,26 +16,15 @@ use tokenizers::Tokenizer;
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-/// The teacher corpus' answers with their specs, or the PAL sample texts (with NAVIGATE_TO,
-/// GRASP and RELEASE allowed) without the data; the first is replayed.
+/// The teacher corpus' answers with their specs; the first is replayed.
 fn answers() -> Vec<(String, ConstraintSpec)> {
-    match common::teacher_corpus() {
-        Some(records) => records
-            .iter()
-            .map(|r| {
-                let spec = ConstraintSpec::from_prompt(r["student_prompt"].as_str().unwrap_or_default());
-                (common::assistant_text(r), spec.expect("corpus prompts list their actions"))
-            })
-            .collect(),
-        None => {
-            let spec = ConstraintSpec::new(["NAVIGATE_TO", "GRASP", "RELEASE"]);
-            common::sample_texts()
-                .into_iter()
-                .filter(|t| t.contains("\"NAVIGATE_TO\""))
-                .map(|t| (t, spec.clone()))
-                .collect()
-        }
-    }
+    common::teacher_corpus()
+        .iter()
+        .map(|r| {
+            let spec = ConstraintSpec::from_prompt(r["student_prompt"].as_str().unwrap_or_default());
+            (common::assistant_text(r), spec.expect("corpus prompts list their actions"))
+        })
+        .collect()
 }
 
 fn tokenizers() -> Vec<(String, PathBuf)> {

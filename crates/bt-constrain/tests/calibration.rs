@@ -8,12 +8,7 @@ use bt_core::Registry;
 
 #[test]
 fn adapter_answers_pass_exactly_when_their_objects_are_available() {
-    let Some(dir) = common::shared_data() else {
-        eprintln!("SKIPPED: ../shared/data is absent");
-        return;
-    };
-    let text = std::fs::read_to_string(dir.join("b1k_calibration.jsonl")).unwrap();
-    let records: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let records = common::reference_records("b1k_calibration.jsonl");
     let answers: Vec<(&str, &str)> = records
         .iter()
         .filter(|r| r["model_dir"] == "adapter")

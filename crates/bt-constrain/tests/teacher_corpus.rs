@@ -55,7 +55,7 @@ fn check_corpus(records: &[serde_json::Value], tokenizer: &Tokenizer, every: usi
 
 #[test]
 fn every_teacher_answer_is_accepted_under_a_byte_level_tokenizer() {
-    let Some(records) = common::teacher_corpus() else { return };
+    let records = common::teacher_corpus();
     let texts: Vec<String> = records.iter().step_by(4).map(common::assistant_text).collect();
     let checked = check_corpus(&records, &common::byte_level_tokenizer(&texts, 2000), 1);
     assert_eq!(checked, 1622);
@@ -63,14 +63,14 @@ fn every_teacher_answer_is_accepted_under_a_byte_level_tokenizer() {
 
 #[test]
 fn teacher_answers_are_accepted_under_a_sentencepiece_tokenizer() {
-    let Some(records) = common::teacher_corpus() else { return };
+    let records = common::teacher_corpus();
     let texts: Vec<String> = records.iter().step_by(8).map(common::assistant_text).collect();
     check_corpus(&records, &common::sentencepiece_tokenizer(&texts, 1500), 7);
 }
 
 #[test]
 fn teacher_answers_are_accepted_under_the_tiny_smolvlm2_tokenizer() {
-    let Some(records) = common::teacher_corpus() else { return };
+    let records = common::teacher_corpus();
     let Some(tokenizer) = common::fixture_tokenizer() else { return };
     check_corpus(&records, &tokenizer, 5);
 }

@@ -49,6 +49,17 @@ pub fn student_user_text(episode_prompt: &str) -> String {
 mod tests {
     use super::*;
 
+    /// The reference data file `name`: `data/reference/<name>`, or `$MMBT_REFERENCE_DATA/<name>`
+    /// when that variable names another copy.
+    fn reference_text(name: &str) -> String {
+        let dir = std::env::var_os("MMBT_REFERENCE_DATA").map_or_else(
+            || std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/reference"),
+            std::path::PathBuf::from,
+        );
+        let path = dir.join(name);
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    }
+
     #[test]
     fn system_prompt_is_the_reference_text() {
         assert_eq!(STUDENT_SYSTEM_PROMPT.chars().count(), 1129);
@@ -70,11 +81,7 @@ mod tests {
 
     #[test]
     fn reproduces_every_teacher_corpus_prompt() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/teacher_corpus.jsonl");
-        let Ok(text) = std::fs::read_to_string(path) else {
-            eprintln!("SKIPPED: {path} is absent");
-            return;
-        };
+        let text = reference_text("teacher_corpus.jsonl");
         let library = PrimitiveLibrary::pal_v1();
         let mut checked = 0;
         for line in text.lines() {
@@ -91,11 +98,7 @@ mod tests {
 
     #[test]
     fn writes_actions_and_conditions_as_the_paper_training_records_do() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/paper_splits.jsonl");
-        let Ok(text) = std::fs::read_to_string(path) else {
-            eprintln!("SKIPPED: {path} is absent");
-            return;
-        };
+        let text = reference_text("paper_splits.jsonl");
         let library = PrimitiveLibrary::pal_v1();
         let (mut checked, mut with_conditions) = (0, 0);
         for line in text.lines() {

@@ -2,9 +2,8 @@
 //!
 //! * Property tests: a random [`Document`] written in a layout and read back is the same document,
 //!   and writing is idempotent (write → parse → write gives the same text), for both layouts.
-//! * The teacher corpus (`../shared/data/teacher_corpus.jsonl`, skipped with a message when absent)
-//!   round-trips byte for byte through the v3 layout (three records up to whitespace the model
-//!   does not keep, see the test).
+//! * The teacher corpus (`data/reference/teacher_corpus.jsonl`) round-trips byte for byte through
+//!   the v3 layout (three records up to whitespace the model does not keep, see the test).
 //!
 //! What the generated documents avoid, and why:
 //!
@@ -38,6 +37,17 @@ use proptest::prelude::*;
 use proptest::sample::select;
 use std::collections::HashSet;
 use std::sync::OnceLock;
+
+/// The teacher corpus: `data/reference/teacher_corpus.jsonl`, or the file of that name in
+/// `$MMBT_REFERENCE_DATA` when that variable names another copy of the reference data.
+fn teacher_corpus() -> String {
+    let dir = std::env::var_os("MMBT_REFERENCE_DATA").map_or_else(
+        || std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/reference"),
+        std::path::PathBuf::from,
+    );
+    let path = dir.join("teacher_corpus.jsonl");
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
 
 fn registry() -> &'static Registry {
     static REGISTRY: OnceLock<Registry> = OnceLock::new();
@@ -367,11 +377,7 @@ fn hand_picked_values_round_trip() {
 /// structurally equal.
 #[test]
 fn teacher_corpus_round_trips_byte_for_byte_in_v3() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/teacher_corpus.jsonl");
-    let Ok(text) = std::fs::read_to_string(&path) else {
-        eprintln!("SKIPPED teacher_corpus_round_trips_byte_for_byte_in_v3: {} is absent", path.display());
-        return;
-    };
+    let text = teacher_corpus();
     let mut count = 0;
     let mut not_exact = Vec::new();
     for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
@@ -450,11 +456,7 @@ fn assert_groot_round_trip(xml: &str, what: &str) -> String {
 
 #[test]
 fn teacher_corpus_converts_to_groot_keeping_its_text() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/teacher_corpus.jsonl");
-    let Ok(text) = std::fs::read_to_string(&path) else {
-        eprintln!("SKIPPED teacher_corpus_converts_to_groot_keeping_its_text: {} is absent", path.display());
-        return;
-    };
+    let text = teacher_corpus();
     let mut count = 0;
     for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
         let what = format!("line {}", i + 1);

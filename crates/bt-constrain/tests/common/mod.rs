@@ -12,20 +12,19 @@ use tokenizers::{AddedToken, Tokenizer};
 /// The end-of-sequence token of the tokenizers built here (added first, so id 0).
 pub const EOS: &str = "<|endoftext|>";
 
-/// The reference data folder, `../shared/data` from the project root, if present.
-pub fn shared_data() -> Option<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
-    dir.join("teacher_corpus.jsonl").exists().then_some(dir)
+/// The records of the reference data file `name` (JSONL): `data/reference/<name>`, or
+/// `$MMBT_REFERENCE_DATA/<name>` when that variable names another copy.
+pub fn reference_records(name: &str) -> Vec<Value> {
+    let path = std::env::var_os("MMBT_REFERENCE_DATA")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/reference"), PathBuf::from)
+        .join(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    text.lines().map(|l| serde_json::from_str(l).expect("one JSON record per line")).collect()
 }
 
-/// The records of `teacher_corpus.jsonl`, or `None` (with a message) when the data is absent.
-pub fn teacher_corpus() -> Option<Vec<Value>> {
-    let Some(dir) = shared_data() else {
-        eprintln!("SKIPPED: ../shared/data/teacher_corpus.jsonl is absent");
-        return None;
-    };
-    let text = std::fs::read_to_string(dir.join("teacher_corpus.jsonl")).expect("readable corpus");
-    Some(text.lines().map(|l| serde_json::from_str(l).expect("one JSON record per line")).collect())
+/// The records of the teacher corpus.
+pub fn teacher_corpus() -> Vec<Value> {
+    reference_records("teacher_corpus.jsonl")
 }
 
 /// A record's assistant text: scene analysis, `Plan:`, tree (the training format).

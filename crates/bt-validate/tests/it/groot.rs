@@ -4,7 +4,7 @@
 //! subtrees with a SubTree model, conditions).
 
 use crate::live_oracle::oracle;
-use crate::util::{jsonl, shared_data, validator, workspace};
+use crate::util::{jsonl, reference_data, validator, workspace};
 use bt_core::groot::to_groot;
 
 /// `(id, original, converted)` for every case.
@@ -18,10 +18,8 @@ fn cases() -> Vec<(String, String, String)> {
         originals
             .push((path.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read_to_string(&path).unwrap()));
     }
-    if let Some(path) = shared_data("teacher_corpus.jsonl") {
-        for (i, record) in jsonl(&path).iter().enumerate() {
-            originals.push((format!("teacher-{i}"), record["conformance_xml"].as_str().unwrap().to_owned()));
-        }
+    for (i, record) in jsonl(&reference_data("teacher_corpus.jsonl")).iter().enumerate() {
+        originals.push((format!("teacher-{i}"), record["conformance_xml"].as_str().unwrap().to_owned()));
     }
     originals
         .into_iter()

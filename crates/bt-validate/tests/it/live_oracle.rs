@@ -3,7 +3,7 @@
 //! tree is loaded by the real library, and bt-validate must agree on each verdict and error family.
 //! Without the variable the test says so and checks only the committed goldens (oracle.rs).
 
-use crate::util::{family, fixtures, goldens, jsonl, shared_data, validator, workspace};
+use crate::util::{family, fixtures, goldens, jsonl, reference_data, validator, workspace};
 use serde_json::{Value, json};
 use std::io::Write;
 use std::process::{Command, Stdio};
@@ -54,10 +54,8 @@ fn bt_validate_agrees_with_live_btcpp() {
             cases.push((g.id, g.xml));
         }
     }
-    if let Some(path) = shared_data("teacher_corpus.jsonl") {
-        for (i, record) in jsonl(&path).iter().enumerate() {
-            cases.push((format!("teacher-{i}"), record["conformance_xml"].as_str().unwrap().to_owned()));
-        }
+    for (i, record) in jsonl(&reference_data("teacher_corpus.jsonl")).iter().enumerate() {
+        cases.push((format!("teacher-{i}"), record["conformance_xml"].as_str().unwrap().to_owned()));
     }
     let verdicts = oracle(&python, &cases);
     assert_eq!(verdicts.len(), cases.len());

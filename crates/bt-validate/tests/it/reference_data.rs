@@ -1,7 +1,7 @@
 //! The reference system's data: every teacher tree loads, and the extraction of the calibration
 //! outputs matches the oracle goldens' inputs.
 
-use crate::util::{fixtures, goldens, jsonl, shared_data};
+use crate::util::{fixtures, goldens, jsonl, reference_data};
 use bt_core::extract::extract_tree;
 use bt_validate::Options;
 use std::collections::{BTreeSet, HashMap};
@@ -21,8 +21,7 @@ fn allowed_actions(prompt: &str) -> BTreeSet<String> {
 
 #[test]
 fn every_teacher_tree_is_btcpp_valid_and_conformant_to_its_prompt() {
-    let Some(path) = shared_data("teacher_corpus.jsonl") else { return };
-    let records = jsonl(&path);
+    let records = jsonl(&reference_data("teacher_corpus.jsonl"));
     assert_eq!(records.len(), 1622);
     let registry = bt_core::Registry::pal_v1();
     let mut failures = Vec::new();
@@ -42,8 +41,7 @@ fn every_teacher_tree_is_btcpp_valid_and_conformant_to_its_prompt() {
 
 #[test]
 fn calibration_extraction_matches_the_oracle_inputs() {
-    let Some(path) = shared_data("b1k_calibration.jsonl") else { return };
-    let records = jsonl(&path);
+    let records = jsonl(&reference_data("b1k_calibration.jsonl"));
     let golden: HashMap<String, String> =
         goldens(&fixtures().join("calibration_oracle.jsonl")).into_iter().map(|g| (g.id, g.xml)).collect();
     let mut compared = 0;

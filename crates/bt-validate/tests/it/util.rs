@@ -14,15 +14,12 @@ pub fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
 }
 
-/// `../shared/data/<name>`, or `None` (with a message) when the checkout has no shared data.
-pub fn shared_data(name: &str) -> Option<PathBuf> {
-    let path = workspace().join("../shared/data").join(name);
-    if path.exists() {
-        Some(path)
-    } else {
-        eprintln!("SKIPPED: {} is absent (no ../shared/data next to the checkout)", path.display());
-        None
-    }
+/// The reference data file `name`: `data/reference/<name>`, or `$MMBT_REFERENCE_DATA/<name>`
+/// when that variable names another copy.
+pub fn reference_data(name: &str) -> PathBuf {
+    std::env::var_os("MMBT_REFERENCE_DATA")
+        .map_or_else(|| workspace().join("data/reference"), PathBuf::from)
+        .join(name)
 }
 
 /// Reads a JSONL file.
