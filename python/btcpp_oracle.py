@@ -10,7 +10,7 @@ lines {"id": ..., "xml": ...} are read from stdin. One JSON line is written per
 case:
 
     {"id", "loads", "error"}            always
-    "family"                            with --family (spec section 5; null when it loads)
+    "family"                            with --family (docs/btcpp-rules.md; null when it loads)
     "warnings"                          when BT.CPP printed on stdout
     "crashed": true                     when the worker process died
     "timed_out": true                   when the case ran past --timeout
@@ -23,7 +23,7 @@ SUCCESS). The loading code runs on a thread with a small stack (2 MB by
 default), so the unbounded recursion of a SubTree cycle ends in SIGSEGV quickly;
 the parent reports that as loads:false, crashed:true.
 
-Port shim (spec section 6, Limits 1): Python cannot declare ports, so before
+Port shim (docs/btcpp-rules.md, "The oracle"): Python cannot declare ports, so before
 parsing, the attribute `obj` is renamed to `_oracle_port_obj` on start tags that
 resolve to an obj-bearing library node (compact `<GRASP obj=..>`, or explicit
 `<Action|Condition|Control|Decorator ID="GRASP" obj=..>`). The rename is done
@@ -31,7 +31,7 @@ on the raw bytes, following tinyxml2's tokenisation (comments, CDATA,
 declarations, `<!...>` and quoted values are skipped), so line numbers and
 everything else are unchanged. `--no-shim` disables it.
 
-Families (--family) follow the spec section 5 prefixes, matched as substrings,
+Families (--family) follow BT.CPP's message prefixes, matched as substrings,
 plus: include (FILE_NOT_FOUND / <include> / ros_pkg messages); missing-id also
 for "The attribute [ID] is mandatory" (root-level explicit tag with a model);
 subtree-model also for "Missing attribute [name] in port (SubTree model)";
@@ -66,7 +66,7 @@ SHIM_NAME = b"_oracle_port_obj"
 EXPLICIT_TAGS = {b"Action", b"Condition", b"Control", b"Decorator"}
 
 # --------------------------------------------------------------------------
-# error families (spec section 5); first match wins, substring match
+# error families (docs/btcpp-rules.md); first match wins, substring match
 # --------------------------------------------------------------------------
 
 FAMILY_PATTERNS = [
@@ -92,7 +92,7 @@ FAMILY_PATTERNS = [
 
 
 def error_family(loads, error, crashed=False):
-    """Family of a load failure, per spec section 5; None when it loads."""
+    """Family of a load failure (docs/btcpp-rules.md); None when it loads."""
     if loads or loads is None:
         return None
     if crashed:
@@ -531,7 +531,7 @@ def main(argv=None):
     ap.add_argument("--timeout", type=float, default=10.0, help="per case, seconds (default 10)")
     ap.add_argument("--no-shim", dest="shim", action="store_false", help="disable the obj port shim")
     ap.add_argument("--stack-mb", type=float, default=2.0, help="worker stack in MB (default 2)")
-    ap.add_argument("--family", action="store_true", help="add the spec section 5 error family")
+    ap.add_argument("--family", action="store_true", help="add the error family of a load failure")
     ap.add_argument("--jobs", "-j", type=int, default=min(os.cpu_count() or 1, 8),
                     help="workers running at once (default: CPUs, at most 8); output order is the input order")
     ap.add_argument("files", nargs="*", metavar="FILE")

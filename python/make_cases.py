@@ -9,7 +9,7 @@ UTF-8 bytes of the xml.
 
     python3 python/make_cases.py [--oracle-python PY] [--out PATH] [--report]
 
-PY defaults to $BT_ORACLE_PYTHON, then /tmp/oracle-venv/bin/python. Output order
+PY defaults to $BT_ORACLE_PYTHON, then .venv-oracle/bin/python in the repository. Output order
 is the order of the cases below; ids are <rule>-<n>, numbered per rule.
 Cases marked tick=True are also ticked (oracle --tick) and the observed tick
 outcome is appended to their note.
@@ -849,7 +849,7 @@ def xml_valid(text):
 
 
 def find_oracle_python(arg):
-    for cand in (arg, os.environ.get("BT_ORACLE_PYTHON"), "/tmp/oracle-venv/bin/python"):
+    for cand in (arg, os.environ.get("BT_ORACLE_PYTHON"), os.path.join(ROOT, ".venv-oracle", "bin", "python")):
         if cand and os.path.exists(cand):
             return cand
     sys.exit("no oracle python: pass --oracle-python or set BT_ORACLE_PYTHON")

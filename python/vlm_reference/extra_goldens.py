@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Extra fixtures next to the output of shared/tools/make_tiny_vlms.py (run that first).
+"""Extra fixtures next to the output of the tiny-model generator (run that first).
 
 Usage:
     python extra_goldens.py [TINY_DIR]     (default: <repo>/data/fixtures/tiny_vlms)

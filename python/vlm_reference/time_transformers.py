@@ -7,7 +7,7 @@ Usage:
 Prompt (a) of smollm2_reference.py (ChatML with the template's default system prompt). One warm-up, then per run:
   prefill  = one forward of the whole prompt with a fresh cache (torch.no_grad), wall time;
   decode   = model.generate(greedy, min_new_tokens = max_new_tokens = 64); tokens/s = 64 / wall time of that call
-             (includes its own prefill, like the figures in shared/spec/hf-reference-notes.md §3), and
+             (includes its own prefill, like the quiet-machine figures in python/vlm_reference/README.md), and
              decode_only_tokens_per_s = 63 / (generate time - prefill time of the same run).
 Prints one JSON object: {prefill_tokens, prefill_s, decode_tokens_per_s: [..], decode_only_tokens_per_s: [..],
 peak_rss_mb, ...}; decode_cpu_time_over_wall (process CPU time / wall time per generate

@@ -1,4 +1,4 @@
-//! The 15-task BEHAVIOR-1K benchmark suite of the paper (spec f), as data embedded in the crate.
+//! The paper's 15-task BEHAVIOR-1K benchmark suite (docs/simulator.md#tasks), as data embedded in the crate.
 //!
 //! Everything comes from `data/benchmarks/behavior1k/` through `include_str!`, so a fresh clone
 //! needs neither Python nor `BDDL_ACTIVITY_DIR`: each task's `problem.bddl` (bddl 3.6.0's
@@ -26,7 +26,7 @@ use crate::primitives::Rules;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
-/// The tasks' difficulty class (spec f: the experiment tracker's low / medium / high).
+/// The tasks' difficulty class (the reference's experiment tracker: low / medium / high).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Difficulty {
@@ -114,7 +114,7 @@ pub struct TaskInfo {
     pub activity: String,
     /// The difficulty class.
     pub difficulty: Difficulty,
-    /// The OmniGibson scene, where the spec names it.
+    /// The OmniGibson scene, where the recorded runs name it.
     #[serde(default)]
     pub scene: Option<String>,
     /// What the prompts show.

@@ -1,25 +1,25 @@
-//! One whole episode, the way the authors' ablation driver ran it (spec b.1, c, d, e): build the
+//! One whole episode, the way the authors' ablation driver ran it (docs/simulator.md): build the
 //! world of a problem (over the run's mapping keys when given), ground each action's object
 //! name, apply the goal short-circuit and the primitive under a [`Rules`] set, run the tree with
 //! the executor, then evaluate the goal on the final state.
 //!
-//! - **Dispatch** (b.1): the action ID is checked first (ghosts and unknown IDs fail, nothing is
+//! - **Dispatch**: the action ID is checked first (ghosts and unknown IDs fail, nothing is
 //!   grounded); the object is the first non-empty of `obj`, `target` and, for `PLACE_*` only,
 //!   `dest`; RELEASE needs none. A name that does not ground fails the action with the grounding
 //!   error's message. Then, when [`Rules::goal_short_circuit`] is on and the goal holds before the
 //!   action, [`short_circuit`] decides; otherwise [`apply`] runs.
 //! - **Out-of-scope scene objects**: an alias whose value is a raw scene name the world does not
-//!   have (task 16's `door` → `door_bexenl_0`, spec c) was found by the real bridge. NAVIGATE_TO
+//!   have (task 16's `door` → `door_bexenl_0`) was found by the real bridge. NAVIGATE_TO
 //!   it succeeds, OPEN / CLOSE it succeed with an empty hand (no goal effect), anything else fails
 //!   with the grounding error.
-//! - **`fix_place_destination`** (Reference mode, spec c notes): a PLACE_INSIDE / PLACE_NEXT_TO
+//! - **`fix_place_destination`** (Reference mode): a PLACE_INSIDE / PLACE_NEXT_TO
 //!   naming the last grasped name (as written) takes the last navigated name instead.
 //! - **Step limit**: the symbolic world has no physics steps, so the step-limit half of OmniGibson's
-//!   `done` flag is never raised (no recorded run hit it, spec b.1-7).
-//! - **Simulator crash** ([`ActionFailure::aborts_episode`], spec g.5): the episode ends as the
+//!   `done` flag is never raised (no recorded run reached the limit).
+//! - **Simulator crash** ([`ActionFailure::aborts_episode`]): the episode ends as the
 //!   recorded crashes did: every later action fails without effect, `ticks` 0, `success` false and
 //!   both condition lists empty.
-//! - **Success** (e): `success` is the goal on the final state (also after a tree that failed to
+//! - **Success**: `success` is the goal on the final state (also after a tree that failed to
 //!   load, which runs nothing); it does not need the tree to succeed.
 //! - **Conditions** (BtCpp mode only): `IS_HOLDING obj` (the hand holds it), `IS_OPEN` / `IS_CLOSED`
 //!   (its `open` flag), `IS_EMPTY` (the hand is empty); `IS_VISIBLE`, `IS_REACHABLE` and `IS_GRASPABLE`
@@ -64,10 +64,10 @@ pub struct EpisodeSetup {
     pub mode: ExecMode,
     /// Executor limits.
     pub budget: Budget,
-    /// The task's alias table (spec c, rule 2).
+    /// The task's alias table (grounding rule 2, see [`crate::grounding`]).
     pub aliases: Option<AliasTable>,
     /// The run's `mapping.json` (BDDL instance → scene object name): its keys are the world's
-    /// scope and it grounds instance and scene names (spec c, rules 1 and 3).
+    /// scope and it grounds instance and scene names (grounding rules 1 and 3).
     pub mapping: Option<Vec<(String, String)>>,
 }
 
@@ -104,7 +104,7 @@ pub struct EpisodeStep {
 /// Everything an episode reports (the fields of `bddl_result.json` plus diagnostics).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct EpisodeResult {
-    /// The goal holds on the final state (spec e).
+    /// The goal holds on the final state, whatever the tree returned.
     pub success: bool,
     /// The root returned SUCCESS.
     pub bt_success: bool,
@@ -234,7 +234,7 @@ pub fn run_episode(problem: &Problem, tree_xml: &str, setup: &EpisodeSetup) -> E
     result
 }
 
-/// The object name of an action (spec b.1-2): `obj`, else `target`, else (PLACE_* only) `dest`.
+/// The object name of an action: `obj`, else `target`, else (PLACE_* only) `dest`.
 fn object_param<'a>(call: &'a LeafCall<'_>) -> Option<&'a str> {
     let place = call.id.starts_with("PLACE_");
     ["obj", "target", "dest"]
@@ -297,7 +297,7 @@ impl EpisodeLeaves<'_> {
         (failure.object, failure.reason.to_string())
     }
 
-    /// The authors' `fix_place_destination` (spec c notes, Reference mode only): a PLACE_INSIDE or
+    /// The authors' `fix_place_destination` (Reference mode only): a PLACE_INSIDE or
     /// PLACE_NEXT_TO whose name equals the last GRASP's name (as written) takes the last
     /// NAVIGATE_TO's name instead. The reference rewrote the XML in document order; this follows
     /// execution order, which is the same for trees without retries.

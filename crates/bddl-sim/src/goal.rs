@@ -1,11 +1,11 @@
 //! Evaluating a BDDL goal [`Formula`] on a [`World`] the way bddl 3.6.0's
-//! `condition_evaluation.py` does (spec a.4), and the per-condition report of spec (e).
+//! goal evaluation does, and the per-condition report the recorded runs carry.
 //!
 //! - `and` / `or` / `not` / `imply` as usual (`(and)` is true, `(or)` false).
 //! - Quantifiers range over the scope instances *declared with* the binder's category
 //!   ([`World::instances_of`]); an empty domain makes `forall` true and `exists` false.
 //! - `forn (N)` counts the instances for which the body holds: exactly N by default, at least N
-//!   with [`ForN::AtLeast`] (the calibration switch of spec g.4).
+//!   with [`ForN::AtLeast`] (what the recorded runs need, docs/simulator.md#calibration).
 //! - `forpairs` is bddl's cover test on the matrix `M[a][b]` (a ≠ b): the rows with a true entry
 //!   and the columns with a true entry must both number at least L = min(rows, length of the first
 //!   row); `fornpairs (N)` uses N for L.
@@ -55,7 +55,7 @@ pub enum ForN {
     /// The body holds for exactly N instances (bddl's code).
     #[default]
     Exactly,
-    /// For N or more (what the recorded mousetrap runs imply, spec g.4).
+    /// For N or more (what the recorded mousetrap runs imply).
     AtLeast,
 }
 
@@ -519,7 +519,7 @@ mod tests {
         assert!(matches!(arity, Err(GoalError::Atom { source: WorldError::Arity { .. }, .. })), "{arity:?}");
     }
 
-    /// Spec g.4: four traps under the sink fail `forn (2)` exactly but pass at least.
+    /// Four traps under the sink fail `forn (2)` exactly but pass at least (recorded: success).
     #[test]
     fn mousetraps_under_a_wildcard_sink() {
         let text = "(define (problem traps) (:domain omnigibson)

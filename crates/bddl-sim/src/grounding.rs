@@ -1,5 +1,6 @@
 //! Grounding the object names a behaviour tree uses (`can_of_soda_2`, `trash_can`,
-//! `cabinet.n.01_1`, `fridge_petcxr_0`) to world instances, by the ordered rules of spec (c):
+//! `cabinet.n.01_1`, `fridge_petcxr_0`) to world instances, by the reference bridge's ordered rules
+//! (docs/simulator.md#grounding):
 //!
 //! 1. **Instance**: the name is a BDDL instance (a key of the mapping when one is given, else a
 //!    world instance). Exact, case-sensitive.
@@ -44,7 +45,7 @@ pub const SUGGESTIONS: usize = 3;
 /// Why a name could not be grounded, or an alias table could not be read.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum GroundingError {
-    /// No rule of spec (c) resolves the name.
+    /// No grounding rule resolves the name.
     #[error("unknown object `{name}`{}", suggest(.suggestions))]
     NotFound {
         /// The name as written in the tree.
@@ -110,7 +111,7 @@ impl AliasTable {
         self.entries.is_empty()
     }
 
-    /// The value chosen for `name` by rule 2 of spec (c), with the rule that chose it.
+    /// The value chosen for `name` by grounding rule 2 (aliases), with the rule that chose it.
     pub fn lookup(&self, name: &str) -> Option<(&str, Rule)> {
         if let Some((base, n)) = numbered(name)
             && let Some(AliasValue::Many(list)) = self.get(base)
@@ -165,7 +166,7 @@ fn numbered(name: &str) -> Option<(&str, usize)> {
     Some((base, digits.parse().unwrap_or(usize::MAX)))
 }
 
-/// Which rule of spec (c) grounded a name.
+/// Which grounding rule grounded a name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Rule {
     /// 1: a BDDL instance name.
@@ -380,7 +381,7 @@ mod tests {
     fn rule_2_clamps_a_suffix_beyond_the_list() {
         let w = world();
         let g = Grounder::new(&w, Some(aliases()), Some(mapping()));
-        // The spec's example: `pillar_candle_3` with a 2-element list → `pillar_candle.n.01_2`.
+        // `pillar_candle_3` with a 2-element list is clamped to its last element, `pillar_candle.n.01_2`.
         assert_eq!(resolve(&g, &w, "pillar_candle_3"), hit("pillar_candle.n.01_2", Rule::AliasSuffix));
         assert_eq!(resolve(&g, &w, "pillar_candle_99"), hit("pillar_candle.n.01_2", Rule::AliasSuffix));
         assert_eq!(resolve(&g, &w, "odd_2"), hit("can__of__soda.n.01_1", Rule::AliasSuffix), "element 1 = N-1");

@@ -52,7 +52,7 @@ macro_rules! codes {
                 match self { $(Code::$variant => $name,)* }
             }
 
-            /// The BT.CPP error family (docs/btcpp-rules.md §5), used to compare with the oracle.
+            /// The BT.CPP error family (docs/btcpp-rules.md, "Error families"), compared with the oracle's.
             pub fn family(self) -> &'static str {
                 match self { $(Code::$variant => $family,)* }
             }

@@ -1,7 +1,6 @@
 //! Qwen2.5-VL against the transformers 5.27.1 goldens of the tiny random checkpoint in
-//! `data/fixtures/tiny_vlms/qwen2_5_vl_tiny` (vlm-architectures.md §3, §6): config layouts,
-//! preprocessing, prompt ids, M-RoPE positions, window layout, vision states, image features,
-//! logits and cached greedy decoding.
+//! `data/fixtures/tiny_vlms/qwen2_5_vl_tiny`: config layouts, preprocessing, prompt ids, M-RoPE
+//! positions, window layout, vision states, image features, logits and cached greedy decoding.
 
 use std::path::PathBuf;
 

@@ -1,7 +1,7 @@
 //! BDDL problem files: [`lexer`] (tokens with 1-based positions), [`ast`] (the typed problem) and
 //! [`parse`] (tokens → bounded-depth S-expressions → [`Problem`]).
 //!
-//! What is read follows bddl 3.6.0 (`bddl/parsing.py`), see `shared/spec/bddl-sim.md` §a: the text
+//! What is read follows bddl 3.6.0's parser (docs/simulator.md#bddl-problems): the text
 //! is lower-cased, `;` starts a comment to the end of the line, section order is free, only the
 //! first expression after `:goal` is the goal. Where bddl silently skips something (extra goal
 //! expressions, unknown top-level items) the parser skips it too and lists it in

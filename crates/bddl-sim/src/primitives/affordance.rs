@@ -10,7 +10,7 @@ use crate::grounding::lemma;
 use crate::world::{Fact, ObjId, Pred, World};
 use serde::{Deserialize, Serialize};
 
-/// Category lists (lemmas) per affordance; the defaults follow spec b.2.
+/// Category lists (lemmas) per affordance; the defaults are what OmniGibson's recorded runs allowed.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Affordances {

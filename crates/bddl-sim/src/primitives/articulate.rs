@@ -1,4 +1,4 @@
-//! OPEN, CLOSE, TOGGLE_ON and TOGGLE_OFF (spec b.2): hand empty, the right affordance, then a flag.
+//! OPEN, CLOSE, TOGGLE_ON and TOGGLE_OFF: hand empty, the right affordance, then a flag.
 
 use super::kinematics::{Ctx, check_reach};
 use super::{Reason, Robot};

@@ -1,5 +1,5 @@
 //! Kinematic helpers shared by the primitives: what holds an object up, reach, detaching an
-//! object from everything (spec b.3), and where a dropped object lands.
+//! object from everything (what was on or in it stays behind), and where a dropped object lands.
 
 use super::{Reason, Robot, Rules};
 use crate::world::{Fact, ObjId, Pred, World};

@@ -1,4 +1,4 @@
-//! GRASP, RELEASE and the three PLACE_* primitives (spec b.2).
+//! GRASP, RELEASE and the three PLACE_* primitives (docs/simulator.md#per-primitive).
 
 use super::affordance::lemma_of;
 use super::kinematics::{Ctx, ancestors, check_reach, detach, drop_beside, floor_near};

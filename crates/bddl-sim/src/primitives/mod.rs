@@ -1,15 +1,16 @@
-//! The 22 primitives of spec (b): parsing an action ID ([`Primitive::from_id`]), the robot's
-//! state ([`Robot`]), and [`apply`], which checks a primitive's preconditions and applies its
-//! effects on a [`World`] under a [`Rules`] set — [`Rules::omnigibson`] (the recorded behaviour,
-//! quirks included) or [`Rules::strict`] (physically plausible).
+//! The 22 primitives (docs/simulator.md#primitives): parsing an action ID
+//! ([`Primitive::from_id`]), the robot's state ([`Robot`]), and [`apply`], which checks a
+//! primitive's preconditions and applies its effects on a [`World`] under a [`Rules`] set —
+//! [`Rules::omnigibson`] (the recorded behaviour, quirks included) or [`Rules::strict`]
+//! (physically plausible).
 //!
-//! A failed action leaves the world unchanged, except where spec b.2 says otherwise
+//! A failed action leaves the world unchanged, except where OmniGibson acted before failing
 //! (PLACE_INSIDE onto a non-container releases the object first, under
 //! [`NonContainerPlace::ReleaseThenFail`]).
 //!
-//! Name grounding (spec c) and parameter extraction (b.1-2) happen before [`apply`]: it takes the
+//! Name grounding and parameter extraction happen before [`apply`]: it takes the
 //! grounded target, `None` when the action had no object. The goal-reached short-circuit
-//! (b.1-7) needs the goal, so the executor asks [`short_circuit`] first.
+//! needs the goal, so the executor asks [`short_circuit`] first.
 //!
 //! ```
 //! use bddl_sim::bddl::parse_problem;
@@ -119,7 +120,7 @@ pub const ALL: [(Primitive, &str); 22] = [
     (Primitive::Flip, "FLIP"),
 ];
 
-/// How a primitive reacts to OmniGibson's `done` flag (spec b.1-7).
+/// How a primitive reacts to OmniGibson's `done` flag (docs/simulator.md#dispatch, step 6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum OnDone {
     /// It acts and fails normally (GRASP, PLACE_INSIDE, PLACE_NEXT_TO; ghosts and FLIP).
@@ -166,7 +167,7 @@ impl Primitive {
         self != Primitive::Release
     }
 
-    /// Whether it is a PLACE_* (the `dest` spelling and the b.1-4 fallback apply).
+    /// Whether it is a PLACE_* (the `dest` spelling and the held-target fallback apply).
     pub fn is_place(self) -> bool {
         matches!(
             self,
@@ -177,7 +178,7 @@ impl Primitive {
         )
     }
 
-    /// Its reaction to `done` (spec b.1-7).
+    /// Its reaction to `done`.
     pub fn on_done(self) -> OnDone {
         use Primitive::*;
         match self {
@@ -314,13 +315,13 @@ impl ActionFailure {
         ActionFailure { primitive: primitive.id().to_owned(), object: object.map(|o| world.name(o).to_owned()), reason }
     }
 
-    /// Whether the failure ends the episode (a simulator crash, spec g.5).
+    /// Whether the failure ends the episode (a simulator crash, as GRASP of a tree caused).
     pub fn aborts_episode(&self) -> bool {
         self.reason == Reason::SimulatorCrash
     }
 }
 
-/// Parses an action ID: an ID outside the 22 fails with [`Reason::UnknownPrimitive`] (spec b.1-1).
+/// Parses an action ID: an ID outside the 22 fails with [`Reason::UnknownPrimitive`].
 pub fn parse_id(id: &str, object: Option<&str>) -> Result<Primitive, ActionFailure> {
     Primitive::from_id(id).ok_or_else(|| ActionFailure {
         primitive: id.to_owned(),
@@ -329,7 +330,7 @@ pub fn parse_id(id: &str, object: Option<&str>) -> Result<Primitive, ActionFailu
     })
 }
 
-/// The goal-reached / timeout short-circuit of spec b.1-7, decided before the primitive runs:
+/// The goal-reached / timeout short-circuit (docs/simulator.md#dispatch), decided before the primitive runs:
 /// `Some(Ok(()))` = SUCCESS without effect, `Some(Err(_))` = FAILURE, `None` = run it. `done` is
 /// OmniGibson's flag (all goal conditions hold, or the step limit was reached); `goal_holds`
 /// says which. Off when `rules.goal_short_circuit` is false.
@@ -352,7 +353,7 @@ pub fn short_circuit(
 }
 
 /// Applies `primitive` to `target` (the grounded object; `None` when the action had none):
-/// preconditions, then effects, per spec b.2 under `rules`. See the module docs.
+/// preconditions, then effects, under `rules`. See the module docs.
 pub fn apply(
     world: &mut World,
     robot: &mut Robot,
@@ -404,7 +405,7 @@ pub fn apply(
     outcome.map_err(|reason| ActionFailure::new(world, primitive, Some(obj), reason))
 }
 
-/// [`apply`] from an action ID as written (unknown IDs fail, spec b.1-1).
+/// [`apply`] from an action ID as written (unknown IDs fail).
 pub fn apply_id(
     world: &mut World,
     robot: &mut Robot,

@@ -1,4 +1,4 @@
-//! SOAK_UNDER, SOAK_INSIDE, WIPE, CUT and PLACE_NEAR_HEATING_ELEMENT (spec b.2). Fluids and
+//! SOAK_UNDER, SOAK_INSIDE, WIPE, CUT and PLACE_NEAR_HEATING_ELEMENT. Fluids and
 //! stains are BDDL system instances (`water.n.06_1`, `dust.n.01_1`): a running source has
 //! `insource SOURCE SYS`, a vessel `filled` / `contains VESSEL SYS`, a dirty object
 //! `covered OBJ SYS`, a soaked one `saturated OBJ SYS`.

@@ -1,5 +1,5 @@
 //! [`Rules`]: the switches that separate the recorded OmniGibson behaviour (quirks included,
-//! spec b.2 and g) from a physically plausible [`Rules::strict`] reading, as plain data so that
+//! docs/simulator.md) from a physically plausible [`Rules::strict`] reading, as plain data so that
 //! per-task overrides can come from task files (`serde`, every field defaulting to
 //! [`Rules::omnigibson`]).
 
@@ -15,7 +15,7 @@ pub enum FixedGrasp {
     /// The action fails, nothing changes.
     Fails,
     /// The simulator crashes: the action fails with [`super::Reason::SimulatorCrash`] and the
-    /// episode is aborted (spec g.5: ticks 0, success false, no predicates).
+    /// episode is aborted (as recorded: ticks 0, success false, no predicates).
     AbortsEpisode,
 }
 
@@ -26,7 +26,7 @@ pub enum ClosedPlace {
     Inside,
     /// Containers whose category matches one of these lemmas (suffix match, see
     /// [`Affordances`]) reject it: the object is dropped beside the container and the action
-    /// still SUCCEEDS (OmniGibson accepts the unverified pose). Others take it inside (spec g.2:
+    /// still SUCCEEDS (OmniGibson accepts the unverified pose). Others take it inside (recorded:
     /// cabinet and car take it, the fridge does not).
     BesideFor(Vec<String>),
     /// The action fails and the object stays in the hand.
@@ -58,11 +58,11 @@ pub struct Join {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Rules {
-    /// `forn` counting in goal evaluation (spec g.4: at least N reproduces the runs).
+    /// `forn` counting in goal evaluation (at least N reproduces the recorded mousetrap runs).
     pub forn: ForN,
-    /// The goal-reached short-circuit of spec b.1-7 (see [`super::short_circuit`]).
+    /// The goal-reached short-circuit (see [`super::short_circuit`]).
     pub goal_short_circuit: bool,
-    /// Spec b.1-4: a PLACE_* whose target is the held object goes to the last NAVIGATE_TO target.
+    /// A PLACE_* whose target is the held object goes to the last NAVIGATE_TO target.
     pub place_target_fallback: bool,
     /// Manipulating an object (GRASP, PLACE_*, OPEN, CLOSE, TOGGLE_*, SOAK_*, WIPE, CUT,
     /// PLACE_NEAR_HEATING_ELEMENT) needs the robot near it: the last NAVIGATE_TO target is the
@@ -70,7 +70,7 @@ pub struct Rules {
     /// they share a support or container that is not a floor. OmniGibson never checks reach.
     pub require_navigation: bool,
     /// Whether GRASP may take, and PLACE_ON_TOP / PLACE_NEXT_TO / PLACE_NEAR_HEATING_ELEMENT may
-    /// use, an object enclosed by a closed openable container. OmniGibson: yes (spec b.2, data).
+    /// use, an object enclosed by a closed openable container. OmniGibson: yes (recorded runs).
     pub reach_into_closed: bool,
     /// PLACE_INSIDE into a closed openable container.
     pub closed_place: ClosedPlace,
@@ -104,7 +104,7 @@ impl Default for Rules {
 }
 
 impl Rules {
-    /// The recorded OmniGibson behaviour (spec b.2, calibrated per g.1–g.5), without per-task
+    /// The recorded OmniGibson behaviour (docs/simulator.md#calibration), without per-task
     /// overrides.
     pub fn omnigibson() -> Rules {
         Rules {

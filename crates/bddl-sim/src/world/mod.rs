@@ -1,4 +1,4 @@
-//! The symbolic world state (spec b.3): scope instances with their category, the kinematic
+//! The symbolic world state (docs/simulator.md#state): scope instances with their category, the kinematic
 //! relations `ontop` / `inside` / `nextto` / `under`, the room of each object, unary flags and the
 //! other binary relations, built from a problem's `:init` ([`World::from_problem`]).
 //!
@@ -83,7 +83,8 @@ struct Catalog {
     notes: Vec<String>,
 }
 
-/// The kinematic state of one object (spec b.3).
+/// The kinematic state of one object: its support, container, `under` target, `nextto` partners
+/// and room.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 struct Placement {
     ontop: Option<ObjId>,

@@ -1,5 +1,5 @@
 //! The predicates a [`World`](super::World) knows: bddl 3.6.0's `domain_omnigibson.bddl` list plus
-//! `sliced` / `diced` (spec a.4), each with its arity.
+//! `sliced` / `diced` (which bddl's goal evaluation also knows), each with its arity.
 
 use serde::{Deserialize, Serialize};
 

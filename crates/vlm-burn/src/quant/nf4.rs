@@ -1,8 +1,8 @@
 //! Bit-exact bitsandbytes NF4 (`quantize_4bit(quant_type="nf4")` of bitsandbytes 0.50.2 on CPU),
 //! with optional double quantisation of the per-block absmax, and the tensors a transformers
-//! checkpoint stores for one quantised linear (spec `quantization-and-adapters.md` §1).
+//! checkpoint stores for one quantised linear (docs/formats.md#nf4-bitsandbytes-4-bit-qlora).
 //!
-//! What "bit-exact" needs, beyond the spec's summary:
+//! What "bit-exact" needs, beyond the layout in docs/formats.md:
 //! * full 4-bit blocks are scaled by the float32 reciprocal of their absmax, a trailing partial
 //!   block is *divided* by its absmax (bnb's default backend does exactly this);
 //! * the code is the number of code-book midpoints strictly below the scaled value
@@ -138,7 +138,7 @@ pub struct Nf4Matrix {
 }
 
 /// The tensors a transformers + bitsandbytes checkpoint stores for one `<prefix>.weight`
-/// (spec §1.4), in memory.
+/// (docs/formats.md#in-a-transformers-checkpoint), in memory.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BnbParts {
     /// `<prefix>.weight`: U8 `[(n + 1) / 2, 1]`, the packed codes.
@@ -426,8 +426,9 @@ impl Nf4Matrix {
     }
 
     /// Builds the matrix from the tensors a transformers + bnb checkpoint stores for
-    /// `<prefix>.weight` (spec §1.4), checking the quant state (quant type `nf4`, block sizes,
-    /// dtype, 2-D shape), the code book (must equal [`NF4_CODEBOOK`]) and every size.
+    /// `<prefix>.weight` (docs/formats.md#in-a-transformers-checkpoint), checking the quant state
+    /// (quant type `nf4`, block sizes, dtype, 2-D shape), the code book (must equal
+    /// [`NF4_CODEBOOK`]) and every size.
     pub fn from_bnb_parts(parts: &BnbParts) -> Result<Self> {
         let state: serde_json::Value = serde_json::from_slice(&parts.quant_state_json)
             .map_err(|e| err(format!("quant state is not JSON: {e}")))?;
