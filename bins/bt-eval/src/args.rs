@@ -48,7 +48,7 @@ pub enum Command {
     /// / `tree` for `bt_xml`, `vlm_output` / `text` / `raw` for `output`. An optional `mapping`
     /// (BDDL instance → scene name) scopes the world as in `bt-sim batch`; an optional recorded
     /// `result` {"success", "ticks", ...} adds a comparison with the recorded outcomes. The
-    /// reference calibration file (../shared/data/b1k_calibration.jsonl) is read as it is.
+    /// reference calibration file (data/reference/b1k_calibration.jsonl) is read as it is.
     Sim(SimArgs),
     /// Run a planner on all 15 tasks × both prompts through the symbolic world and print the same
     /// tables as `sim`.

@@ -1,7 +1,7 @@
 //! End-to-end tests of the `bt-eval` binary: `bench` with no arguments (the README's main
 //! command), `offline` and `sim` on the examples in `data/examples/eval/` (with hand-computed
 //! numbers and their bad lines), `sim` on the reference calibration runs when
-//! `../shared/data/` is present, the three output formats and the figures, and a sharded bench
+//! `data/reference/` is present, the three output formats and the figures, and a sharded bench
 //! merged back (the same bytes as the whole run).
 
 use serde_json::Value;
@@ -215,7 +215,7 @@ fn sim_on_the_examples() {
 
 #[test]
 fn sim_reproduces_the_calibration_runs() {
-    let path = root().join("../shared/data/b1k_calibration.jsonl");
+    let path = root().join("data/reference/b1k_calibration.jsonl");
     if !path.exists() {
         eprintln!("SKIPPED: {} is absent; the calibration runs were not scored", path.display());
         return;
@@ -249,7 +249,7 @@ fn sim_reproduces_the_calibration_runs() {
 
 #[test]
 fn offline_ceilings_on_the_paper_test_split() {
-    let path = root().join("../shared/data/paper_splits.jsonl");
+    let path = root().join("data/reference/paper_splits.jsonl");
     if !path.exists() {
         eprintln!("SKIPPED: {} is absent; the gold ceilings were not measured", path.display());
         return;

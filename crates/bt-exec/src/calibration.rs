@@ -1,4 +1,4 @@
-//! The reference loader against the recorded runs of `shared/data/b1k_calibration.jsonl`: a run
+//! The reference loader against the recorded runs of `data/reference/b1k_calibration.jsonl`: a run
 //! recorded with `ticks == 0` and no `error` is exactly a tree the authors' executor could not
 //! parse (spec d), so it must be exactly a tree [`load_text`] rejects in Reference mode.
 
@@ -20,7 +20,7 @@ impl Leaves for AllSucceed {
 #[test]
 fn reference_load_failures_are_exactly_the_recorded_zero_tick_runs() {
     let path = std::env::var("MMBT_B1K_CALIBRATION").unwrap_or_else(|_| {
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/b1k_calibration.jsonl").to_owned()
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/reference/b1k_calibration.jsonl").to_owned()
     });
     let Ok(text) = std::fs::read_to_string(&path) else {
         eprintln!("SKIPPED: {path} is absent; the reference loader was not checked against the recorded runs");

@@ -1,5 +1,5 @@
 //! Offline end to end: synthetic RLDS episodes with corpus instructions, through the mock
-//! teacher replaying ../shared/data/teacher_corpus.jsonl, into records equal to the recorded ones.
+//! teacher replaying data/reference/teacher_corpus.jsonl, into records equal to the recorded ones.
 
 use dataset_teacher::build::store::committed;
 use dataset_teacher::build::{BuildConfig, BuildOptions, ShardSpec, build};
@@ -10,7 +10,7 @@ use dataset_teacher::teacher::mock::{MockOptions, MockServer, MockTeacher};
 use std::path::Path;
 use std::time::Duration;
 
-const CORPUS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/teacher_corpus.jsonl");
+const CORPUS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/reference/teacher_corpus.jsonl");
 
 fn corpus() -> Option<Vec<CorpusRecord>> {
     if !Path::new(CORPUS).exists() {

@@ -1,5 +1,5 @@
 //! The paper's split file into training records and offline evaluation files: byte for byte on a
-//! hand-made fixture, and on the reference file (../shared/data, skipped when absent) equal to the
+//! hand-made fixture, and on the reference file (data/reference, skipped when absent) equal to the
 //! files the reference's formula produced.
 
 use dataset_teacher::paper::{PaperError, Subset, read_paper_splits, write_paper_files};
@@ -8,7 +8,7 @@ use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
 fn shared_data(name: &str) -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(name);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/reference").join(name);
     if path.exists() {
         Some(path)
     } else {

@@ -1,7 +1,7 @@
 //! # metrics
 //!
 //! The paper's metrics, defined once, with the reference implementation's conventions where the
-//! paper's text leaves them open (see `../shared/spec/reference-pipeline.md` §6 for the reference):
+//! paper's text leaves them open (each module says which convention it follows and why):
 //!
 //! * [`offline`] — a predicted tree against the reference tree of the same sample: **XML
 //!   validity**, **BT-CPP validity** in two readings (bt-validate's: BehaviorTree.CPP 4.8.2

@@ -1,4 +1,4 @@
-"""Shared fixtures: the teacher corpus (beside the checkout, as the Rust tests find it) and the
+"""Shared fixtures: the teacher corpus (data/reference, or $MMBT_REFERENCE_DATA) and the
 bt-lint binary (BT_LINT, else on PATH) that the Python verdicts are compared with."""
 import json
 import os
@@ -9,13 +9,14 @@ import pytest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 WORKSPACE = os.path.normpath(os.path.join(HERE, "..", "..", ".."))
-TEACHER = os.path.join(WORKSPACE, "..", "shared", "data", "teacher_corpus.jsonl")
+REFERENCE = os.environ.get("MMBT_REFERENCE_DATA") or os.path.join(WORKSPACE, "data", "reference")
+TEACHER = os.path.join(REFERENCE, "teacher_corpus.jsonl")
 
 
 @pytest.fixture(scope="session")
 def teacher_records():
     if not os.path.exists(TEACHER):
-        pytest.skip(f"SKIPPED: {TEACHER} is absent (no ../shared/data next to the checkout)")
+        pytest.skip(f"SKIPPED: {TEACHER} is absent")
     with open(TEACHER, encoding="utf-8") as f:
         return [json.loads(line) for line in f if line.strip()]
 
