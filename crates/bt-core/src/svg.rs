@@ -2,6 +2,7 @@
 //! labels in DejaVu Sans Mono (falling back to any monospaced font).
 
 use crate::layout::{FONT_SIZE, TreeLayout};
+use crate::xml::write::escape;
 use std::fmt::Write;
 
 const EDGE_COLOUR: &str = "#555555";
@@ -49,22 +50,6 @@ pub fn to_svg(layout: &TreeLayout) -> String {
         out.push_str("</g>\n");
     }
     out.push_str("</svg>\n");
-    out
-}
-
-/// Escapes text for element content and attribute values alike.
-fn escape(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for c in text.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            c => out.push(c),
-        }
-    }
     out
 }
 

@@ -1,5 +1,7 @@
 //! A [`super::Plan`] as a linear BehaviorTree.CPP tree in the dataset's v3 layout.
 
+use bt_core::xml::write::escape;
+
 use crate::primitives::Primitive;
 
 /// `<root main_tree_to_execute="MainTree"><BehaviorTree ID="MainTree"><Sequence>…` with one
@@ -19,21 +21,5 @@ pub(super) fn linear_tree(steps: &[(Primitive, String)]) -> String {
         out.push_str("/>\n");
     }
     out.push_str("    </Sequence>\n  </BehaviorTree>\n</root>\n");
-    out
-}
-
-/// XML attribute escaping.
-fn escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            c => out.push(c),
-        }
-    }
     out
 }

@@ -165,8 +165,9 @@ fn write_element(out: &mut String, level: usize, element: &XmlElement) {
     }
 }
 
-/// Escapes an attribute value so that both tinyxml2 and strict XML read it back unchanged.
-pub(crate) fn escape(value: &str) -> String {
+/// Escapes an attribute value (or element text) so that both tinyxml2 and strict XML read it
+/// back unchanged.
+pub fn escape(value: &str) -> String {
     let mut out = String::with_capacity(value.len());
     for c in value.chars() {
         match c {

@@ -17,9 +17,7 @@ pub fn fixtures() -> PathBuf {
 /// The reference data file `name`: `data/reference/<name>`, or `$MMBT_REFERENCE_DATA/<name>`
 /// when that variable names another copy.
 pub fn reference_data(name: &str) -> PathBuf {
-    std::env::var_os("MMBT_REFERENCE_DATA")
-        .map_or_else(|| workspace().join("data/reference"), PathBuf::from)
-        .join(name)
+    std::env::var_os("MMBT_REFERENCE_DATA").map_or_else(|| workspace().join("data/reference"), PathBuf::from).join(name)
 }
 
 /// Reads a JSONL file.
