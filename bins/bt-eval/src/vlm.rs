@@ -84,6 +84,9 @@ impl VlmPlanner {
 impl VlmPlanner {
     /// Loads the model of `args` for `attempts` attempts per task and prompt.
     pub fn open(args: &VlmArgs, attempts: u32) -> Result<VlmPlanner> {
+        if args.model.model.is_none() {
+            anyhow::bail!("--planner vlm needs --model PATH (a model directory or a .gguf file; or set MMBT_MODEL)");
+        }
         let model = args.model.open()?;
         let mut settings = args.decode.settings();
         if settings.temperature.is_none() && attempts > 1 {
