@@ -24,7 +24,7 @@ pub fn run(args: &ServeArgs) -> Result<()> {
         limits,
         args.queue,
         name,
-        move || model.open().map(Planner::new).map_err(|e| e.to_string()),
+        move || model.open().map(Planner::new).map_err(|e| format!("{:#}", anyhow::Error::from(e))),
         |addr| eprintln!("bt-gen: listening on http://{addr}"),
     )?;
     Ok(())

@@ -24,7 +24,7 @@ pub enum CliError {
     NoModel,
     /// The model failed to load.
     #[cfg(feature = "model")]
-    #[error("cannot load the model at {path}: {source}")]
+    #[error("cannot load the model at {path}")]
     Load {
         /// The `--model` path.
         path: std::path::PathBuf,
