@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use bddl_sim::benchmark::Suite;
-use bt_plan::{BenchmarkPrompt, Event, PlanRequest, Planner, PromptSpec, Scene, Settings, Verifier, find_task};
+use bt_plan::{BenchmarkPrompt, Event, PlanRequest, Planner, PromptSpec, Scene, Verifier, find_task};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Deserialize;
 use serde_json::json;
@@ -70,10 +70,10 @@ pub fn run(args: &GenerateArgs, prompts: &Path, out: &Path) -> Result<ExitCode> 
     bar.set_style(
         ProgressStyle::with_template("{bar:30} {pos}/{len} [{elapsed} < {eta}] {msg}").expect("static template"),
     );
+    let settings = args.decode.settings();
     let mut failed = 0;
     for job in todo {
-        let settings = Settings { constrain: args.decode.constrained(), ..args.decode.settings() };
-        let request = PlanRequest { prompt: job.prompt.clone(), image: None, settings };
+        let request = PlanRequest { prompt: job.prompt.clone(), image: None, settings: settings.clone() };
         let verifier = Verifier::new(&job.prompt, job.scene.clone());
         let start = Instant::now();
         let outcome = planner.plan(&request, &verifier, &mut |event| {
