@@ -3,7 +3,7 @@
 //! conformant tree over the allowed actions and listed objects (issue 7's check). Both counts
 //! are printed.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeSet;
 use std::ops::ControlFlow;

@@ -1,6 +1,6 @@
 //! SmolVLM2 parity with transformers on the tiny random checkpoint, stage by stage.
 
-mod common;
+use crate::common;
 
 use burn::tensor::Device;
 use common::*;

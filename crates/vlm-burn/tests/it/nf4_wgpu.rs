@@ -2,9 +2,8 @@
 //! picks by default (llvmpipe on a machine without a GPU; `CUBECL_WGPU_DEFAULT_DEVICE` chooses
 //! another): forward, input gradient, the autodiff input gradient, and a whole NF4 tiny SmolVLM2
 //! (logits and greedy decoding through the KV cache).
-#![cfg(feature = "wgpu")]
 
-mod common;
+use crate::common;
 
 use burn::tensor::{Device, DeviceKind, Distribution, Tensor, TensorData};
 use common::{goldens, max_abs_diff, tiny_dir};
@@ -94,7 +93,7 @@ fn an_nf4_tiny_smolvlm2_decodes_the_same_on_wgpu_and_flex() {
         let model = SmolVlm::load(&weights, config).unwrap();
         let input =
             VlmInput { ids: golden["input_ids"].ids(), pixels: Some(golden["pixel_values"].tensor::<4>(&device)) };
-        let logits = host(model.sequence_logits(&input).unwrap());
+        let logits = host(model.sequence_logits(&input, 0..input.ids.len()).unwrap());
         let config = GenerationConfig::greedy(12, vec![]);
         let tokens = generate(&model, &input, &config, None, |_| ControlFlow::Continue(())).unwrap().tokens;
         (logits, tokens)

@@ -2,7 +2,7 @@
 //! and merged into them equal PEFT's (peft 0.22.0, transformers 5.27.1), an adapter saved by
 //! mmbt reads back equal, and adapters that do not fit are refused.
 
-mod common;
+use crate::common;
 
 use burn::tensor::Device;
 use common::{assert_close, goldens, manifest, max_abs_diff, tiny_dir};

@@ -2,7 +2,7 @@
 //! gradient, every updated weight), resume is bit-exact, the base stays frozen, and a short
 //! run overfits 16 examples until greedy decoding reproduces them.
 
-mod common;
+use crate::common;
 
 use burn::tensor::Device;
 use common::{goldens, tiny_dir};

@@ -2,7 +2,7 @@
 //! matmuls on the dequantised weight; a transformers + bitsandbytes 4-bit checkpoint loads and
 //! runs exactly as the float checkpoint quantised at load; QLoRA (NF4 base + LoRA) trains.
 
-mod common;
+use crate::common;
 
 use burn::tensor::{Device, Distribution, Tensor, TensorData};
 use common::{goldens, max_abs_diff, tiny_dir};

@@ -2,7 +2,7 @@
 //! layouts, preprocessing, prompt ids, vision tower, projector, decoder logits, greedy ids, and
 //! the alternative tensor-name layouts.
 
-mod common;
+use crate::common;
 
 use std::ops::ControlFlow;
 use std::path::Path;

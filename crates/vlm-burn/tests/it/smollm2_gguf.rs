@@ -5,7 +5,7 @@
 //! The file is found through `MMBT_SMOLLM2_GGUF` (`.ci/run` downloads the wheel and sets it);
 //! without it these tests say so and pass without checking.
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 
