@@ -349,7 +349,7 @@ fn tiny_model(name: &str) -> PathBuf {
 fn bench_with_a_model_planner() {
     let dir = tiny_model("vlm");
     let model = dir.to_str().expect("utf-8 path");
-    let args = ["bench", "--planner", "vlm", "--model", model, "--max-new-tokens", "40", "--format", "json", "-q"];
+    let args = ["bench", "--planner", "vlm", "--model", model, "--max-new-tokens", "300", "--format", "json", "-q"];
     let out = bt_eval(&[&args[..], &["--tasks", "00,turning_on_radio,01", "--attempts", "2"]].concat());
     assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
     let doc = json(&out);

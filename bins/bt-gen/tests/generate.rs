@@ -40,7 +40,7 @@ fn expected_choice(candidates: &[Value]) -> usize {
 #[test]
 fn samples_are_seeded_verified_and_chosen_by_the_documented_rule() {
     let (code, out) =
-        run_json(&["--task", "12_preparing_lunch_box", "--samples", "3", "--seed", "5", "--max-new-tokens", "160"]);
+        run_json(&["--task", "12_preparing_lunch_box", "--samples", "3", "--seed", "5", "--max-new-tokens", "300"]);
     let verification = &out["verification"];
     let candidates = verification["candidates"].as_array().unwrap();
     assert!(!candidates.is_empty() && candidates.len() <= 3);
@@ -76,14 +76,31 @@ fn samples_are_seeded_verified_and_chosen_by_the_documented_rule() {
     assert_eq!(verification["reason"], reason);
 }
 
+#[test]
+fn max_new_tokens_is_a_hard_cap_and_a_constrained_answer_is_completed_inside_it() {
+    for (cap, constrain) in [(1, true), (30, true), (30, false), (250, true)] {
+        let cap_text = cap.to_string();
+        let mut args = vec!["--task", "12_preparing_lunch_box", "--max-new-tokens", &cap_text];
+        if !constrain {
+            args.push("--no-constrain");
+        }
+        let (_, out) = run_json(&args);
+        let c = &out["verification"]["candidates"][0];
+        let tokens = c["tokens"].as_u64().unwrap();
+        assert!(tokens <= cap, "{tokens} tokens for --max-new-tokens {cap}");
+        // 250 tokens hold the shortest complete answer to this task; 30 do not.
+        assert_eq!(c["verdict"]["btcpp_valid"] == true, cap == 250, "{c}");
+    }
+}
+
 /// A scene description: a mug on a table, far from the robot; `cup` and `table` are aliases.
 const CUP_SCENE: &str = r#"{"problem": "(define (problem cup-0) (:domain omnigibson) (:objects mug.n.04_1 - mug.n.04 table.n.02_1 - table.n.02 floor.n.01_1 - floor.n.01 agent.n.01_1 - agent.n.01) (:init (ontop mug.n.04_1 table.n.02_1) (inroom table.n.02_1 kitchen) (inroom floor.n.01_1 kitchen) (ontop agent.n.01_1 floor.n.01_1)) (:goal (and (ontop ?mug.n.04_1 ?floor.n.01_1))))",
   "aliases": {"cup": "mug.n.04_1", "table": "table.n.02_1"}}"#;
 
 #[test]
 fn a_tree_that_violates_strict_preconditions_is_rejected_and_repaired_once() {
-    // The random model spends its budget in the scene analysis, so the grammar completes the
-    // tree with the first allowed action on the first object: GRASP cup, without navigating to
+    // The random model spends its budget (220 tokens, a little above the shortest complete
+    // answer) in the scene analysis, so the grammar completes the tree within it with the first allowed action on the first object: GRASP cup, without navigating to
     // it first, which the strict rules refuse. No candidate passes: all three are drawn, the
     // choice is the best score with ties to the earliest, and --repair adds one more turn.
     let dir = tempfile::tempdir().unwrap();
@@ -93,7 +110,7 @@ fn a_tree_that_violates_strict_preconditions_is_rejected_and_repaired_once() {
     let args =
         ["--instruction", "put the cup on the floor", "--actions", "GRASP,NAVIGATE_TO", "--objects", "cup,table"];
     let (code, out) = run_json(
-        &[&args[..], &["--scene", scene, "--samples", "3", "--seed", "7", "--max-new-tokens", "60", "--repair"]]
+        &[&args[..], &["--scene", scene, "--samples", "3", "--seed", "7", "--max-new-tokens", "220", "--repair"]]
             .concat(),
     );
     assert_eq!(code, 1, "the chosen tree does not pass");
@@ -108,6 +125,7 @@ fn a_tree_that_violates_strict_preconditions_is_rejected_and_repaired_once() {
         assert!(run["failures"][0].as_str().unwrap().starts_with("GRASP cup: "), "{run}");
     }
     assert_eq!(candidates[3]["repair_of"], 0);
+    assert!(candidates.iter().all(|c| c["tokens"].as_u64().unwrap() <= 220), "the budget is a hard cap");
     assert_eq!(verification["reason"], "best_score");
     assert_eq!(verification["chosen"], expected_choice(candidates));
     assert_eq!(verification["chosen"], 0, "equal scores: the earliest");

@@ -131,7 +131,7 @@ fn server_serves_chat_streams_plans_and_survives_bad_clients() {
     );
 
     // /v1/bt on a benchmark task: the chosen tree, its validation and every candidate's verdict.
-    let plan = request(&addr, "POST", "/v1/bt", r#"{"task": "01_picking_up_trash", "samples": 2, "max_tokens": 100}"#);
+    let plan = request(&addr, "POST", "/v1/bt", r#"{"task": "01_picking_up_trash", "samples": 2, "max_tokens": 300}"#);
     assert_eq!(plan.status, 200, "{}", plan.body);
     let plan = plan.json();
     assert!(plan["xml"].as_str().unwrap().starts_with("<root"), "{plan}");

@@ -3,7 +3,8 @@
 /// Decoding options.
 #[derive(Debug, Clone, clap::Args)]
 pub struct DecodeArgs {
-    /// Most tokens to generate per candidate (a hard cap).
+    /// Most tokens to generate per candidate, a hard cap (a constrained answer that reaches it
+    /// is completed inside it when the shortest complete answer fits).
     #[arg(long, value_name = "N", default_value_t = 768)]
     pub max_new_tokens: usize,
     /// Sampling temperature; default greedy for one sample and 0.7 for several (0: greedy).

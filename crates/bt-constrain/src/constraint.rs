@@ -87,6 +87,19 @@ impl CompiledConstraint {
     }
 }
 
+/// How many trial completions [`TokenConstraint::finish_within`] tries before giving up.
+const MAX_FINISH_TRIES: usize = 32;
+
+/// A completion that fits the token budget: drop the output's last `rollback` tokens, then
+/// append `tokens` (already committed, an end-of-sequence token last).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Finish {
+    /// Tokens taken back from the end of the output.
+    pub rollback: usize,
+    /// The completion.
+    pub tokens: Vec<u32>,
+}
+
 /// One generation's constraint. Each step: [`Self::apply`] (or [`Self::allowed_mask`]), sample,
 /// [`Self::commit`]; stop when the sampled token is an end-of-sequence token (allowed only once
 /// the output is complete) or call [`Self::finish`] when the token budget is spent.
@@ -182,6 +195,45 @@ impl TokenConstraint {
             }
         }
         Ok(appended)
+    }
+
+    /// Completes the output within a token budget: `generated` tokens were committed, and the
+    /// output, completion included, may hold at most `budget` tokens (the end-of-sequence token
+    /// not counted). When [`Self::finish`] from here would overrun, the last tokens are taken
+    /// back until the completion fits; `None` when even the shortest complete answer does not
+    /// (the constraint is then left as it was).
+    pub fn finish_within(&mut self, generated: usize, budget: usize) -> Result<Option<Finish>> {
+        let eos = self.vocabulary.env().tok_trie().eos_token();
+        let mut rollback = 0;
+        for _ in 0..MAX_FINISH_TRIES {
+            let mut trial = self.fork();
+            if rollback > 0 {
+                trial.matcher.rollback(rollback).map_err(engine)?;
+                trial.accepting = trial.matcher.is_accepting().map_err(engine)?;
+            }
+            let tokens = trial.finish()?;
+            let total = generated - rollback + tokens.iter().filter(|&&t| t != eos).count();
+            if total <= budget {
+                *self = trial;
+                return Ok(Some(Finish { rollback, tokens }));
+            }
+            rollback += total - budget;
+            if rollback > generated {
+                return Ok(None);
+            }
+        }
+        Ok(None)
+    }
+
+    /// An independent copy of the grammar state.
+    fn fork(&self) -> Self {
+        TokenConstraint {
+            vocabulary: self.vocabulary.clone(),
+            matcher: self.matcher.deep_clone(),
+            closing: self.closing.clone(),
+            mask: None,
+            accepting: self.accepting,
+        }
     }
 
     fn mask(&mut self) -> Result<&SimpleVob> {

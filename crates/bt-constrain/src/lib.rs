@@ -37,7 +37,7 @@ mod prompt;
 mod spec;
 mod vocab;
 
-pub use constraint::{CompiledConstraint, ConstraintFactory, MAX_FINISH_BYTES, TokenConstraint};
+pub use constraint::{CompiledConstraint, ConstraintFactory, Finish, MAX_FINISH_BYTES, TokenConstraint};
 pub use error::{ConstrainError, Result};
 pub use spec::{ConstraintSpec, MAX_OBJECT_NAME, ObjectList, Structure, TreeFormat};
 pub use vocab::Vocabulary;

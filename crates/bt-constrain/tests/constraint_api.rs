@@ -159,6 +159,40 @@ fn finish_closes_any_prefix_into_a_valid_conformant_tree() {
 }
 
 #[test]
+fn finish_within_takes_tokens_back_until_the_completion_fits_the_budget() {
+    let actions = ["NAVIGATE_TO", "GRASP", "RELEASE"].map(String::from);
+    let validator =
+        Validator::new(Registry::pal_v1(), Options { allowed_actions: Some(actions.into()), allowed_conditions: None });
+    let vocabulary = factory().vocabulary();
+    let prefix = format!("{ANALYSIS}{ROOT}<!-- Go to the cup first, then grasp it and carry it over to the table -->");
+    let ids = vocabulary.tokenize(&prefix);
+    let mut unbounded = start(&spec());
+    feed(&mut unbounded, &prefix).unwrap();
+    let full = unbounded.finish().unwrap();
+    let needed = ids.len() + full.iter().filter(|&&t| t != 0).count();
+    // A budget with room to spare needs no rollback; tighter ones take tokens back.
+    for budget in [needed + 10, needed, needed - 5, needed - 40] {
+        let mut c = start(&spec());
+        feed(&mut c, &prefix).unwrap();
+        let finish = c.finish_within(ids.len(), budget).unwrap().expect("a shorter answer fits");
+        assert!(c.is_finished());
+        assert_eq!(finish.rollback == 0, budget >= needed, "budget {budget} of {needed}");
+        let kept = &ids[..ids.len() - finish.rollback];
+        let content: Vec<u32> = finish.tokens.iter().copied().filter(|&t| t != 0).collect();
+        assert!(kept.len() + content.len() <= budget, "{} + {} > {budget}", kept.len(), content.len());
+        let text = format!("{}{}", vocabulary.decode(kept), vocabulary.decode(&content));
+        let report = validator.validate_model_output(&text);
+        assert!(report.xml_valid && report.btcpp_valid && report.conformant, "{text}\n{:?}", report.diagnostics);
+    }
+    // Below the shortest complete answer nothing fits, and the constraint is left as it was.
+    let mut c = start(&spec());
+    feed(&mut c, &prefix).unwrap();
+    assert_eq!(c.finish_within(ids.len(), 3).unwrap(), None);
+    assert!(!c.is_finished());
+    assert_eq!(c.finish().unwrap(), full);
+}
+
+#[test]
 fn the_grammar_text_names_what_the_spec_allows() {
     let compiled = factory().compile(&spec()).unwrap();
     let grammar = compiled.grammar();

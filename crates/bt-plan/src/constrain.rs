@@ -1,6 +1,6 @@
 //! The grammar constraint (bt-constrain) as vlm-burn's logits filter.
 
-use bt_constrain::TokenConstraint;
+use bt_constrain::{Finish, TokenConstraint};
 use vlm_burn::VlmError;
 use vlm_burn::generate::LogitsFilter;
 
@@ -8,13 +8,14 @@ use vlm_burn::generate::LogitsFilter;
 pub(crate) struct Constrained(pub(crate) TokenConstraint);
 
 impl Constrained {
-    /// Completes the answer when the token budget ran out mid-tree: the tokens appended (already
-    /// accepted by the grammar), or none when it is complete.
-    pub(crate) fn complete(&mut self) -> bt_constrain::Result<Vec<u32>> {
+    /// Completes the answer when the token budget ran out mid-tree, inside that budget: after
+    /// `generated` tokens, at most `budget` in all. `None` when it is complete already or when
+    /// even the shortest complete answer does not fit.
+    pub(crate) fn complete(&mut self, generated: usize, budget: usize) -> bt_constrain::Result<Option<Finish>> {
         if self.0.is_finished() || self.0.is_accepting() {
-            return Ok(Vec::new());
+            return Ok(None);
         }
-        self.0.finish()
+        self.0.finish_within(generated, budget)
     }
 }
 

@@ -41,7 +41,9 @@ pub struct Settings {
     pub repair: bool,
     /// Constrain every token to the answer format (bt-constrain); ignored for raw prompts.
     pub constrain: bool,
-    /// Most tokens per candidate.
+    /// Most tokens per candidate, a hard cap: a constrained answer cut off by it is completed
+    /// inside it (taking its last tokens back when the completion needs the room), or left
+    /// unfinished when even the shortest complete answer does not fit.
     pub max_new_tokens: usize,
     /// Sampling temperature; `None`: greedy for one sample, [`DEFAULT_SAMPLING_TEMPERATURE`]
     /// for several. `Some(0.0)` is greedy.
@@ -386,11 +388,12 @@ impl Planner {
             return Err(PlanError::Cancelled);
         }
         if let Some(c) = constraint.as_mut() {
-            let completion = c.complete()?;
-            if !completion.is_empty() {
+            let tokens = &mut output.generation.tokens;
+            if let Some(finish) = c.complete(tokens.len(), settings.max_new_tokens)? {
                 let stops = &self.model.stop_tokens;
-                output.generation.tokens.extend(completion.iter().filter(|t| !stops.contains(t)));
-                output.text = self.model.tokenizer.decode(&output.generation.tokens, true)?;
+                tokens.truncate(tokens.len() - finish.rollback);
+                tokens.extend(finish.tokens.iter().filter(|t| !stops.contains(t)));
+                output.text = self.model.tokenizer.decode(tokens, true)?;
             }
         }
         let raw = output.text.trim().to_owned();
