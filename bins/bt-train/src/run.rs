@@ -10,6 +10,7 @@ use burn::tensor::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 use vlm_burn::checkpoint::{ChatModel, LoadOptions};
+use vlm_burn::loading::fingerprint::model_sha256;
 use vlm_burn::lora::LoraConfig;
 use vlm_burn::quant::Nf4Params;
 use vlm_burn::train::{StepReport, TrainConfig, TrainError, TrainExample, TrainRecord, Trainer, latest_checkpoint};
@@ -47,6 +48,10 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     };
     let has_eval = !eval.is_empty();
     let mut trainer = Trainer::new(replicas, config.clone(), train, eval)?;
+    bar.set_message("hashing the base model");
+    trainer.set_base_sha256(
+        model_sha256(&args.model).with_context(|| format!("cannot read the model at {}", args.model.display()))?,
+    );
 
     let mut history = match &checkpoint {
         Some(dir) => {
@@ -71,32 +76,10 @@ pub fn run(args: &Args) -> Result<ExitCode> {
     while trainer.step() < total {
         let mut report = match trainer.train_step() {
             Ok(report) => report,
-            Err(TrainError::NonFinite { step, what, value }) => {
-                bar.abandon();
-                let kept = match &last_saved {
-                    Some((_, dir)) => {
-                        format!(
-                            "the last good checkpoint is {} (continue with --resume, e.g. at a lower --lr)",
-                            dir.display()
-                        )
-                    }
-                    None => "no checkpoint was saved before it".to_owned(),
-                };
-                eprintln!(
-                    "bt-train: training diverged at step {step}: the {what} is {value}, so the adapters were not \
-                     updated; {kept}, and {} holds the reports of steps 1 to {}",
-                    history.path().display(),
-                    step - 1
-                );
-                if args.json {
-                    println!(
-                        "{}",
-                        json!({ "error": "non-finite", "step": step, "what": what, "value": value.to_string() })
-                    );
-                }
-                return Ok(ExitCode::from(1));
+            Err(e) => {
+                let context = format!("step {}", trainer.step() + 1);
+                return stopped(e, &context, &bar, last_saved.as_ref(), &history, args.json);
             }
-            Err(TrainError::Vlm(e)) => return Err(e).context(format!("step {}", trainer.step() + 1)),
         };
         let step = report.step;
         if has_eval && (step == total || (args.eval_every > 0 && step % args.eval_every == 0)) {
@@ -113,16 +96,23 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         bar.set_position(step as u64);
         bar.set_message(step_message(&report));
         if args.save_every > 0 && step % args.save_every == 0 {
-            let dir =
-                trainer.save_checkpoint(&args.out).with_context(|| format!("saving the checkpoint of step {step}"))?;
-            last_saved = Some((step, dir));
+            match trainer.save_checkpoint(&args.out) {
+                Ok(dir) => last_saved = Some((step, dir)),
+                Err(e) => {
+                    let context = format!("saving the checkpoint of step {step}");
+                    return stopped(e, &context, &bar, last_saved.as_ref(), &history, args.json);
+                }
+            }
         }
     }
     bar.finish_and_clear();
 
     let final_checkpoint = match last_saved {
-        Some((step, dir)) if step == trainer.step() => dir,
-        _ => trainer.save_checkpoint(&args.out).context("saving the final checkpoint")?,
+        Some((step, ref dir)) if step == trainer.step() => dir.clone(),
+        _ => match trainer.save_checkpoint(&args.out) {
+            Ok(dir) => dir,
+            Err(e) => return stopped(e, "saving the final checkpoint", &bar, last_saved.as_ref(), &history, args.json),
+        },
     };
     let adapter_dir = output::write_adapter(&args.out, &trainer, args.adapter_dtype.adapter_dtype())?;
     let plot = args.out.join("loss.png");
@@ -165,6 +155,41 @@ pub fn run(args: &Args) -> Result<ExitCode> {
         eprintln!("  loss curve {}", plot.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Reports why training stopped: a non-finite loss, gradient or update exits 1 and names the
+/// newest checkpoint (every checkpoint is checked before it is written, so it is one to resume
+/// from); any other error is returned with `context`.
+fn stopped(
+    error: TrainError,
+    context: &str,
+    bar: &ProgressBar,
+    last_saved: Option<&(usize, PathBuf)>,
+    history: &History,
+    json: bool,
+) -> Result<ExitCode> {
+    let (step, what, value) = match error {
+        TrainError::NonFinite { step, what, value } | TrainError::NonFiniteUpdate { step, what, value } => {
+            (step, what, value)
+        }
+        TrainError::Vlm(e) => return Err(anyhow::Error::from(e).context(context.to_owned())),
+    };
+    bar.abandon();
+    let kept = match last_saved {
+        Some((_, dir)) => {
+            format!("the last good checkpoint is {} (continue with --resume, e.g. at a lower --lr)", dir.display())
+        }
+        None => "no checkpoint was saved before it".to_owned(),
+    };
+    eprintln!(
+        "bt-train: training diverged at step {step}: the {what} is {value}, so that step was not kept; {kept}, and {} \
+         holds the reports of the steps run",
+        history.path().display(),
+    );
+    if json {
+        println!("{}", json!({ "error": "non-finite", "step": step, "what": what, "value": value.to_string() }));
+    }
+    Ok(ExitCode::from(1))
 }
 
 /// Refuses settings that cannot train, before anything is loaded.

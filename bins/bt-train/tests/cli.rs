@@ -241,12 +241,58 @@ fn missing_inputs_are_errors() {
 fn divergence_stops_at_the_step_and_keeps_what_was_saved() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    // A learning rate this large sends the adapters to ~1e30 after one step: the next loss overflows.
-    let o = bt_train(&out, &train_data(), &["--max-steps", "4", "--lr", "1e30", "--save-every", "1"]);
+    // Warm-up makes step 1 an update at lr 0; step 2 at lr 5e29 sends the adapters to ~1e29,
+    // finite but too large to run: the check before saving refuses it.
+    let args = ["--max-steps", "4", "--lr", "1e30", "--warmup-ratio", "0.5", "--save-every", "1"];
+    let o = bt_train(&out, &train_data(), &args);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let err = stderr(&o);
     assert!(err.contains("step 2") && err.contains("checkpoint-1"), "{err}");
-    assert_eq!(losses(&out).len(), 1, "the report of the good step stays in the history");
-    LoraAdapter::read(&out.join("checkpoint-1")).unwrap();
+    assert_eq!(losses(&out).len(), 2, "both steps ran; the second one's update was not kept");
+    let kept = LoraAdapter::read(&out.join("checkpoint-1")).unwrap();
+    assert!(kept.modules.values().all(|m| m.a.iter().chain(&m.b).all(|v| v.abs() < 1.0)), "checkpoint-1 is sane");
     assert!(!out.join("checkpoint-2").exists() && !out.join("adapter").exists());
+    // Resuming from it at a sane learning rate trains on.
+    let o = bt_train(&out, &train_data(), &["--max-steps", "3", "--warmup-ratio", "0.5", "--resume"]);
+    assert_ok(&o);
+    assert_eq!(losses(&out).len(), 3);
+
+    // Without warm-up the very first update is too large: nothing is saved at all.
+    let out = dir.path().join("at-once");
+    let o = bt_train(&out, &train_data(), &["--max-steps", "4", "--lr", "1e30", "--save-every", "1"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("step 1") && err.contains("no checkpoint was saved"), "{err}");
+    assert!(!out.join("checkpoint-1").exists() && !out.join("adapter").exists());
+}
+
+#[test]
+fn a_resume_on_other_records_or_another_base_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    assert_ok(&bt_train(&out, &train_data(), &["--max-steps", "1"]));
+    // The eval file has other records of the same format.
+    let other = workspace("data/fixtures/train/eval.jsonl");
+    let o = bt_train(&out, &other, &["--max-steps", "2", "--resume"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("other records"), "{}", stderr(&o));
+    // The same model with a byte added to its config is another base.
+    let base = dir.path().join("base");
+    std::fs::create_dir(&base).unwrap();
+    for entry in std::fs::read_dir(model()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_file() {
+            std::fs::copy(&path, base.join(path.file_name().unwrap())).unwrap();
+        }
+    }
+    let config = base.join("config.json");
+    let text = std::fs::read_to_string(&config).unwrap();
+    std::fs::write(&config, format!("{text}\n")).unwrap();
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_bt-train"));
+    cmd.arg("--model").arg(&base).arg("--data").arg(train_data()).arg("--out").arg(&out);
+    cmd.args(["--rank", "4", "--alpha", "8", "--batch-size", "2", "--epochs", "2", "--lr", "5e-3"]);
+    let o = cmd.args(["--warmup-ratio", "0", "--max-steps", "2", "--resume"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("another base model"), "{}", stderr(&o));
+    assert_eq!(losses(&out).len(), 1, "the refused runs left the history alone");
 }

@@ -5,6 +5,7 @@
 //! `weights.tensor::<2>("model.norm.weight", [hidden])` and gets an error naming the tensor and
 //! the file when it is missing or has another shape.
 
+pub mod fingerprint;
 pub mod gguf;
 pub mod safetensors;
 

@@ -93,6 +93,17 @@ pub enum TrainError {
         /// The value.
         value: f64,
     },
+    /// The adapters or the optimiser state would hold NaN or infinite values after this step's
+    /// update, or the updated adapters give a non-finite loss: nothing of it is kept or saved.
+    #[error("step {step}: the {what} is not finite ({value}); this step's update was not kept")]
+    NonFiniteUpdate {
+        /// The step whose update was refused (1-based).
+        step: usize,
+        /// What was not finite.
+        what: &'static str,
+        /// A non-finite value found.
+        value: f64,
+    },
     /// Loading, running or saving failed.
     #[error(transparent)]
     Vlm(#[from] VlmError),
@@ -106,6 +117,8 @@ pub struct Trainer {
     eval: Vec<TrainExample>,
     optim: AdamW,
     history: Vec<StepReport>,
+    records_sha256: String,
+    base_sha256: Option<String>,
 }
 
 fn lora(model: &ChatModel) -> Result<&LoraSet> {
@@ -140,7 +153,14 @@ impl Trainer {
             }
         }
         let optim = AdamW::new(config.adamw, &params);
-        Ok(Trainer { replicas, config, train, eval, optim, history: Vec::new() })
+        let records_sha256 = examples_sha256(&train);
+        Ok(Trainer { replicas, config, train, eval, optim, history: Vec::new(), records_sha256, base_sha256: None })
+    }
+
+    /// Names the base model by a content hash ([`crate::loading::fingerprint::model_sha256`]):
+    /// checkpoints record it and [`Self::resume`] refuses a checkpoint of another base.
+    pub fn set_base_sha256(&mut self, sha256: String) {
+        self.base_sha256 = Some(sha256);
     }
 
     /// Optimiser steps per epoch.
@@ -209,7 +229,16 @@ impl Trainer {
         };
         let warmup = (self.config.warmup_ratio * self.schedule_steps() as f64).ceil() as usize;
         let lr = linear_schedule(self.config.learning_rate, step, warmup, self.schedule_steps());
-        let updated = pairs(self.optim.step(lr, params, grads));
+        let mut optim = self.optim.clone();
+        let updated = optim.step(lr, params, grads);
+        for (what, tensors) in [("updated adapter", &updated), ("first moment", &optim.m), ("second moment", &optim.v)]
+        {
+            if let Some(value) = first_non_finite(tensors)? {
+                return Err(TrainError::NonFiniteUpdate { step: step + 1, what, value });
+            }
+        }
+        self.optim = optim;
+        let updated = pairs(updated);
         for r in &self.replicas {
             lora(r)?.set_params(updated.clone());
         }
@@ -309,9 +338,28 @@ impl Trainer {
         }
     }
 
+    /// Whether the adapters as they are now can be trained on: the loss of the shortest
+    /// training example is finite. Updates are checked for NaN and infinity as they are made,
+    /// but finite adapters can still be too large to run (a learning rate of 1e38).
+    pub fn check_adapters(&self) -> Result<(), TrainError> {
+        let ex = self.train.iter().min_by_key(|ex| ex.input.ids().len()).expect("training has examples");
+        let logits = self.replicas[0].logits_of_rows(&ex.input, ex.predicting_rows())?;
+        let loss = f64::from(ex.answer_loss_sum(logits).into_scalar::<f32>()) / ex.n_labels().max(1) as f64;
+        if !loss.is_finite() {
+            return Err(TrainError::NonFiniteUpdate {
+                step: self.step(),
+                what: "loss of the updated adapters",
+                value: loss,
+            });
+        }
+        Ok(())
+    }
+
     /// Writes `dir/checkpoint-{step}` (the PEFT adapter, the optimiser moments and the run
-    /// state) next to the earlier ones; the directory appears only once complete.
-    pub fn save_checkpoint(&self, dir: &Path) -> Result<PathBuf> {
+    /// state) next to the earlier ones, once [`Self::check_adapters`] passes; the directory
+    /// appears only once complete.
+    pub fn save_checkpoint(&self, dir: &Path) -> Result<PathBuf, TrainError> {
+        self.check_adapters()?;
         let final_dir = dir.join(format!("checkpoint-{}", self.step()));
         let tmp = dir.join(format!(".checkpoint-{}.partial", self.step()));
         if tmp.exists() {
@@ -329,6 +377,8 @@ impl Trainer {
             config: self.config.clone(),
             history: self.history.clone(),
             quantized_at_load: Some(self.replicas[0].quantized.len()),
+            records_sha256: Some(self.records_sha256.clone()),
+            base_sha256: self.base_sha256.clone(),
         };
         let json = serde_json::to_string_pretty(&state).expect("the run state serialises");
         crate::loading::write_atomically(&tmp.join("trainer_state.json"), json.as_bytes())?;
@@ -373,6 +423,27 @@ impl Trainer {
                 ),
             ));
         }
+        let state_path = checkpoint.join("trainer_state.json");
+        if let Some(saved) = state.records_sha256.as_ref().filter(|&h| *h != self.records_sha256) {
+            return Err(VlmError::bad_config(
+                &state_path,
+                format!(
+                    "the run trained on other records (tokenised, sha256 {saved}; these are {}): resume with the \
+                     same --data and model",
+                    self.records_sha256
+                ),
+            ));
+        }
+        if let (Some(saved), Some(now)) = (&state.base_sha256, &self.base_sha256)
+            && saved != now
+        {
+            return Err(VlmError::bad_config(
+                &state_path,
+                format!(
+                    "the run trained on another base model (sha256 {saved}; this one is {now}): resume on the same --model"
+                ),
+            ));
+        }
         let moments = SafetensorsSource::open(&checkpoint.join("optimizer.safetensors"))?;
         let read = |name: String, like: &Tensor<2>| -> Result<Tensor<2>> {
             let raw = moments.read(&name)?;
@@ -387,6 +458,15 @@ impl Trainer {
             m.push(read(format!("m.{i}"), like)?);
             v.push(read(format!("v.{i}"), like)?);
         }
+        let flat = flatten(restored.clone());
+        for (what, tensors) in [("adapter", &flat), ("first moment", &m), ("second moment", &v)] {
+            if let Some(value) = first_non_finite(tensors)? {
+                return Err(VlmError::bad_weights(
+                    checkpoint,
+                    format!("its {what} holds a non-finite value ({value})"),
+                ));
+            }
+        }
         for r in &self.replicas {
             lora(r)?.set_params(restored.clone());
         }
@@ -396,6 +476,16 @@ impl Trainer {
         self.history = state.history;
         Ok(())
     }
+}
+
+/// The first NaN or infinite value in `tensors`, if any.
+fn first_non_finite(tensors: &[Tensor<2>]) -> Result<Option<f64>> {
+    for t in tensors {
+        if let Some(v) = to_vec(t.clone())?.into_iter().find(|v| !v.is_finite()) {
+            return Ok(Some(f64::from(v)));
+        }
+    }
+    Ok(None)
 }
 
 /// The seed of the adapter-dropout masks of training example `example` at step `step`.
@@ -415,6 +505,28 @@ struct RunState {
     /// would not continue the same run (absent in checkpoints of older versions).
     #[serde(default)]
     quantized_at_load: Option<usize>,
+    /// [`examples_sha256`] of the training examples (absent in older checkpoints).
+    #[serde(default)]
+    records_sha256: Option<String>,
+    /// The base model's content hash, when the caller named it.
+    #[serde(default)]
+    base_sha256: Option<String>,
+}
+
+/// SHA-256 (hex) of what the run trains on: each example's token ids and labelled range, in order.
+fn examples_sha256(examples: &[TrainExample]) -> String {
+    use sha2::{Digest, Sha256};
+    let mut hasher = Sha256::new();
+    for ex in examples {
+        let ids = ex.input.ids();
+        hasher.update((ids.len() as u64).to_le_bytes());
+        for id in ids {
+            hasher.update(id.to_le_bytes());
+        }
+        hasher.update((ex.start as u64).to_le_bytes());
+        hasher.update((ex.end as u64).to_le_bytes());
+    }
+    format!("{:x}", hasher.finalize())
 }
 
 /// The newest `checkpoint-N` directory in `dir`, if any.
