@@ -1,6 +1,9 @@
 //! Reading the inputs: files, standard input, or JSON Lines records.
 
 use anyhow::{Context, Result};
+use rayon::prelude::*;
+use serde::Deserialize;
+use std::borrow::Cow;
 use std::io::{IsTerminal, Read};
 use std::path::Path;
 
@@ -50,26 +53,41 @@ fn read_file(path: &Path) -> Result<Vec<u8>, String> {
     std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))
 }
 
-/// Parses `{"id","xml"}` lines; `id` defaults to `<source>:<line>`.
+/// Parses `{"id","xml"}` lines (in parallel; order kept); `id` defaults to `<source>:<line>`.
 fn records(source: &str, bytes: &[u8]) -> Vec<Result<Input, InputError>> {
     let text = String::from_utf8_lossy(bytes);
-    text.lines()
-        .enumerate()
-        .filter(|(_, line)| !line.trim().is_empty())
-        .map(|(i, line)| {
-            let at = format!("{source}:{}", i + 1);
-            let value: serde_json::Value =
-                serde_json::from_str(line).map_err(|e| InputError(format!("{at}: malformed JSON line: {e}")))?;
-            let xml = value
-                .get("xml")
-                .and_then(|x| x.as_str())
-                .ok_or_else(|| InputError(format!("{at}: the line has no string field \"xml\"")))?;
-            let id = match value.get("id") {
-                Some(serde_json::Value::String(s)) => s.clone(),
-                Some(serde_json::Value::Number(n)) => n.to_string(),
-                _ => at,
-            };
-            Ok(Input { id, bytes: xml.as_bytes().to_vec(), is_xml: true })
-        })
-        .collect()
+    let lines: Vec<(usize, &str)> = text.lines().enumerate().filter(|(_, line)| !line.trim().is_empty()).collect();
+    lines.into_par_iter().map(|(i, line)| record(&format!("{source}:{}", i + 1), line)).collect()
+}
+
+/// One JSONL record: only the fields bt-lint reads, borrowed where the text allows.
+#[derive(Deserialize)]
+struct Record<'a> {
+    #[serde(borrow)]
+    xml: Option<Field<'a>>,
+    #[serde(borrow)]
+    id: Option<Field<'a>>,
+}
+
+/// A field's value as bt-lint tells them apart.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum Field<'a> {
+    Text(#[serde(borrow)] Cow<'a, str>),
+    Number(serde_json::Number),
+    Other(serde::de::IgnoredAny),
+}
+
+fn record(at: &str, line: &str) -> Result<Input, InputError> {
+    let record: Record<'_> =
+        serde_json::from_str(line).map_err(|e| InputError(format!("{at}: malformed JSON line: {e}")))?;
+    let Some(Field::Text(xml)) = record.xml else {
+        return Err(InputError(format!("{at}: the line has no string field \"xml\"")));
+    };
+    let id = match record.id {
+        Some(Field::Text(s)) => s.into_owned(),
+        Some(Field::Number(n)) => n.to_string(),
+        _ => at.to_owned(),
+    };
+    Ok(Input { id, bytes: xml.into_owned().into_bytes(), is_xml: true })
 }

@@ -8,6 +8,7 @@ use anyhow::{Context, Result};
 use bt_core::{PrimitiveLibrary, Registry};
 use bt_validate::render::json::JsonReport;
 use bt_validate::{Code, Options, Validator};
+use rayon::prelude::*;
 use std::io::{IsTerminal, Write};
 use std::process::ExitCode;
 
@@ -73,43 +74,29 @@ pub fn run(args: &Args) -> Result<Status> {
     let mut stdout = std::io::stdout().lock();
     let (mut total, mut clean, mut failed_inputs) = (0usize, 0usize, 0usize);
     let mut file_error = None;
-    for input in inputs {
-        let input = match input {
-            Ok(input) => input,
-            Err(InputError(message)) => {
-                eprintln!("bt-lint: error: {message}");
-                failed_inputs += 1;
-                continue;
+    for batch in inputs.chunks(BATCH) {
+        // Judged in parallel, written in input order.
+        let judged: Vec<Judged> = batch.par_iter().map(|input| judge(args, &validator, &style, input)).collect();
+        for (input, judged) in batch.iter().zip(judged) {
+            let (text, is_clean, extract) = match judged {
+                Judged::Failed(message) => {
+                    eprintln!("bt-lint: error: {message}");
+                    failed_inputs += 1;
+                    continue;
+                }
+                Judged::Report { text, clean, extract } => (text, clean, extract),
+            };
+            total += 1;
+            clean += usize::from(is_clean);
+            if let Err(e) = stdout.write_all(&text) {
+                if e.kind() == std::io::ErrorKind::BrokenPipe {
+                    return Ok(Status::Findings);
+                }
+                return Err(e).context("cannot write the report");
             }
-        };
-        let extract = match args.extract {
-            Extract::Auto => !input.is_xml,
-            Extract::Always => true,
-            Extract::Never => false,
-        };
-        let report = match std::str::from_utf8(&input.bytes) {
-            Ok(text) if extract && args.extract == Extract::Always => validator.validate_extracted(text),
-            Ok(text) if extract => validator.validate_model_output(text),
-            _ => validator.validate_bytes(&input.bytes),
-        };
-        total += 1;
-        clean += usize::from(report.btcpp_valid && report.conformant);
-        let written = if args.json {
-            serde_json::to_writer(&mut stdout, &JsonReport::new(&input.id, &report))
-                .map_err(std::io::Error::from)
-                .and_then(|()| writeln!(stdout))
-        } else {
-            let source = String::from_utf8_lossy(&input.bytes);
-            write!(stdout, "{}", render::human(&input.id, &source, &report, &style))
-        };
-        if let Err(e) = written {
-            if e.kind() == std::io::ErrorKind::BrokenPipe {
-                return Ok(Status::Findings);
+            if writes_files && let Ok(input) = input {
+                file_error = write_files(args, &input.id, &input.bytes, extract, validator.registry()).err();
             }
-            return Err(e).context("cannot write the report");
-        }
-        if writes_files {
-            file_error = write_files(args, &input.id, &input.bytes, extract, validator.registry()).err();
         }
     }
     if !args.json {
@@ -125,6 +112,44 @@ pub fn run(args: &Args) -> Result<Status> {
     } else {
         Status::Findings
     })
+}
+
+/// Inputs judged at once (in parallel) before their reports are written.
+const BATCH: usize = 4096;
+
+/// One input's report, rendered.
+enum Judged {
+    /// The input could not be judged (an unreadable file, a bad JSONL line).
+    Failed(String),
+    /// The rendered report, whether the tree is BT.CPP-valid and conformant, and whether it was
+    /// judged on the tree extracted from the text.
+    Report { text: Vec<u8>, clean: bool, extract: bool },
+}
+
+/// Validates one input and renders its report as `--json` or the human form asks.
+fn judge(args: &Args, validator: &Validator, style: &Style, input: &Result<inputs::Input, InputError>) -> Judged {
+    let input = match input {
+        Ok(input) => input,
+        Err(InputError(message)) => return Judged::Failed(message.clone()),
+    };
+    let extract = match args.extract {
+        Extract::Auto => !input.is_xml,
+        Extract::Always => true,
+        Extract::Never => false,
+    };
+    let report = match std::str::from_utf8(&input.bytes) {
+        Ok(text) if extract && args.extract == Extract::Always => validator.validate_extracted(text),
+        Ok(text) if extract => validator.validate_model_output(text),
+        _ => validator.validate_bytes(&input.bytes),
+    };
+    let text = if args.json {
+        let mut line = serde_json::to_vec(&JsonReport::new(&input.id, &report)).expect("a report serialises");
+        line.push(b'\n');
+        line
+    } else {
+        render::human(&input.id, &String::from_utf8_lossy(&input.bytes), &report, style).into_bytes()
+    };
+    Judged::Report { text, clean: report.btcpp_valid && report.conformant, extract }
 }
 
 /// Writes what `--groot` and `--render` ask for from one input: its XML, or the tree extracted

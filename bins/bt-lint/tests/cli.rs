@@ -86,6 +86,31 @@ fn jsonl_input_reports_bad_lines_and_scores_the_rest() {
 }
 
 #[test]
+fn a_large_batch_is_judged_in_parallel_and_reported_in_input_order() {
+    // More lines than one parallel batch holds, valid and invalid trees interleaved, with a bad
+    // line among them: the reports keep the input order and the bad line is still reported.
+    let good = r#"<root BTCPP_format=\"4\"><BehaviorTree><GRASP obj=\"cup\"/></BehaviorTree></root>"#;
+    let bad = r#"<root><Sequence/></root>"#;
+    let mut input = String::new();
+    for i in 0..9000 {
+        if i == 5000 {
+            input.push_str("{broken\n");
+        }
+        let xml = if i % 3 == 0 { bad } else { good };
+        input.push_str(&format!("{{\"id\":{i},\"xml\":\"{xml}\"}}\n"));
+    }
+    let out = bt_lint(&["--jsonl", "--json"], &input);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("<stdin>:5001: malformed JSON line"));
+    let reports: Vec<serde_json::Value> = stdout(&out).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(reports.len(), 9000);
+    for (i, report) in reports.iter().enumerate() {
+        assert_eq!(report["id"], i.to_string());
+        assert_eq!(report["btcpp_valid"], i % 3 != 0, "{report}");
+    }
+}
+
+#[test]
 fn allowed_list_and_custom_library_are_honoured() {
     let out = bt_lint(&["--allowed", "NAVIGATE_TO", "data/examples/pick_green_bottle.xml"], "");
     assert_eq!(out.status.code(), Some(1));
