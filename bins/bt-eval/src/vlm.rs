@@ -5,7 +5,10 @@
 //! verified by validation and a strict dry run in the task's scene (the first that passes is run,
 //! else the best), `--repair` once. Attempt *a* samples with seed
 //! `seed + (a − 1) · (samples + repair)`; the temperature is greedy for one attempt and one
-//! sample, else 0.7 unless `--temperature` says otherwise.
+//! sample, else 0.7 unless `--temperature` says otherwise. Greedy decoding (`--temperature 0`,
+//! the paper's protocol for its smallest model) answers a prompt the same way at every attempt, so
+//! the first attempt's answer, with its time, stands for the others instead of being generated
+//! again.
 //!
 //! The planner links burn, so it is built only with the `vlm` feature; without it the flags are
 //! still accepted and [`VlmPlanner::open`] says how to rebuild.
@@ -47,6 +50,8 @@ pub struct VlmPlanner {
     planner: bt_plan::Planner,
     settings: bt_plan::Settings,
     name: String,
+    /// Greedy answers by task and prompt: (answer, seconds it took).
+    greedy: std::sync::Mutex<std::collections::HashMap<(String, Prompting), (String, f64)>>,
 }
 
 /// The model planner of `--planner vlm`: not built in (no value can exist).
@@ -94,7 +99,7 @@ impl VlmPlanner {
         }
         let how = if settings.constrain { "constrained" } else { "unconstrained" };
         let name = format!("{} ({how})", args.model.display_name());
-        Ok(VlmPlanner { planner: bt_plan::Planner::new(model), settings, name })
+        Ok(VlmPlanner { planner: bt_plan::Planner::new(model), settings, name, greedy: Default::default() })
     }
 
     /// The model's name in the tables.
@@ -110,6 +115,11 @@ impl VlmPlanner {
             Prompting::Cot => BenchmarkPrompt::Cot,
             Prompting::ZeroShot => BenchmarkPrompt::Zs,
         };
+        let greedy = self.settings.temperature().is_none();
+        let key = (task.id.clone(), prompting);
+        if greedy && let Some(answer) = self.greedy.lock().expect("no thread panicked").get(&key) {
+            return Ok(answer.clone());
+        }
         let prompt = PromptSpec::benchmark(task, kind)?;
         let verifier = Verifier::new(&prompt, Some(Scene::from_task(task)));
         let per_attempt = (self.settings.samples + usize::from(self.settings.repair)) as u64;
@@ -126,6 +136,10 @@ impl VlmPlanner {
             }
             ControlFlow::Continue(())
         })?;
-        Ok((outcome.chosen().raw.clone(), start.elapsed().as_secs_f64()))
+        let answer = (outcome.chosen().raw.clone(), start.elapsed().as_secs_f64());
+        if greedy {
+            self.greedy.lock().expect("no thread panicked").insert(key, answer.clone());
+        }
+        Ok(answer)
     }
 }

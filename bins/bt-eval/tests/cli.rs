@@ -366,6 +366,23 @@ fn bench_with_a_model_planner() {
     assert_eq!(doc["scored"], 2);
     assert!(doc["episodes"][0]["model"].as_str().expect("model").ends_with("(unconstrained)"));
 
+    // Greedy attempts answer alike: the first attempt's answer and time stand for the others.
+    let out = bt_eval(&[&args[..], &["--tasks", "05", "--attempts", "3", "--temperature", "0"]].concat());
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let doc = json(&out);
+    assert_eq!(doc["scored"], 6);
+    for prompting in ["cot", "zero-shot"] {
+        let attempts: Vec<&Value> =
+            doc["episodes"].as_array().expect("episodes").iter().filter(|e| e["prompting"] == prompting).collect();
+        assert_eq!(attempts.len(), 3, "{prompting}");
+        for e in &attempts[1..] {
+            assert_eq!(
+                (&e["time"], &e["bt_valid"], &e["failure"]),
+                (&attempts[0]["time"], &attempts[0]["bt_valid"], &attempts[0]["failure"])
+            );
+        }
+    }
+
     let out = Command::new(env!("CARGO_BIN_EXE_bt-eval"))
         .args(["bench", "--planner", "vlm"])
         .env_remove("MMBT_MODEL")
