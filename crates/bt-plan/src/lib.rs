@@ -31,4 +31,4 @@ pub use error::{PlanError, Result};
 pub use planner::{Candidate, Event, PlanOutcome, PlanRequest, Planner, Settings};
 pub use prompt::{BenchmarkPrompt, PromptSpec, find_task};
 pub use scene::Scene;
-pub use verify::{ChoiceReason, DryRun, Score, Verdict, Verifier, choose};
+pub use verify::{ChoiceReason, DryRun, Score, Verdict, Verifier, choose, dry_run_episode};

@@ -19,7 +19,7 @@
 
 use std::cmp::Ordering;
 
-use bddl_sim::episode::{EpisodeSetup, ExecMode, run_episode};
+use bddl_sim::episode::{EpisodeResult, EpisodeSetup, ExecMode, run_episode};
 use bddl_sim::primitives::Rules;
 use bt_core::extract::extract_tree;
 use bt_validate::render::json::JsonReport;
@@ -226,14 +226,20 @@ impl Verifier {
     }
 }
 
-fn dry_run(scene: &Scene, xml: &str) -> DryRun {
+/// The episode a dry run judges: `xml` in `scene` under the strict rules with the reference
+/// executor's semantics. Its trace shows every action and condition as executed.
+pub fn dry_run_episode(scene: &Scene, xml: &str) -> EpisodeResult {
     let setup = EpisodeSetup {
         rules: Rules::strict(),
         mode: ExecMode::Reference,
         aliases: scene.aliases.clone(),
         ..EpisodeSetup::default()
     };
-    let result = run_episode(&scene.problem, xml, &setup);
+    run_episode(&scene.problem, xml, &setup)
+}
+
+fn dry_run(scene: &Scene, xml: &str) -> DryRun {
+    let result = dry_run_episode(scene, xml);
     let failures: Vec<String> = result
         .trace
         .iter()
