@@ -25,7 +25,10 @@ pub fn run(args: &ServeArgs) -> Result<()> {
         args.queue,
         name,
         move || model.open().map(Planner::new).map_err(|e| format!("{:#}", anyhow::Error::from(e))),
-        |addr| eprintln!("bt-gen: listening on http://{addr}"),
+        |addr| {
+            eprintln!("bt-gen: listening on http://{addr}");
+            eprintln!("bt-gen: the playground is at http://{addr}/");
+        },
     )?;
     Ok(())
 }

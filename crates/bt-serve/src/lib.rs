@@ -11,6 +11,11 @@
 //!   conditions?, objects?, image?, task?, prompt?, samples?, repair?, constrain?, max_tokens?,
 //!   temperature?, top_p?, seed?}` → `{scene_analysis, xml, raw, validation, verification}`.
 //! * `GET /v1/models` — the one model.
+//! * `GET /` — the browser playground ([`playground`]): pick a benchmark task or type an
+//!   instruction, or paste a tree; see the tree drawn, its diagnostics and its dry run step by
+//!   step. Open `http://127.0.0.1:8080/` after `bt-gen serve --model …`. The model-free endpoints
+//!   it uses: `GET /v1/tasks`, `POST /v1/lint` (validation and picture of a tree) and
+//!   `POST /v1/dryrun` (the strict dry run in a task's scene, step by step).
 //!
 //! Requests queue for a single model thread ([`worker`]). Every failure is JSON in OpenAI's error
 //! shape with a proper status (400 bad request, 404, 405, 413 body too large, 503 queue full,
@@ -19,6 +24,7 @@
 
 pub mod api;
 pub mod error;
+pub mod playground;
 pub mod worker;
 
 use std::convert::Infallible;
@@ -95,6 +101,12 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route("/v1/chat/completions", post(chat_completions))
         .route("/v1/bt", post(bt))
         .route("/v1/models", get(models))
+        .route("/v1/tasks", get(playground::tasks))
+        .route("/v1/lint", post(playground::lint))
+        .route("/v1/dryrun", post(playground::dryrun))
+        .route("/", get(playground::page))
+        .route("/playground.js", get(playground::script))
+        .route("/playground.css", get(playground::style))
         .fallback(not_found)
         .method_not_allowed_fallback(method_not_allowed)
         .layer(DefaultBodyLimit::max(limit))
@@ -113,7 +125,10 @@ pub async fn serve(
 async fn not_found() -> ApiError {
     ApiError {
         status: StatusCode::NOT_FOUND,
-        ..ApiError::bad_request("no such route (POST /v1/chat/completions, POST /v1/bt, GET /v1/models)")
+        ..ApiError::bad_request(
+            "no such route (POST /v1/chat/completions, POST /v1/bt, GET /v1/models, GET /v1/tasks, \
+             POST /v1/lint, POST /v1/dryrun, GET / for the playground)",
+        )
     }
 }
 
@@ -121,7 +136,7 @@ async fn method_not_allowed() -> ApiError {
     ApiError { status: StatusCode::METHOD_NOT_ALLOWED, ..ApiError::bad_request("method not allowed on this route") }
 }
 
-fn body_bytes(body: Result<Bytes, BytesRejection>) -> Result<Bytes, ApiError> {
+pub(crate) fn body_bytes(body: Result<Bytes, BytesRejection>) -> Result<Bytes, ApiError> {
     body.map_err(|e| ApiError { status: e.status(), ..ApiError::bad_request(e.body_text()) })
 }
 
