@@ -52,9 +52,9 @@ impl PreparedInput {
 /// The network of a loaded checkpoint.
 pub enum Network {
     /// A text-only Llama (SmolLM2 from GGUF or safetensors).
-    Llama(Llama),
+    Llama(Box<Llama>),
     /// SmolVLM2 / Idefics3 and its image processor.
-    SmolVlm(SmolVlm, SmolVlmImageProcessor),
+    SmolVlm(Box<SmolVlm>, SmolVlmImageProcessor),
     /// Gemma-3 with vision and its image processor.
     Gemma3(Box<Gemma3>, Gemma3ImageProcessor),
     /// Qwen2.5-VL and its image processor.
@@ -160,7 +160,7 @@ impl ChatModel {
             "smolvlm" | "idefics3" => {
                 let cfg = SmolVlmConfig::from_file(&config)?;
                 let processor = SmolVlmImageProcessor::from_dir(path, cfg.tokens_per_tile())?;
-                Network::SmolVlm(SmolVlm::load(&weights, cfg)?, processor)
+                Network::SmolVlm(Box::new(SmolVlm::load(&weights, cfg)?), processor)
             }
             "gemma3" => {
                 let cfg = Gemma3Config::from_file(&config)?;
@@ -173,7 +173,7 @@ impl ChatModel {
             }
             "llama" => {
                 let cfg = LlamaConfig::from_hf(&config.root(), false)?;
-                Network::Llama(Llama::load(&weights, "model.", cfg)?)
+                Network::Llama(Box::new(Llama::load(&weights, "model.", cfg)?))
             }
             other => {
                 return Err(VlmError::bad_config(
@@ -184,10 +184,10 @@ impl ChatModel {
         };
         let mut stop_tokens = generation_eos(path)?;
         for marker in ["<end_of_utterance>", "<|im_end|>", "<end_of_turn>", "<eos>"] {
-            if let Some(id) = tokenizer.token_id(marker) {
-                if !stop_tokens.contains(&id) {
-                    stop_tokens.push(id);
-                }
+            if let Some(id) = tokenizer.token_id(marker)
+                && !stop_tokens.contains(&id)
+            {
+                stop_tokens.push(id);
             }
         }
         check_vocab(&network, &tokenizer)?;
@@ -214,7 +214,7 @@ impl ChatModel {
         if let Some(params) = options.quantize {
             weights = weights.with_quantization(params);
         }
-        let network = Network::Llama(Llama::load(&weights, "model.", config)?);
+        let network = Network::Llama(Box::new(Llama::load(&weights, "model.", config)?));
         check_vocab(&network, &tokenizer)?;
         let lora = weights.finish_lora()?;
         let quantized = weights.quantized_linears();
@@ -272,8 +272,12 @@ impl ChatModel {
         on_token: impl FnMut(u32) -> ControlFlow<()>,
     ) -> Result<Generation> {
         match (&self.network, input) {
-            (Network::Llama(model), PreparedInput::Text(ids)) => generate(model, ids, config, filter, on_token),
-            (Network::SmolVlm(model, _), PreparedInput::Vlm(input)) => generate(model, input, config, filter, on_token),
+            (Network::Llama(model), PreparedInput::Text(ids)) => {
+                generate(model.as_ref(), ids, config, filter, on_token)
+            }
+            (Network::SmolVlm(model, _), PreparedInput::Vlm(input)) => {
+                generate(model.as_ref(), input, config, filter, on_token)
+            }
             (Network::Gemma3(model, _), PreparedInput::Vlm(input)) => {
                 generate(model.as_ref(), input, config, filter, on_token)
             }

@@ -38,6 +38,9 @@ pub struct LoraAdapter {
     pub modules: BTreeMap<ModulePath, AdapterModule>,
 }
 
+/// One stored matrix of a module (its A or B): shape and values.
+type Half = (Vec<usize>, Vec<f32>);
+
 impl LoraAdapter {
     /// Reads a PEFT adapter directory; every tensor must be a `lora_A`/`lora_B` weight and
     /// every module must have both, with consistent ranks.
@@ -48,7 +51,7 @@ impl LoraAdapter {
             return Err(VlmError::MissingTensor { name: "adapter_model.safetensors".into(), path: dir.to_path_buf() });
         }
         let source = SafetensorsSource::open(&file)?;
-        let mut halves: BTreeMap<String, [Option<(Vec<usize>, Vec<f32>)>; 2]> = BTreeMap::new();
+        let mut halves: BTreeMap<String, [Option<Half>; 2]> = BTreeMap::new();
         for name in source.names() {
             let (path, half) = split_key(&name).ok_or_else(|| {
                 VlmError::bad_weights(

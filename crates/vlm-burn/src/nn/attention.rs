@@ -7,6 +7,7 @@ use burn::tensor::{Bool, Device, Tensor, TensorData};
 /// Which keys each query may see. Query `i` of a call sits at absolute position `offset + i`;
 /// keys are the absolute positions `0..offset + len` (cache plus the new ones).
 #[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant, reason = "a few masks live per forward pass; boxing would only add an allocation")]
 pub enum AttentionMask {
     /// Every query sees every key (vision encoders, one decode step without a window).
     Full,

@@ -10,6 +10,10 @@ use crate::quant::{Nf4Matrix, Nf4Tensor};
 
 /// A layer's frozen weight.
 #[derive(Debug, Clone)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "one weight per layer; boxing would only add an indirection on the hot path"
+)]
 enum Weight {
     /// `Wᵀ`, shape `[in, out]` (a transposed view of the stored `[out, in]` matrix, which flex
     /// multiplies without a copy).

@@ -135,13 +135,13 @@ pub fn longest_edge_size(w: u32, h: u32, target: u32) -> (u32, u32) {
     let aspect = w as f64 / h as f64;
     let (mut w2, mut h2) = if w >= h {
         let mut h2 = (target as f64 / aspect) as u32;
-        if h2 % 2 != 0 {
+        if !h2.is_multiple_of(2) {
             h2 += 1;
         }
         (target, h2)
     } else {
         let mut w2 = (target as f64 * aspect) as u32;
-        if w2 % 2 != 0 {
+        if !w2.is_multiple_of(2) {
             w2 += 1;
         }
         (w2, target)

@@ -421,7 +421,7 @@ impl Nf4Matrix {
 
     fn value(&self, i: usize, absmax: &[f32]) -> f32 {
         let byte = self.packed[i / 2];
-        let code = if i % 2 == 0 { byte >> 4 } else { byte & 0x0F };
+        let code = if i.is_multiple_of(2) { byte >> 4 } else { byte & 0x0F };
         NF4_CODEBOOK[usize::from(code)] * absmax[i / self.blocksize]
     }
 
