@@ -199,15 +199,16 @@ impl ChatModel {
     fn open_gguf(path: &Path, device: Device, options: &LoadOptions) -> Result<Self> {
         let file = GgufFile::open(path)?;
         let tokenizer = TextTokenizer::from_gguf(&file)?;
-        let template = file
+        let source = file
             .get("tokenizer.chat_template")
             .ok()
             .and_then(|v| v.as_str())
-            .map(ChatTemplate::new)
             .ok_or_else(|| VlmError::Template(format!("{}: no `tokenizer.chat_template`", path.display())))?;
+        let template = ChatTemplate::new(source, format!("{}: `tokenizer.chat_template`", path.display()))?;
         let eos = file.get_u64("tokenizer.ggml.eos_token_id")? as u32;
         let config = LlamaConfig::from_gguf(&file)?;
-        let mut weights = Weights::new(Box::new(GgufSource::new(file)?), device);
+        let source = GgufSource::new(file, config.num_heads, config.num_kv_heads)?;
+        let mut weights = Weights::new(Box::new(source), device);
         if let Some(plan) = options.lora_plan("llama")? {
             weights = weights.with_lora(plan);
         }

@@ -1,4 +1,6 @@
-//! Reading `config.json` in both the Hub (transformers 4.x) and transformers-5 layouts.
+//! Reading `config.json` in both the Hub (transformers 4.x) and transformers-5 layouts, and the
+//! checks every model family applies to its structural sizes (from `config.json` or GGUF
+//! metadata) before anything is allocated from them.
 
 use std::path::{Path, PathBuf};
 
@@ -61,6 +63,27 @@ impl<'a> ConfigObject<'a> {
         }
     }
 
+    /// A required structural size (see [`SizeCheck::size`]).
+    pub fn size(&self, key: &str, bound: Bound) -> Result<usize> {
+        self.opt_size(key, bound)?.ok_or_else(|| self.error(key, "is missing"))
+    }
+
+    /// An optional structural size (see [`SizeCheck::size`]).
+    pub fn opt_size(&self, key: &str, bound: Bound) -> Result<Option<usize>> {
+        match self.get(key) {
+            None => Ok(None),
+            Some(v) => {
+                let n = v.as_u64().ok_or_else(|| self.error(key, "is not a non-negative integer"))?;
+                self.sizes().size(key, n, bound).map(Some)
+            }
+        }
+    }
+
+    /// The size checks of this object, naming its file and keys.
+    pub fn sizes(&self) -> SizeCheck<'a> {
+        SizeCheck { path: self.path, prefix: self.prefix.clone() }
+    }
+
     /// An optional number.
     pub fn opt_f64(&self, key: &str) -> Result<Option<f64>> {
         match self.get(key) {
@@ -104,7 +127,120 @@ impl<'a> ConfigObject<'a> {
 
     /// An error about `key` in this object.
     pub fn error(&self, key: &str, what: &str) -> VlmError {
-        VlmError::bad_config(self.path, format!("`{}{key}` {what}", self.prefix))
+        self.sizes().error(key, what)
+    }
+}
+
+/// What a structural size counts, which sets the largest value accepted. The bounds lie far
+/// above every released model and far below what would exhaust memory, so that a crafted
+/// config is refused before anything is allocated from it (docs/limits.md lists them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Bound {
+    /// Stacked layers or blocks, and layer patterns: at most 1,024.
+    Layers,
+    /// Attention heads (query or key/value): at most 1,024.
+    Heads,
+    /// Widths (model, MLP, head, merger output), image sides and token counts per image: at
+    /// most 65,536.
+    Width,
+    /// Vocabulary entries: at most 4 Mi (4,194,304).
+    Vocab,
+    /// Patch sides, merge and pixel-shuffle factors, frames per patch, image channels: at most 256.
+    Factor,
+    /// Positions (context length, attention window): at most 16 Mi (16,777,216).
+    Positions,
+}
+
+impl Bound {
+    /// The largest accepted value.
+    pub const fn max(self) -> usize {
+        match self {
+            Bound::Layers | Bound::Heads => 1 << 10,
+            Bound::Width => 1 << 16,
+            Bound::Vocab => 1 << 22,
+            Bound::Factor => 1 << 8,
+            Bound::Positions => 1 << 24,
+        }
+    }
+
+    fn what(self) -> &'static str {
+        match self {
+            Bound::Layers => "layer counts",
+            Bound::Heads => "head counts",
+            Bound::Width => "widths",
+            Bound::Vocab => "vocabularies",
+            Bound::Factor => "patch and merge factors",
+            Bound::Positions => "position counts",
+        }
+    }
+}
+
+/// One named size, `(field, value)`, for the relations [`SizeCheck::attention`] checks.
+pub type Field<'k> = (&'k str, usize);
+
+/// Checks of structural sizes whose errors name the file and the field: `config.json` keys
+/// (with their `text_config.`-style prefix) or GGUF metadata keys.
+#[derive(Debug, Clone)]
+pub struct SizeCheck<'a> {
+    path: &'a Path,
+    prefix: String,
+}
+
+impl<'a> SizeCheck<'a> {
+    /// Checks for fields of `path` named as they are (GGUF metadata keys).
+    pub fn new(path: &'a Path) -> Self {
+        SizeCheck { path, prefix: String::new() }
+    }
+
+    /// `value` of `field` as a size: at least 1 (every size divides or counts something) and at
+    /// most `bound.max()`.
+    pub fn size(&self, field: &str, value: u64, bound: Bound) -> Result<usize> {
+        let max = bound.max();
+        match usize::try_from(value) {
+            Ok(0) => Err(self.error(field, "is 0; it must be at least 1")),
+            Ok(n) if n <= max => Ok(n),
+            _ => Err(self.error(field, &format!("is {value}, above the limit of {max} for {}", bound.what()))),
+        }
+    }
+
+    /// Checks that `value` is a multiple of `divisor`.
+    pub fn multiple(&self, (field, value): Field<'_>, (divisor_field, divisor): Field<'_>) -> Result<()> {
+        if divisor != 0 && value.is_multiple_of(divisor) {
+            return Ok(());
+        }
+        let divisor_name = format!("{}{divisor_field}", self.prefix);
+        Err(self.error(field, &format!("({value}) must be a multiple of `{divisor_name}` ({divisor})")))
+    }
+
+    /// Checks an attention layout and returns the head width: the key/value heads divide the
+    /// query heads, the heads divide the model width when `head_dim` is not given (it is then
+    /// `hidden / heads`), and a head rotated by RoPE (`rotary`) has an even width.
+    pub fn attention(
+        &self,
+        hidden: Field<'_>,
+        heads: Field<'_>,
+        kv_heads: Field<'_>,
+        head_dim: Option<Field<'_>>,
+        rotary: bool,
+    ) -> Result<usize> {
+        self.multiple(heads, kv_heads)?;
+        let (dim_field, dim) = match head_dim {
+            Some(given) => given,
+            None => {
+                self.multiple(hidden, heads)?;
+                (hidden.0, hidden.1 / heads.1)
+            }
+        };
+        if rotary && !dim.is_multiple_of(2) {
+            let what = if head_dim.is_some() { "" } else { " over the heads" };
+            return Err(self.error(dim_field, &format!("gives an odd head width {dim}{what}; RoPE needs an even one")));
+        }
+        Ok(dim)
+    }
+
+    /// An error about `field`.
+    pub fn error(&self, field: &str, what: &str) -> VlmError {
+        VlmError::bad_config(self.path, format!("`{}{field}` {what}", self.prefix))
     }
 }
 

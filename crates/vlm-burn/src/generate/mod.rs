@@ -113,6 +113,9 @@ pub fn generate<M: CausalModel>(
     mut on_token: impl FnMut(u32) -> ControlFlow<()>,
 ) -> Result<Generation> {
     let prompt_tokens = model.prompt_len(input);
+    if prompt_tokens == 0 {
+        return Err(crate::VlmError::Prompt("the prompt is empty (0 tokens): there is nothing to continue".into()));
+    }
     let budget = model.context_len().saturating_sub(prompt_tokens);
     if budget == 0 {
         return Err(crate::VlmError::Prompt(format!(

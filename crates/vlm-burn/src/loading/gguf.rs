@@ -128,6 +128,30 @@ pub struct GgufFile {
     pub tensors: HashMap<String, GgufTensorInfo>,
 }
 
+/// The fewest bytes a metadata entry takes: key length (8), an empty key, value type (4) and a
+/// one-byte value.
+const MIN_KV_BYTES: usize = 8 + 4 + 1;
+/// The fewest bytes a tensor-table entry takes: name length (8), an empty name, dimension count
+/// (4), no dimensions, type (4) and offset (8).
+const MIN_TENSOR_INFO_BYTES: usize = 8 + 4 + 4 + 8;
+/// Entries reserved up front for a table or array; longer ones grow as they are read, so a
+/// count the file cannot back never reserves more than this.
+const MAX_RESERVED_ENTRIES: usize = 4096;
+
+/// The fewest bytes one metadata value of type `kind` takes (an unknown type is refused when
+/// its first element is read).
+fn min_value_bytes(kind: u32) -> usize {
+    match kind {
+        0 | 1 | 7 => 1,
+        2 | 3 => 2,
+        4..=6 => 4,
+        // A string is its 8-byte length; an array its 4-byte type and 8-byte count.
+        8 | 10..=12 => 8,
+        9 => 12,
+        _ => 1,
+    }
+}
+
 struct Cursor<'a> {
     bytes: &'a [u8],
     pos: usize,
@@ -149,15 +173,24 @@ impl<'a> Cursor<'a> {
     fn u64(&mut self) -> Result<u64> {
         Ok(u64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
     }
-    fn len(&mut self, what: &str) -> Result<usize> {
+    /// A count of `what`s, each encoded in at least `min_bytes` bytes: a count the rest of the
+    /// file cannot hold is corrupt.
+    fn count(&mut self, what: &str, min_bytes: usize) -> Result<usize> {
         let n = self.u64()?;
-        // Every element takes at least one byte, so a count beyond the file is corrupt.
-        usize::try_from(n).ok().filter(|&n| n <= self.bytes.len()).ok_or_else(|| {
-            VlmError::bad_weights(self.path, format!("implausible {what} length {n} at offset {}", self.pos - 8))
+        let room = (self.bytes.len() - self.pos) / min_bytes;
+        usize::try_from(n).ok().filter(|&n| n <= room).ok_or_else(|| {
+            VlmError::bad_weights(
+                self.path,
+                format!(
+                    "implausible {what} count {n} at offset {}: the {} bytes left hold at most {room}",
+                    self.pos - 8,
+                    self.bytes.len() - self.pos
+                ),
+            )
         })
     }
     fn string(&mut self) -> Result<String> {
-        let n = self.len("string")?;
+        let n = self.count("string byte", 1)?;
         let bytes = self.take(n)?;
         String::from_utf8(bytes.to_vec())
             .map_err(|_| VlmError::bad_weights(self.path, format!("invalid UTF-8 string at offset {}", self.pos - n)))
@@ -175,8 +208,8 @@ impl<'a> Cursor<'a> {
             8 => GgufValue::Str(self.string()?),
             9 if depth < 4 => {
                 let item = self.u32()?;
-                let n = self.len("array")?;
-                let mut items = Vec::with_capacity(n.min(1 << 20));
+                let n = self.count("array element", min_value_bytes(item))?;
+                let mut items = Vec::with_capacity(n.min(MAX_RESERVED_ENTRIES));
                 for _ in 0..n {
                     items.push(self.value(item, depth + 1)?);
                 }
@@ -273,16 +306,28 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(HashMap<String, GgufValue>, HashM
     if !(2..=3).contains(&version) {
         return Err(VlmError::bad_weights(path, format!("unsupported GGUF version {version} (2 and 3 are read)")));
     }
-    let n_tensors = c.len("tensor table")?;
-    let n_kv = c.len("metadata")?;
-    let mut metadata = HashMap::with_capacity(n_kv);
+    let (n_tensors, n_kv) = (c.u64()?, c.u64()?);
+    let left = bytes.len() - c.pos;
+    let needed = n_kv
+        .checked_mul(MIN_KV_BYTES as u64)
+        .zip(n_tensors.checked_mul(MIN_TENSOR_INFO_BYTES as u64))
+        .and_then(|(kv, tensors)| kv.checked_add(tensors));
+    if needed.is_none_or(|n| n > left as u64) {
+        return Err(VlmError::bad_weights(
+            path,
+            format!("the header claims {n_kv} metadata keys and {n_tensors} tensors, more than the {left} bytes after it can hold"),
+        ));
+    }
+    // Both now fit in usize: each is at most `left`.
+    let (n_tensors, n_kv) = (n_tensors as usize, n_kv as usize);
+    let mut metadata = HashMap::with_capacity(n_kv.min(MAX_RESERVED_ENTRIES));
     for _ in 0..n_kv {
         let key = c.string()?;
         let kind = c.u32()?;
         let value = c.value(kind, 0)?;
         metadata.insert(key, value);
     }
-    let mut table = Vec::with_capacity(n_tensors);
+    let mut table = Vec::with_capacity(n_tensors.min(MAX_RESERVED_ENTRIES));
     for _ in 0..n_tensors {
         let name = c.string()?;
         let n_dims = c.u32()? as usize;
@@ -301,7 +346,7 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(HashMap<String, GgufValue>, HashM
     }
     let alignment = metadata.get("general.alignment").and_then(GgufValue::as_u64).unwrap_or(32).max(1) as usize;
     let data_start = c.pos.div_ceil(alignment) * alignment;
-    let mut tensors = HashMap::with_capacity(n_tensors);
+    let mut tensors = HashMap::with_capacity(table.len());
     for (name, ne, ggml_type, offset) in table {
         let count = ne.iter().try_fold(1usize, |acc, &d| acc.checked_mul(d));
         let (per_block, block_bytes) = ggml_type.block();
@@ -367,8 +412,10 @@ pub struct GgufSource {
 }
 
 impl GgufSource {
-    /// Wraps a parsed file; fails unless `general.architecture` is `llama`.
-    pub fn new(file: GgufFile) -> Result<Self> {
+    /// Wraps a parsed file; fails unless `general.architecture` is `llama`. `heads` and
+    /// `kv_heads` are the query and key/value head counts of the checked config
+    /// (`LlamaConfig::from_gguf`), which fix how llama.cpp reordered the q and k rows.
+    pub fn new(file: GgufFile, heads: usize, kv_heads: usize) -> Result<Self> {
         let arch = file.get("general.architecture")?.as_str().unwrap_or_default().to_string();
         if arch != "llama" {
             return Err(VlmError::bad_config(
@@ -376,8 +423,9 @@ impl GgufSource {
                 format!("GGUF architecture `{arch}` is not supported (only `llama`)"),
             ));
         }
-        let heads = file.get_u64("llama.attention.head_count")? as usize;
-        let kv_heads = file.get_u64("llama.attention.head_count_kv").map(|v| v as usize).unwrap_or(heads);
+        if heads == 0 || kv_heads == 0 {
+            return Err(VlmError::bad_config(file.path(), "a Llama model needs at least one query and key/value head"));
+        }
         let names = file.tensors.keys().filter_map(|g| hf_name(g).map(|h| (h, g.clone()))).collect();
         Ok(GgufSource { file, names, heads, kv_heads })
     }

@@ -78,10 +78,42 @@ fn open_shard(path: PathBuf) -> Result<Shard> {
     // concurrent writer could change the bytes we decode, never memory safety of our own data.
     #[allow(unsafe_code)]
     let map = unsafe { Mmap::map(&file) }.map_err(|e| VlmError::io(&path, e))?;
-    let (header_len, metadata) = SafeTensors::read_metadata(&map)
-        .map_err(|e| VlmError::bad_weights(&path, format!("not a valid safetensors file: {e}")))?;
+    let (header_len, metadata) = SafeTensors::read_metadata(&map).map_err(|e| {
+        let detail = header_problem(&map).unwrap_or_else(|| e.to_string());
+        VlmError::bad_weights(&path, format!("not a valid safetensors file: {detail}"))
+    })?;
     let tensors = metadata.tensors().into_iter().map(|(k, v)| (k, v.clone())).collect();
     Ok(Shard { path, map, data_start: 8 + header_len, tensors })
+}
+
+/// What is wrong with a header the safetensors crate refused, in more detail than its error:
+/// a claimed header length beyond the file, or the first tensor whose shape overflows or does
+/// not match its byte range. `None` when it is something else (the crate's message is used).
+fn header_problem(bytes: &[u8]) -> Option<String> {
+    let claimed = u64::from_le_bytes(bytes.get(..8)?.try_into().ok()?);
+    let left = bytes.len() - 8;
+    if claimed > left as u64 {
+        return Some(format!("the header claims {claimed} bytes but only {left} follow its length"));
+    }
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + claimed as usize]).ok()?;
+    for (name, info) in header.as_object()?.iter().filter(|(name, _)| *name != "__metadata__") {
+        let dtype: Dtype = serde_json::from_value(info.get("dtype")?.clone()).ok()?;
+        let shape: Vec<u64> = serde_json::from_value(info.get("shape")?.clone()).ok()?;
+        let [start, end]: [u64; 2] = serde_json::from_value(info.get("data_offsets")?.clone()).ok()?;
+        let bits = shape.iter().try_fold(1u64, |n, &d| n.checked_mul(d)).and_then(|n| n.checked_mul(dtype.bitsize() as u64));
+        match bits {
+            None => return Some(format!("tensor `{name}` has shape {shape:?}, whose size overflows")),
+            Some(bits) if Some(bits.div_ceil(8)) != end.checked_sub(start) => {
+                return Some(format!(
+                    "tensor `{name}` ({dtype:?}, shape {shape:?}) needs {} bytes but its offsets [{start}, {end}] hold {}",
+                    bits.div_ceil(8),
+                    end.saturating_sub(start)
+                ));
+            }
+            Some(_) => {}
+        }
+    }
+    None
 }
 
 impl WeightSource for SafetensorsSource {

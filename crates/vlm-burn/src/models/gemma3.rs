@@ -13,7 +13,7 @@ use serde_json::Value;
 use super::llama::{merge_heads, split_heads, to_vec};
 use super::siglip::{SiglipConfig, SiglipVision};
 use super::{VlmInput, splice_features};
-use crate::config::{ConfigObject, JsonFile, rope_settings};
+use crate::config::{Bound, ConfigObject, JsonFile, rope_settings};
 use crate::error::{Result, VlmError};
 use crate::generate::CausalModel;
 use crate::loading::Weights;
@@ -104,26 +104,34 @@ impl Gemma3TextConfig {
     /// `rope_local_base_freq`, `rope_scaling` for the global layers only).
     pub fn from_hf(cfg: &ConfigObject<'_>) -> Result<Self> {
         reject_unsupported(cfg)?;
-        let num_heads = cfg.usize("num_attention_heads")?;
-        let hidden_size = cfg.usize("hidden_size")?;
-        let head_dim = cfg.opt_usize("head_dim")?.unwrap_or(hidden_size / num_heads);
-        let num_layers = cfg.usize("num_hidden_layers")?;
+        let hidden_size = cfg.size("hidden_size", Bound::Width)?;
+        let num_heads = cfg.size("num_attention_heads", Bound::Heads)?;
+        let num_kv_heads = cfg.opt_size("num_key_value_heads", Bound::Heads)?.unwrap_or(num_heads);
+        let head_dim = cfg.opt_size("head_dim", Bound::Width)?;
+        let head_dim = cfg.sizes().attention(
+            ("hidden_size", hidden_size),
+            ("num_attention_heads", num_heads),
+            ("num_key_value_heads", num_kv_heads),
+            head_dim.map(|d| ("head_dim", d)),
+            true,
+        )?;
+        let num_layers = cfg.size("num_hidden_layers", Bound::Layers)?;
         let (rope_sliding, rope_full) = layer_ropes(cfg)?;
         Ok(Gemma3TextConfig {
-            vocab_size: cfg.usize("vocab_size")?,
+            vocab_size: cfg.size("vocab_size", Bound::Vocab)?,
             hidden_size,
-            intermediate_size: cfg.usize("intermediate_size")?,
+            intermediate_size: cfg.size("intermediate_size", Bound::Width)?,
             num_heads,
-            num_kv_heads: cfg.opt_usize("num_key_value_heads")?.unwrap_or(num_heads),
+            num_kv_heads,
             head_dim,
             query_pre_attn_scalar: cfg.f64_or("query_pre_attn_scalar", 256.0)?,
             rms_norm_eps: cfg.f64_or("rms_norm_eps", 1e-6)?,
-            sliding_window: cfg.opt_usize("sliding_window")?.unwrap_or(4096),
+            sliding_window: cfg.opt_size("sliding_window", Bound::Positions)?.unwrap_or(4096),
             layer_types: layer_types(cfg, num_layers)?,
             rope_sliding,
             rope_full,
             activation: Activation::parse(cfg.opt_str("hidden_activation")?.unwrap_or("gelu_pytorch_tanh"))?,
-            max_position_embeddings: cfg.opt_usize("max_position_embeddings")?.unwrap_or(131_072),
+            max_position_embeddings: cfg.opt_size("max_position_embeddings", Bound::Positions)?.unwrap_or(131_072),
         })
     }
 
@@ -157,13 +165,10 @@ fn layer_types(cfg: &ConfigObject<'_>, num_layers: usize) -> Result<Vec<LayerKin
         }
         Some(_) => return Err(cfg.error("layer_types", "is not a list")),
         None => {
-            let pattern = match cfg.opt_usize("sliding_window_pattern")? {
+            let pattern = match cfg.opt_size("sliding_window_pattern", Bound::Layers)? {
                 Some(p) => p,
-                None => cfg.opt_usize("_sliding_window_pattern")?.unwrap_or(DEFAULT_SLIDING_PATTERN),
+                None => cfg.opt_size("_sliding_window_pattern", Bound::Layers)?.unwrap_or(DEFAULT_SLIDING_PATTERN),
             };
-            if pattern == 0 {
-                return Err(cfg.error("sliding_window_pattern", "is 0"));
-            }
             let kind = |i: usize| if (i + 1) % pattern == 0 { LayerKind::Full } else { LayerKind::Sliding };
             (0..num_layers).map(kind).collect()
         }
@@ -216,7 +221,7 @@ impl Gemma3Config {
         let config = Gemma3Config {
             vision: SiglipConfig::from_hf(&vision_cfg)?,
             text: Gemma3TextConfig::from_hf(&root.nested("text_config")?)?,
-            mm_tokens_per_image: root.opt_usize("mm_tokens_per_image")?.unwrap_or(256),
+            mm_tokens_per_image: root.opt_size("mm_tokens_per_image", Bound::Width)?.unwrap_or(256),
             boi_token_id: token_id(&root, "boi_token_index", 255_999)?,
             eoi_token_id: token_id(&root, "eoi_token_index", 256_000)?,
             image_token_id: token_id(&root, "image_token_index", 262_144)?,

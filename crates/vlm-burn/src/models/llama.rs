@@ -6,7 +6,7 @@ use std::ops::Range;
 
 use burn::tensor::{Int, Tensor, TensorData};
 
-use crate::config::{ConfigObject, rope_settings};
+use crate::config::{Bound, ConfigObject, SizeCheck, rope_settings};
 use crate::error::Result;
 use crate::loading::Weights;
 use crate::loading::gguf::GgufFile;
@@ -54,17 +54,26 @@ pub struct LlamaConfig {
 impl LlamaConfig {
     /// From a Hugging Face `text_config` (or a flat Llama `config.json`).
     pub fn from_hf(cfg: &ConfigObject<'_>, tie_default: bool) -> Result<Self> {
-        let hidden_size = cfg.usize("hidden_size")?;
-        let num_heads = cfg.usize("num_attention_heads")?;
+        let hidden_size = cfg.size("hidden_size", Bound::Width)?;
+        let num_heads = cfg.size("num_attention_heads", Bound::Heads)?;
+        let num_kv_heads = cfg.opt_size("num_key_value_heads", Bound::Heads)?.unwrap_or(num_heads);
+        let head_dim = cfg.opt_size("head_dim", Bound::Width)?;
+        let head_dim = cfg.sizes().attention(
+            ("hidden_size", hidden_size),
+            ("num_attention_heads", num_heads),
+            ("num_key_value_heads", num_kv_heads),
+            head_dim.map(|d| ("head_dim", d)),
+            true,
+        )?;
         let (rope_theta, rope_factor) = rope_settings(cfg, None, 10_000.0)?;
         Ok(LlamaConfig {
-            vocab_size: cfg.usize("vocab_size")?,
+            vocab_size: cfg.size("vocab_size", Bound::Vocab)?,
             hidden_size,
-            intermediate_size: cfg.usize("intermediate_size")?,
-            num_layers: cfg.usize("num_hidden_layers")?,
+            intermediate_size: cfg.size("intermediate_size", Bound::Width)?,
+            num_layers: cfg.size("num_hidden_layers", Bound::Layers)?,
             num_heads,
-            num_kv_heads: cfg.opt_usize("num_key_value_heads")?.unwrap_or(num_heads),
-            head_dim: cfg.opt_usize("head_dim")?.unwrap_or(hidden_size / num_heads),
+            num_kv_heads,
+            head_dim,
             rms_norm_eps: cfg.f64_or("rms_norm_eps", 1e-6)?,
             rope_theta,
             rope_factor,
@@ -72,26 +81,41 @@ impl LlamaConfig {
             mlp_bias: cfg.bool_or("mlp_bias", false)?,
             activation: Activation::parse(cfg.opt_str("hidden_act")?.unwrap_or("silu"))?,
             tie_word_embeddings: cfg.bool_or("tie_word_embeddings", tie_default)?,
-            max_position_embeddings: cfg.opt_usize("max_position_embeddings")?.unwrap_or(2048),
+            max_position_embeddings: cfg.opt_size("max_position_embeddings", Bound::Positions)?.unwrap_or(2048),
         })
     }
 
     /// From the `llama.*` metadata of a GGUF file.
     pub fn from_gguf(file: &GgufFile) -> Result<Self> {
-        let hidden_size = file.get_u64("llama.embedding_length")? as usize;
-        let num_heads = file.get_u64("llama.attention.head_count")? as usize;
-        let vocab_size = match file.get_u64("llama.vocab_size") {
-            Ok(v) => v as usize,
-            Err(_) => file.get_strings("tokenizer.ggml.tokens")?.len(),
+        let check = SizeCheck::new(file.path());
+        let size = |key: &str, bound: Bound| check.size(key, file.get_u64(key)?, bound);
+        let opt_size = |key: &str, bound: Bound| match file.metadata.contains_key(key) {
+            true => size(key, bound).map(Some),
+            false => Ok(None),
+        };
+        let hidden_size = size("llama.embedding_length", Bound::Width)?;
+        let num_heads = size("llama.attention.head_count", Bound::Heads)?;
+        let num_kv_heads = opt_size("llama.attention.head_count_kv", Bound::Heads)?.unwrap_or(num_heads);
+        let head_dim = opt_size("llama.rope.dimension_count", Bound::Width)?;
+        let head_dim = check.attention(
+            ("llama.embedding_length", hidden_size),
+            ("llama.attention.head_count", num_heads),
+            ("llama.attention.head_count_kv", num_kv_heads),
+            head_dim.map(|d| ("llama.rope.dimension_count", d)),
+            true,
+        )?;
+        let vocab_size = match opt_size("llama.vocab_size", Bound::Vocab)? {
+            Some(v) => v,
+            None => check.size("tokenizer.ggml.tokens", file.get_strings("tokenizer.ggml.tokens")?.len() as u64, Bound::Vocab)?,
         };
         Ok(LlamaConfig {
             vocab_size,
             hidden_size,
-            intermediate_size: file.get_u64("llama.feed_forward_length")? as usize,
-            num_layers: file.get_u64("llama.block_count")? as usize,
+            intermediate_size: size("llama.feed_forward_length", Bound::Width)?,
+            num_layers: size("llama.block_count", Bound::Layers)?,
             num_heads,
-            num_kv_heads: file.get_u64("llama.attention.head_count_kv").map(|v| v as usize).unwrap_or(num_heads),
-            head_dim: file.get_u64("llama.rope.dimension_count").map(|v| v as usize).unwrap_or(hidden_size / num_heads),
+            num_kv_heads,
+            head_dim,
             rms_norm_eps: file.get_f64("llama.attention.layer_norm_rms_epsilon").unwrap_or(1e-5),
             rope_theta: file.get_f64("llama.rope.freq_base").unwrap_or(10_000.0),
             rope_factor: 1.0,
@@ -99,7 +123,7 @@ impl LlamaConfig {
             mlp_bias: false,
             activation: Activation::Silu,
             tie_word_embeddings: !file.tensors.contains_key("output.weight"),
-            max_position_embeddings: file.get_u64("llama.context_length").map(|v| v as usize).unwrap_or(2048),
+            max_position_embeddings: opt_size("llama.context_length", Bound::Positions)?.unwrap_or(2048),
         })
     }
 }

@@ -12,7 +12,7 @@ use burn::tensor::{Device, Int, Tensor, TensorData};
 
 use super::llama::{merge_heads, split_heads, to_vec};
 use super::splice_features;
-use crate::config::{ConfigObject, JsonFile, rope_settings};
+use crate::config::{Bound, ConfigObject, JsonFile, rope_settings};
 use crate::error::{Result, VlmError};
 use crate::generate::CausalModel;
 use crate::loading::Weights;
@@ -63,24 +63,25 @@ impl QwenVisionConfig {
             None => 10_000.0,
         };
         let config = QwenVisionConfig {
-            depth: cfg.usize("depth")?,
-            hidden_size: cfg.usize("hidden_size")?,
-            intermediate_size: cfg.usize("intermediate_size")?,
-            num_heads: cfg.usize("num_heads")?,
-            in_channels: first_usize(cfg, &["in_channels", "in_chans"], 3)?,
-            patch_size: first_usize(cfg, &["patch_size", "spatial_patch_size"], 14)?,
-            spatial_merge_size: cfg.opt_usize("spatial_merge_size")?.unwrap_or(2),
-            temporal_patch_size: cfg.opt_usize("temporal_patch_size")?.unwrap_or(2),
-            window_size: cfg.opt_usize("window_size")?.unwrap_or(112),
+            depth: cfg.size("depth", Bound::Layers)?,
+            hidden_size: cfg.size("hidden_size", Bound::Width)?,
+            intermediate_size: cfg.size("intermediate_size", Bound::Width)?,
+            num_heads: cfg.size("num_heads", Bound::Heads)?,
+            in_channels: first_size(cfg, &["in_channels", "in_chans"], 3)?,
+            patch_size: first_size(cfg, &["patch_size", "spatial_patch_size"], 14)?,
+            spatial_merge_size: cfg.opt_size("spatial_merge_size", Bound::Factor)?.unwrap_or(2),
+            temporal_patch_size: cfg.opt_size("temporal_patch_size", Bound::Factor)?.unwrap_or(2),
+            window_size: cfg.opt_size("window_size", Bound::Width)?.unwrap_or(112),
             fullatt_block_indexes: cfg.opt_usizes("fullatt_block_indexes")?.unwrap_or_default(),
-            out_hidden_size: cfg.usize("out_hidden_size")?,
+            out_hidden_size: cfg.size("out_hidden_size", Bound::Width)?,
             activation: Activation::parse(cfg.opt_str("hidden_act")?.unwrap_or("silu"))?,
             rope_theta,
         };
-        if config.num_heads == 0 || !config.hidden_size.is_multiple_of(4 * config.num_heads) {
+        // The 2-D RoPE splits each head into four quarters (two axes, rotate-half each).
+        if !config.hidden_size.is_multiple_of(4 * config.num_heads) {
             return Err(cfg.error("hidden_size", "must be a multiple of 4 · num_heads"));
         }
-        if config.spatial_merge_size == 0 || config.window_units() == 0 {
+        if config.window_units() == 0 {
             return Err(cfg.error("window_size", "must be at least spatial_merge_size · patch_size"));
         }
         Ok(config)
@@ -103,14 +104,14 @@ impl QwenVisionConfig {
 
     /// Window side in merge units.
     pub fn window_units(&self) -> usize {
-        self.window_size / self.spatial_merge_size / self.patch_size.max(1)
+        self.window_size / self.spatial_merge_size / self.patch_size
     }
 }
 
-/// The first of `keys` that is present, else `default`.
-fn first_usize(cfg: &ConfigObject<'_>, keys: &[&str], default: usize) -> Result<usize> {
+/// The first of `keys` that is present (a patch or channel factor), else `default`.
+fn first_size(cfg: &ConfigObject<'_>, keys: &[&str], default: usize) -> Result<usize> {
     for key in keys {
-        if let Some(v) = cfg.opt_usize(key)? {
+        if let Some(v) = cfg.opt_size(key, Bound::Factor)? {
             return Ok(v);
         }
     }
@@ -155,8 +156,17 @@ impl QwenTextConfig {
         if cfg.bool_or("use_sliding_window", false)? {
             return Err(VlmError::Unsupported("Qwen2.5-VL with `use_sliding_window: true`".into()));
         }
-        let hidden_size = cfg.usize("hidden_size")?;
-        let num_heads = cfg.usize("num_attention_heads")?;
+        let hidden_size = cfg.size("hidden_size", Bound::Width)?;
+        let num_heads = cfg.size("num_attention_heads", Bound::Heads)?;
+        let num_kv_heads = cfg.opt_size("num_key_value_heads", Bound::Heads)?.unwrap_or(num_heads);
+        let head_dim = cfg.opt_size("head_dim", Bound::Width)?;
+        let head_dim = cfg.sizes().attention(
+            ("hidden_size", hidden_size),
+            ("num_attention_heads", num_heads),
+            ("num_key_value_heads", num_kv_heads),
+            head_dim.map(|d| ("head_dim", d)),
+            true,
+        )?;
         let (rope_theta, _) = rope_settings(cfg, None, 1_000_000.0)?;
         let rope_key = if cfg.get("rope_parameters").is_some() { "rope_parameters" } else { "rope_scaling" };
         let mrope_section = cfg
@@ -164,23 +174,20 @@ impl QwenTextConfig {
             .opt_usizes("mrope_section")?
             .ok_or_else(|| cfg.error(rope_key, "has no `mrope_section`"))?;
         let config = QwenTextConfig {
-            vocab_size: cfg.usize("vocab_size")?,
+            vocab_size: cfg.size("vocab_size", Bound::Vocab)?,
             hidden_size,
-            intermediate_size: cfg.usize("intermediate_size")?,
-            num_layers: cfg.usize("num_hidden_layers")?,
+            intermediate_size: cfg.size("intermediate_size", Bound::Width)?,
+            num_layers: cfg.size("num_hidden_layers", Bound::Layers)?,
             num_heads,
-            num_kv_heads: cfg.opt_usize("num_key_value_heads")?.unwrap_or(num_heads),
-            head_dim: cfg.opt_usize("head_dim")?.unwrap_or(hidden_size / num_heads.max(1)),
+            num_kv_heads,
+            head_dim,
             rms_norm_eps: cfg.f64_or("rms_norm_eps", 1e-6)?,
             rope_theta,
             mrope_section,
             activation: Activation::parse(cfg.opt_str("hidden_act")?.unwrap_or("silu"))?,
             tie_word_embeddings: cfg.bool_or("tie_word_embeddings", tie_default)?,
-            max_position_embeddings: cfg.opt_usize("max_position_embeddings")?.unwrap_or(32_768),
+            max_position_embeddings: cfg.opt_size("max_position_embeddings", Bound::Positions)?.unwrap_or(32_768),
         };
-        if config.num_kv_heads == 0 || !config.num_heads.is_multiple_of(config.num_kv_heads) {
-            return Err(cfg.error("num_key_value_heads", "must divide num_attention_heads"));
-        }
         MropeSection::new(&config.mrope_section, config.head_dim / 2)
             .map_err(|e| cfg.error(rope_key, &format!("has a bad `mrope_section`: {e}")))?;
         Ok(config)

@@ -6,7 +6,7 @@
 use burn::tensor::{Int, Tensor, TensorData};
 
 use super::llama::{merge_heads, split_heads};
-use crate::config::ConfigObject;
+use crate::config::{Bound, ConfigObject};
 use crate::error::Result;
 use crate::loading::Weights;
 use crate::nn::{Activation, AttentionMask, LayerNorm, Linear, PlainMlp, attend};
@@ -35,13 +35,20 @@ pub struct SiglipConfig {
 impl SiglipConfig {
     /// Reads a `vision_config` object.
     pub fn from_hf(cfg: &ConfigObject<'_>) -> Result<Self> {
+        let hidden_size = cfg.size("hidden_size", Bound::Width)?;
+        let num_heads = cfg.size("num_attention_heads", Bound::Heads)?;
+        let heads = ("num_attention_heads", num_heads);
+        cfg.sizes().attention(("hidden_size", hidden_size), heads, heads, None, false)?;
+        let image_size = cfg.size("image_size", Bound::Width)?;
+        let patch_size = cfg.size("patch_size", Bound::Factor)?;
+        cfg.sizes().multiple(("image_size", image_size), ("patch_size", patch_size))?;
         Ok(SiglipConfig {
-            hidden_size: cfg.usize("hidden_size")?,
-            intermediate_size: cfg.usize("intermediate_size")?,
-            num_layers: cfg.usize("num_hidden_layers")?,
-            num_heads: cfg.usize("num_attention_heads")?,
-            image_size: cfg.usize("image_size")?,
-            patch_size: cfg.usize("patch_size")?,
+            hidden_size,
+            intermediate_size: cfg.size("intermediate_size", Bound::Width)?,
+            num_layers: cfg.size("num_hidden_layers", Bound::Layers)?,
+            num_heads,
+            image_size,
+            patch_size,
             layer_norm_eps: cfg.f64_or("layer_norm_eps", 1e-6)?,
             activation: Activation::parse(cfg.opt_str("hidden_act")?.unwrap_or("gelu_pytorch_tanh"))?,
         })

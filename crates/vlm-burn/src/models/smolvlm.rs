@@ -9,7 +9,7 @@ use burn::tensor::Tensor;
 use super::llama::{Llama, LlamaConfig, last_logits};
 use super::siglip::{SiglipConfig, SiglipVision};
 use super::{VlmInput, splice_features};
-use crate::config::JsonFile;
+use crate::config::{Bound, JsonFile};
 use crate::error::Result;
 use crate::generate::CausalModel;
 use crate::loading::Weights;
@@ -33,10 +33,19 @@ impl SmolVlmConfig {
     pub fn from_file(file: &JsonFile) -> Result<Self> {
         let root = file.root();
         let tie = root.bool_or("tie_word_embeddings", false)?;
+        let vision = SiglipConfig::from_hf(&root.nested("vision_config")?)?;
+        let scale_factor = root.opt_size("scale_factor", Bound::Factor)?.unwrap_or(2);
+        let side = vision.patches_per_side();
+        if !side.is_multiple_of(scale_factor) {
+            return Err(root.error(
+                "scale_factor",
+                &format!("({scale_factor}) must divide the {side} patches per image side (image_size / patch_size)"),
+            ));
+        }
         Ok(SmolVlmConfig {
-            vision: SiglipConfig::from_hf(&root.nested("vision_config")?)?,
+            vision,
             text: LlamaConfig::from_hf(&root.nested("text_config")?, tie)?,
-            scale_factor: root.opt_usize("scale_factor")?.unwrap_or(2),
+            scale_factor,
             image_token_id: root.usize("image_token_id")? as u32,
         })
     }

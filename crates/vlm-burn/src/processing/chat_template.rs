@@ -50,10 +50,18 @@ struct PartView {
     text: Option<String>,
 }
 
+/// Instructions one render may run (minijinja's fuel). The chat templates in this repository use
+/// about a hundred per message (docs/limits.md has the measurements), so this allows
+/// conversations of thousands of turns while a template that loops without end stops within a
+/// fraction of a second.
+pub const TEMPLATE_FUEL: u64 = 2_000_000;
+
 /// A loaded chat template.
 #[derive(Debug, Clone)]
 pub struct ChatTemplate {
     source: String,
+    /// Where the template came from, for messages (a file, or a GGUF metadata key).
+    origin: String,
     /// Special-token strings the template may reference (`bos_token`, `eos_token`).
     pub bos_token: Option<String>,
     /// See `bos_token`.
@@ -61,43 +69,60 @@ pub struct ChatTemplate {
 }
 
 impl ChatTemplate {
-    /// A template from its Jinja text.
-    pub fn new(source: impl Into<String>) -> Self {
-        ChatTemplate { source: source.into(), bos_token: None, eos_token: None }
+    /// A template from its Jinja text; `origin` says where it came from in errors. An empty
+    /// template or one that does not compile is refused here rather than at the first render.
+    pub fn new(source: impl Into<String>, origin: impl Into<String>) -> Result<Self> {
+        let template = ChatTemplate { source: source.into(), origin: origin.into(), bos_token: None, eos_token: None };
+        if template.source.trim().is_empty() {
+            return Err(template.error("is empty"));
+        }
+        template.environment()?;
+        Ok(template)
     }
 
     /// Finds the template of a model directory: `chat_template.jinja`, `chat_template.json`, or
     /// the `chat_template` field of `tokenizer_config.json` (a string or a list of named ones,
     /// of which `default` is taken). Special tokens come from `tokenizer_config.json`.
     pub fn from_model_dir(dir: &Path) -> Result<Self> {
-        let config = read_json(&dir.join("tokenizer_config.json"))?;
+        let config_path = dir.join("tokenizer_config.json");
+        let config = read_json(&config_path)?;
         let token = |key: &str| {
             config.as_ref().and_then(|c| c.get(key)).and_then(|v| {
                 v.as_str().map(str::to_string).or_else(|| v.get("content").and_then(|c| c.as_str()).map(str::to_string))
             })
         };
-        let mut source = std::fs::read_to_string(dir.join("chat_template.jinja")).ok();
-        if source.is_none() {
-            source = read_json(&dir.join("chat_template.json"))?
-                .and_then(|v| v.get("chat_template").and_then(|t| t.as_str()).map(str::to_string));
+        let jinja_path = dir.join("chat_template.jinja");
+        let json_path = dir.join("chat_template.json");
+        let mut found = std::fs::read_to_string(&jinja_path).ok().map(|s| (s, jinja_path));
+        if found.is_none() {
+            found = read_json(&json_path)?
+                .and_then(|v| v.get("chat_template").and_then(|t| t.as_str()).map(str::to_string))
+                .map(|s| (s, json_path));
         }
-        if source.is_none() {
-            source = config.as_ref().and_then(|c| c.get("chat_template")).and_then(|t| match t {
-                serde_json::Value::String(s) => Some(s.clone()),
-                serde_json::Value::Array(list) => list
-                    .iter()
-                    .find(|e| e.get("name").and_then(|n| n.as_str()) == Some("default"))
-                    .and_then(|e| e.get("template")?.as_str().map(str::to_string)),
-                _ => None,
-            });
+        if found.is_none() {
+            found = config
+                .as_ref()
+                .and_then(|c| c.get("chat_template"))
+                .and_then(|t| match t {
+                    serde_json::Value::String(s) => Some(s.clone()),
+                    serde_json::Value::Array(list) => list
+                        .iter()
+                        .find(|e| e.get("name").and_then(|n| n.as_str()) == Some("default"))
+                        .and_then(|e| e.get("template")?.as_str().map(str::to_string)),
+                    _ => None,
+                })
+                .map(|s| (s, config_path.clone()));
         }
-        let source = source.ok_or_else(|| {
+        let (source, path) = found.ok_or_else(|| {
             VlmError::Template(format!(
                 "{}: no chat template (chat_template.jinja, chat_template.json or tokenizer_config.json)",
                 dir.display()
             ))
         })?;
-        Ok(ChatTemplate { source, bos_token: token("bos_token"), eos_token: token("eos_token") })
+        let mut template = ChatTemplate::new(source, path.display().to_string())?;
+        template.bos_token = token("bos_token");
+        template.eos_token = token("eos_token");
+        Ok(template)
     }
 
     /// The Jinja source.
@@ -107,6 +132,36 @@ impl ChatTemplate {
 
     /// Renders `messages`, appending the assistant generation prompt when asked.
     pub fn render(&self, messages: &[ChatMessage], add_generation_prompt: bool, style: ContentStyle) -> Result<String> {
+        self.render_counting_fuel(messages, add_generation_prompt, style).map(|(text, _)| text)
+    }
+
+    /// [`ChatTemplate::render`] and the fuel (instructions) the render took.
+    pub fn render_counting_fuel(
+        &self,
+        messages: &[ChatMessage],
+        add_generation_prompt: bool,
+        style: ContentStyle,
+    ) -> Result<(String, u64)> {
+        let env = self.environment()?;
+        let messages: Vec<Value> = messages.iter().map(|m| message_value(m, style)).collect();
+        let rendered = env
+            .get_template("chat")
+            .and_then(|t| {
+                t.render_captured(context! {
+                    messages => messages,
+                    add_generation_prompt => add_generation_prompt,
+                    bos_token => self.bos_token.clone().unwrap_or_default(),
+                    eos_token => self.eos_token.clone().unwrap_or_default(),
+                })
+            })
+            .map_err(|e| self.render_error(&e))?;
+        let used = rendered.state().fuel_levels().map_or(0, |(used, _)| used);
+        Ok((rendered.into_output(), used))
+    }
+
+    /// The environment with this template compiled as `chat`, Python-compatible methods,
+    /// `raise_exception` and the fuel limit.
+    fn environment(&self) -> Result<Environment<'_>> {
         let mut env = Environment::new();
         minijinja_contrib::add_to_environment(&mut env);
         env.set_unknown_method_callback(minijinja_contrib::pycompat::unknown_method_callback);
@@ -115,18 +170,22 @@ impl ChatTemplate {
         });
         env.set_trim_blocks(true);
         env.set_lstrip_blocks(true);
-        env.add_template("chat", &self.source).map_err(|e| VlmError::Template(e.to_string()))?;
-        let messages: Vec<Value> = messages.iter().map(|m| message_value(m, style)).collect();
-        env.get_template("chat")
-            .and_then(|t| {
-                t.render(context! {
-                    messages => messages,
-                    add_generation_prompt => add_generation_prompt,
-                    bos_token => self.bos_token.clone().unwrap_or_default(),
-                    eos_token => self.eos_token.clone().unwrap_or_default(),
-                })
-            })
-            .map_err(|e| VlmError::Template(e.to_string()))
+        env.set_fuel(Some(TEMPLATE_FUEL));
+        env.add_template("chat", &self.source).map_err(|e| self.error(&e.to_string()))?;
+        Ok(env)
+    }
+
+    fn render_error(&self, e: &Error) -> VlmError {
+        if e.kind() == ErrorKind::OutOfFuel {
+            return self.error(&format!(
+                "ran past {TEMPLATE_FUEL} instructions while rendering (a template that loops without end?)"
+            ));
+        }
+        self.error(&e.to_string())
+    }
+
+    fn error(&self, what: &str) -> VlmError {
+        VlmError::Template(format!("{}: {what}", self.origin))
     }
 }
 
@@ -154,5 +213,86 @@ fn read_json(path: &Path) -> Result<Option<serde_json::Value>> {
             serde_json::from_str(&text).map(Some).map_err(|e| VlmError::bad_config(path, format!("invalid JSON: {e}")))
         }
         Err(_) => Ok(None),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fixture(parts: &[&str]) -> std::path::PathBuf {
+        let mut path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/fixtures");
+        path.extend(parts);
+        path
+    }
+
+    /// A conversation of `turns` user/assistant pairs, the first user turn with an image.
+    fn conversation(turns: usize) -> Vec<ChatMessage> {
+        let mut messages = vec![ChatMessage::text("system", "You plan robot tasks.")];
+        for i in 0..turns {
+            let mut user = ChatMessage::text("user", &format!("step {i}: what next?"));
+            if i == 0 {
+                user.content.insert(0, ContentPart::Image);
+            }
+            messages.push(user);
+            messages.push(ChatMessage::text("assistant", "<root><Sequence/></root>"));
+        }
+        messages
+    }
+
+    /// The repository's templates (the tiny models' and SmolLM2's), with their content style.
+    fn real_templates() -> Vec<(String, ChatTemplate, ContentStyle)> {
+        let mut out = Vec::new();
+        for model in ["smolvlm2_tiny", "gemma3_tiny", "qwen2_5_vl_tiny"] {
+            let template = ChatTemplate::from_model_dir(&fixture(&["tiny_vlms", model])).unwrap();
+            out.push((model.to_string(), template, ContentStyle::Parts));
+        }
+        let reference: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(fixture(&["smollm2", "reference.json"])).unwrap()).unwrap();
+        let source = reference["gguf_metadata"]["chat_template"].as_str().unwrap();
+        out.push(("smollm2".into(), ChatTemplate::new(source, "smollm2").unwrap(), ContentStyle::String));
+        out
+    }
+
+    #[test]
+    fn real_templates_use_a_small_fraction_of_the_fuel() {
+        for (name, template, style) in real_templates() {
+            let mut used = Vec::new();
+            for turns in [1, 32, 512] {
+                let messages = conversation(turns);
+                let (text, fuel) = template.render_counting_fuel(&messages, true, style).unwrap();
+                assert!(text.contains("step 0"), "{name}: {text}");
+                used.push((messages.len(), fuel));
+            }
+            eprintln!("{name}: (messages, fuel) {used:?}");
+            let (messages, fuel) = used[2];
+            // A thousand-message conversation still leaves the limit 10× away.
+            assert!(fuel * 10 <= TEMPLATE_FUEL, "{name}: {fuel} fuel for {messages} messages");
+        }
+    }
+
+    #[test]
+    fn empty_and_broken_templates_are_refused_with_their_origin() {
+        let err = ChatTemplate::new("", "x/chat_template.jinja").unwrap_err().to_string();
+        assert_eq!(err, "chat template: x/chat_template.jinja: is empty");
+        let err = ChatTemplate::new("{% for %}", "y.gguf").unwrap_err().to_string();
+        assert!(err.starts_with("chat template: y.gguf: syntax error"), "{err}");
+    }
+
+    #[test]
+    fn nested_loops_stop_at_the_fuel_limit() {
+        let template = ChatTemplate::new(
+            "{% for a in range(100000) %}{% for b in range(100000) %}{{ a }}{% endfor %}{% endfor %}",
+            "loop",
+        )
+        .unwrap();
+        let err = template.render(&[], false, ContentStyle::String).unwrap_err().to_string();
+        assert_eq!(
+            err,
+            format!(
+                "chat template: loop: ran past {TEMPLATE_FUEL} instructions while rendering (a template that loops \
+                 without end?)"
+            )
+        );
     }
 }

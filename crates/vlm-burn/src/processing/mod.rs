@@ -8,5 +8,5 @@ pub mod resample;
 pub mod smolvlm_image;
 pub mod tokenizer;
 
-pub use chat_template::{ChatMessage, ChatTemplate, ContentPart, ContentStyle};
+pub use chat_template::{ChatMessage, ChatTemplate, ContentPart, ContentStyle, TEMPLATE_FUEL};
 pub use tokenizer::TextTokenizer;
