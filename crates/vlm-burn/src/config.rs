@@ -272,10 +272,10 @@ impl JsonFile {
 /// layer type) or the legacy `rope_theta` / `rope_scaling` keys.
 pub fn rope_settings(cfg: &ConfigObject<'_>, layer_type: Option<&str>, default_theta: f64) -> Result<(f64, f64)> {
     let mut params = cfg.get("rope_parameters");
-    if let (Some(p), Some(t)) = (params, layer_type) {
-        if let Some(inner) = p.get(t) {
-            params = Some(inner);
-        }
+    if let (Some(p), Some(t)) = (params, layer_type)
+        && let Some(inner) = p.get(t)
+    {
+        params = Some(inner);
     }
     let theta_v5 = params.and_then(|p| p.get("rope_theta")).and_then(Value::as_f64);
     let theta = match theta_v5 {

@@ -315,7 +315,9 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(HashMap<String, GgufValue>, HashM
     if needed.is_none_or(|n| n > left as u64) {
         return Err(VlmError::bad_weights(
             path,
-            format!("the header claims {n_kv} metadata keys and {n_tensors} tensors, more than the {left} bytes after it can hold"),
+            format!(
+                "the header claims {n_kv} metadata keys and {n_tensors} tensors, more than the {left} bytes after it can hold"
+            ),
         ));
     }
     // Both now fit in usize: each is at most `left`.

@@ -100,7 +100,8 @@ fn header_problem(bytes: &[u8]) -> Option<String> {
         let dtype: Dtype = serde_json::from_value(info.get("dtype")?.clone()).ok()?;
         let shape: Vec<u64> = serde_json::from_value(info.get("shape")?.clone()).ok()?;
         let [start, end]: [u64; 2] = serde_json::from_value(info.get("data_offsets")?.clone()).ok()?;
-        let bits = shape.iter().try_fold(1u64, |n, &d| n.checked_mul(d)).and_then(|n| n.checked_mul(dtype.bitsize() as u64));
+        let bits =
+            shape.iter().try_fold(1u64, |n, &d| n.checked_mul(d)).and_then(|n| n.checked_mul(dtype.bitsize() as u64));
         match bits {
             None => return Some(format!("tensor `{name}` has shape {shape:?}, whose size overflows")),
             Some(bits) if Some(bits.div_ceil(8)) != end.checked_sub(start) => {

@@ -169,7 +169,7 @@ fn layer_types(cfg: &ConfigObject<'_>, num_layers: usize) -> Result<Vec<LayerKin
                 Some(p) => p,
                 None => cfg.opt_size("_sliding_window_pattern", Bound::Layers)?.unwrap_or(DEFAULT_SLIDING_PATTERN),
             };
-            let kind = |i: usize| if (i + 1) % pattern == 0 { LayerKind::Full } else { LayerKind::Sliding };
+            let kind = |i: usize| if (i + 1).is_multiple_of(pattern) { LayerKind::Full } else { LayerKind::Sliding };
             (0..num_layers).map(kind).collect()
         }
     };

@@ -106,7 +106,11 @@ impl LlamaConfig {
         )?;
         let vocab_size = match opt_size("llama.vocab_size", Bound::Vocab)? {
             Some(v) => v,
-            None => check.size("tokenizer.ggml.tokens", file.get_strings("tokenizer.ggml.tokens")?.len() as u64, Bound::Vocab)?,
+            None => check.size(
+                "tokenizer.ggml.tokens",
+                file.get_strings("tokenizer.ggml.tokens")?.len() as u64,
+                Bound::Vocab,
+            )?,
         };
         Ok(LlamaConfig {
             vocab_size,

@@ -51,7 +51,7 @@ struct PartView {
 }
 
 /// Instructions one render may run (minijinja's fuel). The chat templates in this repository use
-/// about a hundred per message (docs/limits.md has the measurements), so this allows
+/// about fifty per message (docs/limits.md has the measurements), so this allows
 /// conversations of thousands of turns while a template that loops without end stops within a
 /// fraction of a second.
 pub const TEMPLATE_FUEL: u64 = 2_000_000;
@@ -226,12 +226,13 @@ mod tests {
         path
     }
 
-    /// A conversation of `turns` user/assistant pairs, the first user turn with an image.
-    fn conversation(turns: usize) -> Vec<ChatMessage> {
+    /// A conversation of `turns` user/assistant pairs, the first user turn with an image for
+    /// templates that take content parts.
+    fn conversation(turns: usize, style: ContentStyle) -> Vec<ChatMessage> {
         let mut messages = vec![ChatMessage::text("system", "You plan robot tasks.")];
         for i in 0..turns {
             let mut user = ChatMessage::text("user", &format!("step {i}: what next?"));
-            if i == 0 {
+            if i == 0 && style == ContentStyle::Parts {
                 user.content.insert(0, ContentPart::Image);
             }
             messages.push(user);
@@ -259,7 +260,7 @@ mod tests {
         for (name, template, style) in real_templates() {
             let mut used = Vec::new();
             for turns in [1, 32, 512] {
-                let messages = conversation(turns);
+                let messages = conversation(turns, style);
                 let (text, fuel) = template.render_counting_fuel(&messages, true, style).unwrap();
                 assert!(text.contains("step 0"), "{name}: {text}");
                 used.push((messages.len(), fuel));
@@ -286,7 +287,9 @@ mod tests {
             "loop",
         )
         .unwrap();
+        let start = std::time::Instant::now();
         let err = template.render(&[], false, ContentStyle::String).unwrap_err().to_string();
+        eprintln!("out of fuel after {:?}", start.elapsed());
         assert_eq!(
             err,
             format!(

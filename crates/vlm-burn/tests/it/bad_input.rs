@@ -60,7 +60,7 @@ fn broken_images_are_errors() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("broken.png");
     std::fs::write(&path, b"\x89PNG\r\n\x1a\nnot really").unwrap();
-    let err = load_image(&path).err().expect("must fail").to_string();
+    let err = load_image(&path).expect_err("must fail").to_string();
     assert!(err.contains("broken.png") && err.contains("cannot decode"), "{err}");
     assert!(load_image(&dir.join("missing.png")).err().unwrap().to_string().contains("missing.png"));
 }
@@ -75,7 +75,7 @@ fn a_prompt_longer_than_the_context_is_refused() {
         max_new_tokens: 8,
         sampling: Sampling::Greedy,
     };
-    let err = model.chat(&request, None, |_| std::ops::ControlFlow::Continue(())).err().expect("must fail").to_string();
+    let err = model.chat(&request, None, |_| std::ops::ControlFlow::Continue(())).expect_err("must fail").to_string();
     assert!(err.contains("the model's context is 512"), "{err}");
 }
 
@@ -89,7 +89,7 @@ fn an_image_for_a_text_only_prompt_is_refused() {
         max_new_tokens: 4,
         sampling: Sampling::Greedy,
     };
-    let err = model.chat(&request, None, |_| std::ops::ControlFlow::Continue(())).err().expect("must fail").to_string();
+    let err = model.chat(&request, None, |_| std::ops::ControlFlow::Continue(())).expect_err("must fail").to_string();
     assert!(err.contains("0 image parts"), "{err}");
 }
 
@@ -136,7 +136,10 @@ fn heads_that_do_not_divide_what_they_split_are_refused() {
         "`text_config.num_attention_heads` (4) must be a multiple of `text_config.num_key_value_heads` (3)",
     );
     let dir = model_with_config("smolvlm2_tiny", "vheads", set("/vision_config/num_attention_heads", 5.into()));
-    assert_config_error(&dir, "`vision_config.hidden_size` (32) must be a multiple of `vision_config.num_attention_heads` (5)");
+    assert_config_error(
+        &dir,
+        "`vision_config.hidden_size` (32) must be a multiple of `vision_config.num_attention_heads` (5)",
+    );
     let dir = model_with_config("gemma3_tiny", "headdim", set("/text_config/head_dim", 15.into()));
     assert_config_error(&dir, "`text_config.head_dim` gives an odd head width 15; RoPE needs an even one");
 }
@@ -165,14 +168,34 @@ fn zero_or_mismatched_scale_factor_is_refused() {
 fn huge_sizes_are_refused_before_anything_is_allocated() {
     let huge = serde_json::Value::from(1_000_000_000_000u64);
     let cases = [
-        ("smolvlm2_tiny", "/text_config/num_hidden_layers", "`text_config.num_hidden_layers` is 1000000000000, above the limit of 1024 for layer counts"),
-        ("smolvlm2_tiny", "/vision_config/num_hidden_layers", "`vision_config.num_hidden_layers` is 1000000000000, above the limit of 1024"),
-        ("smolvlm2_tiny", "/text_config/vocab_size", "`text_config.vocab_size` is 1000000000000, above the limit of 4194304 for vocabularies"),
-        ("smolvlm2_tiny", "/text_config/intermediate_size", "`text_config.intermediate_size` is 1000000000000, above the limit of 65536 for widths"),
+        (
+            "smolvlm2_tiny",
+            "/text_config/num_hidden_layers",
+            "`text_config.num_hidden_layers` is 1000000000000, above the limit of 1024 for layer counts",
+        ),
+        (
+            "smolvlm2_tiny",
+            "/vision_config/num_hidden_layers",
+            "`vision_config.num_hidden_layers` is 1000000000000, above the limit of 1024",
+        ),
+        (
+            "smolvlm2_tiny",
+            "/text_config/vocab_size",
+            "`text_config.vocab_size` is 1000000000000, above the limit of 4194304 for vocabularies",
+        ),
+        (
+            "smolvlm2_tiny",
+            "/text_config/intermediate_size",
+            "`text_config.intermediate_size` is 1000000000000, above the limit of 65536 for widths",
+        ),
         ("gemma3_tiny", "/text_config/num_hidden_layers", "`text_config.num_hidden_layers` is 1000000000000"),
         ("gemma3_tiny", "/mm_tokens_per_image", "`mm_tokens_per_image` is 1000000000000"),
         ("qwen2_5_vl_tiny", "/vision_config/depth", "`vision_config.depth` is 1000000000000"),
-        ("qwen2_5_vl_tiny", "/text_config/max_position_embeddings", "`text_config.max_position_embeddings` is 1000000000000, above the limit of 16777216"),
+        (
+            "qwen2_5_vl_tiny",
+            "/text_config/max_position_embeddings",
+            "`text_config.max_position_embeddings` is 1000000000000, above the limit of 16777216",
+        ),
     ];
     for (i, (model, pointer, expected)) in cases.into_iter().enumerate() {
         let dir = model_with_config(model, &format!("huge{i}"), set(pointer, huge.clone()));
@@ -199,7 +222,7 @@ fn a_template_that_renders_nothing_is_an_empty_prompt_error() {
         max_new_tokens: 4,
         sampling: Sampling::Greedy,
     };
-    let err = model.chat(&request, None, |_| std::ops::ControlFlow::Continue(())).err().expect("must fail").to_string();
+    let err = model.chat(&request, None, |_| std::ops::ControlFlow::Continue(())).expect_err("must fail").to_string();
     assert!(err.contains("the prompt is empty"), "{err}");
 }
 
@@ -216,12 +239,9 @@ fn a_template_that_loops_runs_out_of_fuel() {
         max_new_tokens: 4,
         sampling: Sampling::Greedy,
     };
-    let err = model.chat(&request, None, |_| std::ops::ControlFlow::Continue(())).err().expect("must fail").to_string();
+    let err = model.chat(&request, None, |_| std::ops::ControlFlow::Continue(())).expect_err("must fail").to_string();
     let limit = vlm_burn::processing::TEMPLATE_FUEL;
-    assert!(
-        err.contains("chat_template.jinja") && err.contains(&format!("ran past {limit} instructions")),
-        "{err}"
-    );
+    assert!(err.contains("chat_template.jinja") && err.contains(&format!("ran past {limit} instructions")), "{err}");
 }
 
 /// Writes safetensors bytes with a hand-made header over a copy of a tiny model's weights.
