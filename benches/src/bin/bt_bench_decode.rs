@@ -46,6 +46,7 @@ fn main() -> Result<()> {
     let model = ChatModel::open_with(&args.model, Device::flex(), &options)
         .with_context(|| format!("loading {}", args.model.display()))?;
     let Network::Llama(llama) = &model.network else { anyhow::bail!("bt-bench-decode times text-only models") };
+    let llama = llama.as_ref();
     let text = model.template.render(&[ChatMessage::text("user", &args.prompt)], true, ContentStyle::String)?;
     let ids = model.tokenizer.encode(&text, false)?;
     let config = GenerationConfig {

@@ -206,12 +206,12 @@ fn the_page_in_headless_chromium_draws_checks_and_dry_runs() {
     let dom = run_chromium(
         &binary,
         profile.path(),
-        &format!("http://{addr}/?task=01_picking_up_trash&samples=2&max_tokens=100&run=1"),
+        &format!("http://{addr}/?task=01_picking_up_trash&samples=2&max_tokens=300&run=1"),
         "--dump-dom",
     );
     std::fs::write(out.join("task.html"), &dom).expect("write task.html");
     assert!(dom.contains("data-state=\"done\""), "the page did not finish: {dom}");
-    let plan = request(&addr, "POST", "/v1/bt", r#"{"task": "01_picking_up_trash", "samples": 2, "max_tokens": 100}"#);
+    let plan = request(&addr, "POST", "/v1/bt", r#"{"task": "01_picking_up_trash", "samples": 2, "max_tokens": 300}"#);
     assert_eq!(plan.status, 200, "{}", plan.body);
     let xml = plan.json()["xml"].as_str().expect("a tree").to_owned();
     let lint = request(&addr, "POST", "/v1/lint", &json!({ "xml": xml, "task": "01_picking_up_trash" }).to_string());

@@ -41,6 +41,7 @@ const OBJECTS: [&str; 2] = ["cup", "sink"];
 fn constrained_random_model_output_is_always_valid() {
     let model = ChatModel::open(&tiny_dir("smolvlm2_tiny"), Device::flex()).unwrap();
     let vlm_burn::checkpoint::Network::SmolVlm(vlm, _) = &model.network else { panic!("SmolVLM2 fixture") };
+    let vlm = vlm.as_ref();
     let vocabulary =
         Vocabulary::new(model.tokenizer.inner(), &model.stop_tokens, Some(model.network.vocab_size())).unwrap();
     let factory = ConstraintFactory::new(vocabulary, Registry::pal_v1()).unwrap();

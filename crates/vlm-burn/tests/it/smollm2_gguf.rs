@@ -59,6 +59,7 @@ fn greedy_continuations_match_transformers() {
     let Some(path) = gguf_path() else { return };
     let model = ChatModel::open(&path, Device::flex()).unwrap();
     let vlm_burn::checkpoint::Network::Llama(llama) = &model.network else { panic!("GGUF loads as Llama") };
+    let llama = llama.as_ref();
     let reference = reference();
     let golden = goldens(
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/fixtures/smollm2/logits_last_prompt_a.safetensors"),
