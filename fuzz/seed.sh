@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Regenerates the seed corpus of the extract_parse_validate target (fuzz/corpus/ is git-ignored):
-# the XML of the first case of each family (xml-, port-, script-, …) in
+# Regenerates the seed corpora (fuzz/corpus/ is git-ignored). extract_parse_validate: the XML of
+# the first case of each family (xml-, port-, script-, …) in
 # crates/bt-validate/tests/fixtures/cases.jsonl, files of at most 1 KiB, plus one model answer
-# with prose, a scene analysis and fences around the tree.
+# with prose, a scene analysis and fences around the tree. scene_analysis and teacher_parse: that
+# model answer. bddl_parse: the benchmark's BDDL problems (data/benchmarks/behavior1k/*/problem.bddl).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 out="$here/corpus/extract_parse_validate"
@@ -31,4 +32,12 @@ answer = (
 )
 (out / "model-answer.txt").write_text(answer, encoding="utf-8")
 print(f"{written + 1} seeds in {out}")
+for target in ("scene_analysis", "teacher_parse"):
+    other = out.parent / target
+    other.mkdir(parents=True, exist_ok=True)
+    (other / "model-answer.txt").write_text(answer, encoding="utf-8")
 PY
+mkdir -p "$here/corpus/bddl_parse"
+for problem in "$here"/../data/benchmarks/behavior1k/*/problem.bddl; do
+    cp "$problem" "$here/corpus/bddl_parse/$(basename "$(dirname "$problem")").bddl"
+done
