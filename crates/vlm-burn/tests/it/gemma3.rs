@@ -216,6 +216,6 @@ fn placeholder_count_mismatch_is_an_error() {
     ids.retain(|&t| t != 8);
     ids.push(8);
     let input = VlmInput { ids, pixels: Some(golden["pixel_values"].tensor::<4>(&Device::flex())) };
-    let err = model.prompt_logits(&input).err().expect("mismatch must fail").to_string();
+    let err = model.prompt_logits(&input).expect_err("mismatch must fail").to_string();
     assert!(err.contains("1 image placeholder tokens but the images give 4"), "{err}");
 }

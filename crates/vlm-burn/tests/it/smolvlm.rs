@@ -147,6 +147,6 @@ fn placeholder_count_mismatch_is_an_error() {
     ids.retain(|&t| t != 5);
     ids.push(5);
     let input = VlmInput { ids, pixels: Some(golden["pixel_values"].tensor::<4>(&Device::flex())) };
-    let err = model.input_embeds(&input).err().expect("mismatch must fail").to_string();
+    let err = model.input_embeds(&input).expect_err("mismatch must fail").to_string();
     assert!(err.contains("1 image placeholder tokens but the images give 20"), "{err}");
 }
