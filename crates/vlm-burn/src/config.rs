@@ -79,6 +79,24 @@ impl<'a> ConfigObject<'a> {
         }
     }
 
+    /// The attention shape of a Hugging Face text config — `hidden_size`, `num_attention_heads`,
+    /// `num_key_value_heads` (default: the heads) and `head_dim` (default: the width over the
+    /// heads, which must be even for RoPE) — checked by [`SizeCheck::attention`].
+    pub fn attention_shape(&self) -> Result<AttentionShape> {
+        let hidden_size = self.size("hidden_size", Bound::Width)?;
+        let num_heads = self.size("num_attention_heads", Bound::Heads)?;
+        let num_kv_heads = self.opt_size("num_key_value_heads", Bound::Heads)?.unwrap_or(num_heads);
+        let head_dim = self.opt_size("head_dim", Bound::Width)?;
+        let head_dim = self.sizes().attention(
+            ("hidden_size", hidden_size),
+            ("num_attention_heads", num_heads),
+            ("num_key_value_heads", num_kv_heads),
+            head_dim.map(|d| ("head_dim", d)),
+            true,
+        )?;
+        Ok(AttentionShape { hidden_size, num_heads, num_kv_heads, head_dim })
+    }
+
     /// The size checks of this object, naming its file and keys.
     pub fn sizes(&self) -> SizeCheck<'a> {
         SizeCheck { path: self.path, prefix: self.prefix.clone() }
@@ -242,6 +260,19 @@ impl<'a> SizeCheck<'a> {
     pub fn error(&self, field: &str, what: &str) -> VlmError {
         VlmError::bad_config(self.path, format!("`{}{field}` {what}", self.prefix))
     }
+}
+
+/// The widths and head counts of a text model's attention ([`ConfigObject::attention_shape`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AttentionShape {
+    /// Model width.
+    pub hidden_size: usize,
+    /// Query heads.
+    pub num_heads: usize,
+    /// Key/value heads.
+    pub num_kv_heads: usize,
+    /// Per-head width.
+    pub head_dim: usize,
 }
 
 /// A parsed JSON file and its path.

@@ -13,7 +13,7 @@ use serde_json::Value;
 use super::llama::{merge_heads, split_heads, to_vec};
 use super::siglip::{SiglipConfig, SiglipVision};
 use super::{VlmInput, splice_features};
-use crate::config::{Bound, ConfigObject, JsonFile, rope_settings};
+use crate::config::{AttentionShape, Bound, ConfigObject, JsonFile, rope_settings};
 use crate::error::{Result, VlmError};
 use crate::generate::CausalModel;
 use crate::loading::Weights;
@@ -104,17 +104,7 @@ impl Gemma3TextConfig {
     /// `rope_local_base_freq`, `rope_scaling` for the global layers only).
     pub fn from_hf(cfg: &ConfigObject<'_>) -> Result<Self> {
         reject_unsupported(cfg)?;
-        let hidden_size = cfg.size("hidden_size", Bound::Width)?;
-        let num_heads = cfg.size("num_attention_heads", Bound::Heads)?;
-        let num_kv_heads = cfg.opt_size("num_key_value_heads", Bound::Heads)?.unwrap_or(num_heads);
-        let head_dim = cfg.opt_size("head_dim", Bound::Width)?;
-        let head_dim = cfg.sizes().attention(
-            ("hidden_size", hidden_size),
-            ("num_attention_heads", num_heads),
-            ("num_key_value_heads", num_kv_heads),
-            head_dim.map(|d| ("head_dim", d)),
-            true,
-        )?;
+        let AttentionShape { hidden_size, num_heads, num_kv_heads, head_dim } = cfg.attention_shape()?;
         let num_layers = cfg.size("num_hidden_layers", Bound::Layers)?;
         let (rope_sliding, rope_full) = layer_ropes(cfg)?;
         Ok(Gemma3TextConfig {

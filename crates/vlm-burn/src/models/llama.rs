@@ -6,7 +6,7 @@ use std::ops::Range;
 
 use burn::tensor::{Int, Tensor, TensorData};
 
-use crate::config::{Bound, ConfigObject, SizeCheck, rope_settings};
+use crate::config::{AttentionShape, Bound, ConfigObject, SizeCheck, rope_settings};
 use crate::error::Result;
 use crate::loading::Weights;
 use crate::loading::gguf::GgufFile;
@@ -54,17 +54,7 @@ pub struct LlamaConfig {
 impl LlamaConfig {
     /// From a Hugging Face `text_config` (or a flat Llama `config.json`).
     pub fn from_hf(cfg: &ConfigObject<'_>, tie_default: bool) -> Result<Self> {
-        let hidden_size = cfg.size("hidden_size", Bound::Width)?;
-        let num_heads = cfg.size("num_attention_heads", Bound::Heads)?;
-        let num_kv_heads = cfg.opt_size("num_key_value_heads", Bound::Heads)?.unwrap_or(num_heads);
-        let head_dim = cfg.opt_size("head_dim", Bound::Width)?;
-        let head_dim = cfg.sizes().attention(
-            ("hidden_size", hidden_size),
-            ("num_attention_heads", num_heads),
-            ("num_key_value_heads", num_kv_heads),
-            head_dim.map(|d| ("head_dim", d)),
-            true,
-        )?;
+        let AttentionShape { hidden_size, num_heads, num_kv_heads, head_dim } = cfg.attention_shape()?;
         let (rope_theta, rope_factor) = rope_settings(cfg, None, 10_000.0)?;
         Ok(LlamaConfig {
             vocab_size: cfg.size("vocab_size", Bound::Vocab)?,

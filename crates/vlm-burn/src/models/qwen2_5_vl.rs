@@ -12,7 +12,7 @@ use burn::tensor::{Device, Int, Tensor, TensorData};
 
 use super::llama::{merge_heads, split_heads, to_vec};
 use super::splice_features;
-use crate::config::{Bound, ConfigObject, JsonFile, rope_settings};
+use crate::config::{AttentionShape, Bound, ConfigObject, JsonFile, rope_settings};
 use crate::error::{Result, VlmError};
 use crate::generate::CausalModel;
 use crate::loading::Weights;
@@ -156,17 +156,7 @@ impl QwenTextConfig {
         if cfg.bool_or("use_sliding_window", false)? {
             return Err(VlmError::Unsupported("Qwen2.5-VL with `use_sliding_window: true`".into()));
         }
-        let hidden_size = cfg.size("hidden_size", Bound::Width)?;
-        let num_heads = cfg.size("num_attention_heads", Bound::Heads)?;
-        let num_kv_heads = cfg.opt_size("num_key_value_heads", Bound::Heads)?.unwrap_or(num_heads);
-        let head_dim = cfg.opt_size("head_dim", Bound::Width)?;
-        let head_dim = cfg.sizes().attention(
-            ("hidden_size", hidden_size),
-            ("num_attention_heads", num_heads),
-            ("num_key_value_heads", num_kv_heads),
-            head_dim.map(|d| ("head_dim", d)),
-            true,
-        )?;
+        let AttentionShape { hidden_size, num_heads, num_kv_heads, head_dim } = cfg.attention_shape()?;
         let (rope_theta, _) = rope_settings(cfg, None, 1_000_000.0)?;
         let rope_key = if cfg.get("rope_parameters").is_some() { "rope_parameters" } else { "rope_scaling" };
         let mrope_section = cfg
