@@ -10,17 +10,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{Server, request};
-use serde_json::{Value, json};
-
-fn assert_error(response: &common::Response, status: u16, needle: &str) -> Value {
-    assert_eq!(response.status, status, "{}", response.body);
-    let error = response.json()["error"].clone();
-    assert!(error["message"].as_str().unwrap().contains(needle), "{error}");
-    assert_eq!(error["code"], status, "{error}");
-    assert!(error["type"].is_string(), "{error}");
-    error
-}
+use common::{Server, assert_error, request};
+use serde_json::json;
 
 /// A tree for task 01 with a disallowed action on line 5 (a diagnostic there) whose first action
 /// fails the strict dry run (nothing grasps what it has not navigated to).

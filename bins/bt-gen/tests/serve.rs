@@ -8,7 +8,7 @@ use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
-use common::{Server, png_data_url, request, sse_data};
+use common::{Server, assert_error, png_data_url, request, sse_data};
 use serde_json::{Value, json};
 
 fn chat_body(stream: bool, max_tokens: usize) -> String {
@@ -21,13 +21,6 @@ fn chat_body(stream: bool, max_tokens: usize) -> String {
         "seed": 3,
     })
     .to_string()
-}
-
-fn assert_error(response: &common::Response, status: u16, needle: &str) {
-    assert_eq!(response.status, status, "{}", response.body);
-    let error = &response.json()["error"];
-    assert!(error["message"].as_str().unwrap().contains(needle), "{error}");
-    assert!(error["type"].is_string(), "{error}");
 }
 
 #[test]

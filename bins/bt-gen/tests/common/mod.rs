@@ -156,3 +156,14 @@ pub fn png_data_url(width: u32, height: u32) -> String {
         .expect("png");
     format!("data:image/png;base64,{}", base64::engine::general_purpose::STANDARD.encode(bytes))
 }
+
+/// Asserts that `response` is the API's JSON error with `status` and a message containing
+/// `needle`; returns the error object.
+pub fn assert_error(response: &Response, status: u16, needle: &str) -> serde_json::Value {
+    assert_eq!(response.status, status, "{}", response.body);
+    let error = response.json()["error"].clone();
+    assert!(error["message"].as_str().unwrap().contains(needle), "{error}");
+    assert_eq!(error["code"], status, "{error}");
+    assert!(error["type"].is_string(), "{error}");
+    error
+}
