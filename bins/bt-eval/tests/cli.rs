@@ -244,7 +244,7 @@ fn sim_reproduces_the_calibration_runs() {
         .and_then(|t| t["rows"].as_array())
         .map(|rows| rows.iter().map(|r| ratio(&r["same success"]).0).sum())
         .unwrap_or(0);
-    assert_eq!(same, 101, "the two physics-noise runs of spec g.5 disagree");
+    assert_eq!(same, 101, "the two recorded OmniGibson runs disagree on physics noise (docs/results.md)");
 }
 
 #[test]

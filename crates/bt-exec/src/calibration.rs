@@ -1,6 +1,6 @@
 //! The reference loader against the recorded runs of `data/reference/b1k_calibration.jsonl`: a run
 //! recorded with `ticks == 0` and no `error` is exactly a tree the authors' executor could not
-//! parse (spec d), so it must be exactly a tree [`load_text`] rejects in Reference mode.
+//! parse (docs/simulator.md, "Executor"), so it must be exactly a tree [`load_text`] rejects in Reference mode.
 
 use super::*;
 use serde_json::Value;

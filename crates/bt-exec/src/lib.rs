@@ -7,7 +7,7 @@
 //! Two semantics, picked by [`ExecMode`] (data consulted by the loader, not branches spread
 //! through the ticker):
 //!
-//! - [`ExecMode::Reference`]: the authors' Python executor (spec d). Only `Sequence`, `Fallback`,
+//! - [`ExecMode::Reference`]: the authors' Python executor (docs/simulator.md, "Executor"). Only `Sequence`, `Fallback`,
 //!   `Parallel`, `RetryUntilSuccessful`, `Timeout`, `Action`, `SubTree` and the 15 core primitive
 //!   names as tags load; anything else (`<Condition>`, `Reactive*`, `Repeat`, `Inverter`,
 //!   `AlwaysSuccess`, a ghost primitive as a tag, …) is a load failure with its reason, and the
@@ -97,7 +97,7 @@ impl Status {
 /// Which executor's semantics to reproduce.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
 pub enum ExecMode {
-    /// The authors' Python executor (spec d): the scoring reference.
+    /// The authors' Python executor (docs/simulator.md, "Executor"): the scoring reference.
     #[default]
     Reference,
     /// BehaviorTree.CPP 4's builtin nodes.

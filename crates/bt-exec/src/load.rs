@@ -43,7 +43,7 @@ const MAX_ENV_ENTRIES: usize = 1_000_000;
 /// large attribute inside a `SubTree` used many times would otherwise be copied without bound).
 pub const MAX_PROGRAM_BYTES: usize = 64 << 20;
 
-/// The 15 primitive IDs the reference executor accepts as tags (spec b.1/b.2).
+/// The 15 primitive IDs the reference executor accepts as tags (docs/simulator.md, "Primitives").
 pub const REFERENCE_PRIMITIVES: [&str; 15] = [
     "NAVIGATE_TO",
     "GRASP",
@@ -65,7 +65,7 @@ pub const REFERENCE_PRIMITIVES: [&str; 15] = [
 /// The builtin tags of the reference executor (besides `Action` and `SubTree`).
 pub const REFERENCE_BUILTINS: [&str; 5] = ["Sequence", "Fallback", "Parallel", "RetryUntilSuccessful", "Timeout"];
 
-/// Registered by the reference executor but impossible to construct (spec d).
+/// Registered by the reference executor but impossible to construct (docs/simulator.md, "Executor").
 const REFERENCE_BROKEN: [&str; 3] = ["Inverter", "ForceSuccess", "ForceFailure"];
 
 /// Why a tree did not load. Every variant that concerns a node carries its path (see
