@@ -48,9 +48,15 @@ pub struct ServeArgs {
     /// Address to listen on (port 0: any free port; the address is printed).
     #[arg(long, default_value = "127.0.0.1:8080")]
     pub bind: SocketAddr,
-    /// Allow a bind address outside loopback (anyone who can reach it can use the model).
+    /// Allow a bind address outside loopback (anyone who can reach it can use the model), and
+    /// answer any Host header; without it only loopback names (localhost, 127.0.0.1, [::1]) are
+    /// answered, so a web page cannot reach the server by DNS rebinding.
     #[arg(long)]
     pub allow_remote: bool,
+    /// A web origin (`http://localhost:3000`, or `*` for any) whose pages may call the API (CORS);
+    /// repeat for more. The server's own playground needs none.
+    #[arg(long = "allow-origin", value_name = "ORIGIN")]
+    pub allow_origins: Vec<String>,
     /// Largest request body, in MiB.
     #[arg(long, value_name = "MIB", default_value_t = 16)]
     pub max_body_mib: usize,
@@ -60,6 +66,18 @@ pub struct ServeArgs {
     /// Requests that may wait for the model; more get 503.
     #[arg(long, value_name = "N", default_value_t = 16)]
     pub queue: usize,
+    /// Seconds a client has to send its request headers, and then its body.
+    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    pub read_timeout_s: f64,
+    /// Connections served at once; more wait until one ends.
+    #[arg(long, value_name = "N", default_value_t = 256)]
+    pub max_connections: usize,
+    /// Largest prompt text of one request, in KiB.
+    #[arg(long, value_name = "KIB", default_value_t = 64)]
+    pub max_prompt_kib: usize,
+    /// Largest image of one request, in megapixels.
+    #[arg(long, value_name = "MPX", default_value_t = 16.0)]
+    pub max_image_mpx: f64,
 }
 
 /// A benchmark prompt condition.

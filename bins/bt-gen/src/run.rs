@@ -48,7 +48,7 @@ pub fn run(args: &GenerateArgs) -> Result<ExitCode> {
                     spinner.suspend(|| eprint!("{piece}"));
                 }
             }
-            Event::Verified { index, verdict } => {
+            Event::Verified { index, verdict, .. } => {
                 if args.verbose {
                     spinner.suspend(|| eprintln!("\ncandidate {index}: {}", verdict.summary()));
                 }

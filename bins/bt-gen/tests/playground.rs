@@ -197,7 +197,9 @@ fn the_page_in_headless_chromium_draws_checks_and_dry_runs() {
     let dom = run_chromium(
         &binary,
         profile.path(),
-        &format!("http://{addr}/?task=01_picking_up_trash&samples=2&max_tokens=300&run=1"),
+        // One piece: headless Chromium's virtual clock runs on while a response streams, so the
+        // streamed path (the default) is checked against the server in tests/serve.rs instead.
+        &format!("http://{addr}/?task=01_picking_up_trash&samples=2&max_tokens=300&run=1&stream=0"),
         "--dump-dom",
     );
     std::fs::write(out.join("task.html"), &dom).expect("write task.html");

@@ -156,6 +156,9 @@ pub enum Event<'a> {
     Verified {
         /// The candidate.
         index: usize,
+        /// Its final text (after a grammar completion cut at the token budget, so it may end
+        /// differently from the streamed tokens).
+        raw: &'a str,
         /// Its verdict.
         verdict: &'a Verdict,
     },
@@ -398,7 +401,7 @@ impl Planner {
         }
         let raw = output.text.trim().to_owned();
         let verdict = verifier.verify(&raw);
-        if on_event(Event::Verified { index, verdict: &verdict }).is_break() {
+        if on_event(Event::Verified { index, raw: &raw, verdict: &verdict }).is_break() {
             return Err(PlanError::Cancelled);
         }
         let (seed, temperature) = match sampling {

@@ -1,17 +1,16 @@
-// The mmbt playground: asks the server for a tree (POST /v1/bt), then draws and checks it with
+// The mmbt playground: asks the server for a tree (POST /v1/bt, streamed as it is generated), then draws and checks it with
 // the model-free endpoints (POST /v1/lint, POST /v1/dryrun). Query parameters prefill the form;
-// `run=1` submits it. <body data-state> is idle, busy, done or error, for scripted browsers.
+// `run=1` submits it, `stream=0` asks for the plan in one piece. <body data-state> is idle, busy, done or error, for scripted browsers.
 "use strict";
 
 const $ = (id) => document.getElementById(id);
 const FIELDS = ["task", "instruction", "actions", "conditions", "objects", "samples", "max_tokens", "xml"];
 let tasks = [];
 
-// One request; a non-2xx answer throws with the server's error message.
-async function api(method, path, body) {
-  let response;
+// Sends one request; a network failure throws with the path.
+async function send(method, path, body) {
   try {
-    response = await fetch(path, {
+    return await fetch(path, {
       method,
       headers: body === undefined ? {} : { "Content-Type": "application/json" },
       body: body === undefined ? undefined : JSON.stringify(body),
@@ -19,19 +18,65 @@ async function api(method, path, body) {
   } catch (e) {
     throw new Error(`cannot reach the server (${path}): ${e.message}`);
   }
+}
+
+// The Error for a failed answer, with the server's message when it sent its JSON error.
+function failure(method, path, status, text) {
+  let value = null;
+  try {
+    value = JSON.parse(text);
+  } catch (_) {
+    // Not JSON: the start of the text stands for the message.
+  }
+  const error = value && value.error;
+  const message = error ? error.message + (error.param ? ` (field \`${error.param}\`)` : "") : text.slice(0, 300);
+  return new Error(`${method} ${path} failed with ${status}: ${message}`);
+}
+
+// One request; a non-2xx answer throws with the server's error message.
+async function api(method, path, body) {
+  const response = await send(method, path, body);
   const text = await response.text();
   let value = null;
   try {
     value = JSON.parse(text);
   } catch (_) {
-    // Reported below when the status is an error; a 2xx that is not JSON is one too.
+    // A 2xx that is not JSON is an error too.
   }
-  if (!response.ok || value === null) {
-    const error = value && value.error;
-    const message = error ? error.message + (error.param ? ` (field \`${error.param}\`)` : "") : text.slice(0, 300);
-    throw new Error(`${method} ${path} failed with ${response.status}: ${message}`);
-  }
+  if (!response.ok || value === null) throw failure(method, path, response.status, text);
   return value;
+}
+
+// POST /v1/bt with `stream: true`: calls onEvent(name, data) for each server-sent `started`,
+// `token` and `verified` event and returns the plan of the final `result` event; a refused
+// request or an `error` event throws with the server's message.
+async function streamPlan(body, onEvent) {
+  const response = await send("POST", "/v1/bt", { ...body, stream: true });
+  if (!response.ok) throw failure("POST", "/v1/bt", response.status, await response.text());
+  const reader = response.body.pipeThrough(new TextDecoderStream()).getReader();
+  let buffer = "";
+  for (;;) {
+    const { value, done } = await reader.read();
+    if (done) break;
+    buffer += value.replace(/\r\n?/g, "\n");
+    let end;
+    while ((end = buffer.indexOf("\n\n")) >= 0) {
+      const frame = buffer.slice(0, end);
+      buffer = buffer.slice(end + 2);
+      let name = "message";
+      const data = [];
+      for (const line of frame.split("\n")) {
+        if (line.startsWith("event:")) name = line.slice(6).trim();
+        else if (line.startsWith("data:")) data.push(line.slice(5).replace(/^ /, ""));
+      }
+      if (data.length === 0) continue;
+      const payload = JSON.parse(data.join("\n"));
+      if (name === "result") return payload;
+      if (name === "error") throw failure("POST", "/v1/bt", payload.error.code, data.join("\n"));
+      onEvent(name, payload);
+    }
+  }
+  throw new Error("POST /v1/bt: the stream ended without a result");
 }
 
 function el(tag, attrs = {}, ...children) {
@@ -56,7 +101,7 @@ function showError(e) {
 
 function clearOutput() {
   $("error").hidden = true;
-  for (const id of ["verdict", "answer", "graph", "diagnostics", "source", "dryrun", "steps"]) $(id).replaceChildren();
+  for (const id of ["verdict", "answer", "stream", "graph", "diagnostics", "source", "dryrun", "steps"]) $(id).replaceChildren();
 }
 
 // The body fields that name the task or the lists.
@@ -94,8 +139,24 @@ async function generate() {
   }
   body.samples = Number($("samples").value) || 1;
   body.max_tokens = Number($("max_tokens").value) || 768;
-  await busy("Generating (the answer arrives once every candidate is drawn and verified)", async () => {
-    const plan = await api("POST", "/v1/bt", body);
+  await busy("Generating (each candidate streams in below, then is verified)", async () => {
+    // Every candidate as it is generated, with its verdict; the chosen one becomes the answer.
+    const stream = $("stream");
+    // `stream=0` in the address asks for the plan in one piece (scripted browsers whose virtual
+    // clock runs on while a response streams).
+    const oneShot = new URLSearchParams(location.search).get("stream") === "0";
+    const plan = oneShot ? await api("POST", "/v1/bt", body) : await streamPlan(body, (name, e) => {
+      if (name === "started") {
+        const header = `— candidate ${e.candidate}${e.repair ? " (repair)" : ""} —\n`;
+        stream.append(el("span", { class: "candidate" }, e.candidate > 0 ? `\n${header}` : header));
+      } else if (name === "token") {
+        stream.append(e.text);
+      } else if (name === "verified") {
+        const verdict = `\n— candidate ${e.candidate} ${e.passes ? "passes" : "fails"} —\n`;
+        stream.append(el("span", { class: e.passes ? "candidate ok" : "candidate bad" }, verdict));
+      }
+      stream.scrollTop = stream.scrollHeight;
+    });
     const v = plan.verification;
     $("verdict").textContent = `${v.passes ? "Passes" : "Fails"}: ${v.explanation}`;
     $("verdict").className = v.passes ? "ok" : "bad";

@@ -6,13 +6,44 @@ use base64::Engine;
 use image::RgbImage;
 use serde::Deserialize;
 use serde_json::{Value, json};
-use vlm_burn::processing::image::decode_image;
+use vlm_burn::processing::image::decode_image_within;
 use vlm_burn::processing::{ChatMessage, ContentPart};
 
 use crate::error::ApiError;
 
 /// The most tokens one request may ask for.
 pub const MAX_TOKENS_LIMIT: usize = 8192;
+
+/// What one request may carry, checked before any model work.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct InputLimits {
+    /// Bytes of prompt text: every message's text, or a plan's instruction and lists.
+    pub max_prompt_chars: usize,
+    /// Pixels of the image (width × height, read from its header before decoding).
+    pub max_image_pixels: u64,
+}
+
+impl Default for InputLimits {
+    /// 64 KiB of text (the benchmark's prompts are under 4 KiB) and 4096 × 4096 pixels (the
+    /// processors shrink images far below that before the model sees them).
+    fn default() -> Self {
+        InputLimits { max_prompt_chars: 64 * 1024, max_image_pixels: 4096 * 4096 }
+    }
+}
+
+/// Refuses `chars` bytes of prompt text above the limit, naming `param`.
+pub fn check_prompt_chars(chars: usize, limits: &InputLimits, param: &str) -> Result<(), ApiError> {
+    if chars > limits.max_prompt_chars {
+        return Err(ApiError::bad_param(
+            param,
+            format!(
+                "the prompt has {chars} bytes of text, more than the server's {}-byte limit",
+                limits.max_prompt_chars
+            ),
+        ));
+    }
+    Ok(())
+}
 
 /// `POST /v1/chat/completions`'s body (fields OpenAI defines that do not apply are ignored).
 #[derive(Debug, Deserialize)]
@@ -85,7 +116,7 @@ pub struct ImageUrl {
 
 /// Decodes a `data:<mime>;base64,<data>` URL into an image. Other URLs are refused: the server
 /// fetches nothing.
-pub fn decode_data_url(url: &str, param: &str) -> Result<RgbImage, ApiError> {
+pub fn decode_data_url(url: &str, param: &str, max_pixels: u64) -> Result<RgbImage, ApiError> {
     let rest = url.strip_prefix("data:").ok_or_else(|| {
         ApiError::bad_param(
             param,
@@ -100,14 +131,32 @@ pub fn decode_data_url(url: &str, param: &str) -> Result<RgbImage, ApiError> {
     let bytes = base64::engine::general_purpose::STANDARD
         .decode(data.trim())
         .map_err(|e| ApiError::bad_param(param, format!("the data: URL is not valid base64: {e}")))?;
-    decode_image(&bytes).map_err(|e| ApiError::bad_param(param, format!("the image cannot be used: {e}")))
+    decode_image_within(&bytes, max_pixels)
+        .map_err(|e| ApiError::bad_param(param, format!("the image cannot be used: {e}")))
 }
 
 /// The conversation as the model's messages, and the one image it carries, if any.
-pub fn messages(body: &[MessageBody], takes_images: bool) -> Result<(Vec<ChatMessage>, Option<RgbImage>), ApiError> {
+pub fn messages(
+    body: &[MessageBody],
+    takes_images: bool,
+    limits: &InputLimits,
+) -> Result<(Vec<ChatMessage>, Option<RgbImage>), ApiError> {
     if body.is_empty() {
         return Err(ApiError::bad_param("messages", "messages is empty"));
     }
+    let text_part = |part: &PartBody| match part {
+        PartBody::Text { text } => text.len(),
+        PartBody::ImageUrl { .. } => 0,
+    };
+    let chars: usize = body
+        .iter()
+        .map(|m| match &m.content {
+            None => 0,
+            Some(ContentBody::Text(text)) => text.len(),
+            Some(ContentBody::Parts(parts)) => parts.iter().map(text_part).sum(),
+        })
+        .sum();
+    check_prompt_chars(chars, limits, "messages")?;
     let mut image = None;
     let mut out = Vec::with_capacity(body.len());
     for (i, message) in body.iter().enumerate() {
@@ -133,7 +182,7 @@ pub fn messages(body: &[MessageBody], takes_images: bool) -> Result<(Vec<ChatMes
                             if image.is_some() {
                                 return Err(ApiError::bad_param(&param, "one image per request is supported"));
                             }
-                            image = Some(decode_data_url(&image_url.url, &param)?);
+                            image = Some(decode_data_url(&image_url.url, &param, limits.max_image_pixels)?);
                             content.push(ContentPart::Image);
                         }
                     }
@@ -220,6 +269,8 @@ pub struct BtBody {
     pub min_p: Option<f32>,
     /// Seed of candidate 0 (default 0).
     pub seed: Option<u64>,
+    /// Answer with server-sent events as the candidates are generated (default false).
+    pub stream: Option<bool>,
 }
 
 /// Parses a JSON body, a 400 naming what is wrong.
@@ -271,8 +322,11 @@ mod tests {
                 .unwrap();
             base64::engine::general_purpose::STANDARD.encode(bytes)
         };
-        let image = decode_data_url(&format!("data:image/png;base64,{png}"), "image").unwrap();
+        let url = format!("data:image/png;base64,{png}");
+        let image = decode_data_url(&url, "image", 6).unwrap();
         assert_eq!(image.dimensions(), (2, 3));
+        let e = decode_data_url(&url, "image", 5).unwrap_err();
+        assert!(e.message.contains("2×3 pixels is larger than the 5-pixel limit"), "{e:?}");
         for (url, needle) in [
             ("https://example.com/a.png", "only data: URLs"),
             ("data:image/png;base64", "no ','"),
@@ -280,7 +334,7 @@ mod tests {
             ("data:image/png;base64,@@@", "not valid base64"),
             ("data:image/png;base64,aGVsbG8=", "cannot be used"),
         ] {
-            let e = decode_data_url(url, "image").unwrap_err();
+            let e = decode_data_url(url, "image", 1 << 20).unwrap_err();
             assert!(e.message.contains(needle) && e.status == 400, "{url}: {e:?}");
         }
     }
@@ -288,13 +342,19 @@ mod tests {
     #[test]
     fn messages_are_checked() {
         let body: ChatBody = parse_json(br#"{"messages": [{"role": "user", "content": [{"type": "text", "text": "hi"}, {"type": "image_url", "image_url": {"url": "data:x;base64,AA=="}}]}]}"#).unwrap();
-        let e = messages(&body.messages, false).unwrap_err();
+        let e = messages(&body.messages, false, &InputLimits::default()).unwrap_err();
         assert_eq!(e.param.as_deref(), Some("messages[0].content[1].image_url"));
         let body: ChatBody = parse_json(br#"{"messages": [{"role": "tool", "content": "x"}]}"#).unwrap();
-        assert!(messages(&body.messages, true).unwrap_err().message.contains("role `tool`"));
+        assert!(messages(&body.messages, true, &InputLimits::default()).unwrap_err().message.contains("role `tool`"));
         let body: ChatBody = parse_json(br#"{"messages": [{"role": "user", "content": "x"}]}"#).unwrap();
-        let (m, image) = messages(&body.messages, true).unwrap();
+        let (m, image) = messages(&body.messages, true, &InputLimits::default()).unwrap();
         assert_eq!((m[0].content.clone(), image.is_none()), (vec![ContentPart::Text("x".into())], true));
+        // The text of every message and part counts against the prompt limit.
+        let tight = InputLimits { max_prompt_chars: 3, ..InputLimits::default() };
+        let body: ChatBody = parse_json(br#"{"messages": [{"role": "system", "content": "ab"}, {"role": "user", "content": [{"type": "text", "text": "cd"}]}]}"#).unwrap();
+        let e = messages(&body.messages, true, &tight).unwrap_err();
+        assert!(e.message.contains("4 bytes of text, more than the server's 3-byte limit"), "{e:?}");
+        assert_eq!(e.param.as_deref(), Some("messages"));
         assert!(parse_json::<ChatBody>(b"{").is_err());
         assert!(max_tokens(Some(0), 5).is_err() && max_tokens(Some(MAX_TOKENS_LIMIT + 1), 5).is_err());
         assert!(sampling_params(Some(3.0), None).is_err() && sampling_params(None, Some(0.0)).is_err());

@@ -9,7 +9,11 @@
 //!   `data: [DONE]`.
 //! * `POST /v1/bt` — a behaviour tree through [`bt_plan::Planner::plan`]: `{instruction, actions,
 //!   conditions?, objects?, image?, task?, prompt?, samples?, repair?, constrain?, max_tokens?,
-//!   temperature?, top_p?, seed?}` → `{scene_analysis, xml, raw, validation, verification}`.
+//!   temperature?, top_p?, seed?, stream?}` → `{scene_analysis, xml, raw, validation, verification}`;
+//!   `stream: true` answers with server-sent events instead: per candidate `started`
+//!   (`{candidate, repair}`), `token` (`{candidate, text}`, the answer as it is generated) and
+//!   `verified` (`{candidate, passes, raw}`), then one `result` event carrying the same JSON, or
+//!   one `error` event carrying the error body.
 //! * `GET /v1/models` — the one model.
 //! * `GET /` — the browser playground ([`playground`]): pick a benchmark task or type an
 //!   instruction, or paste a tree; see the tree drawn, its diagnostics and its dry run step by
@@ -18,12 +22,17 @@
 //!   `POST /v1/dryrun` (the strict dry run in a task's scene, step by step).
 //!
 //! Requests queue for a single model thread ([`worker`]). Every failure is JSON in OpenAI's error
-//! shape with a proper status (400 bad request, 404, 405, 413 body too large, 503 queue full,
-//! 504 time limit); a client that disconnects cancels its generation; nothing a client sends stops
-//! the server. It listens on loopback unless told otherwise ([`check_bind`]).
+//! shape with a proper status (400 bad request, 403 foreign Host or Origin, 404, 405, 408 body too
+//! slow, 413 body too large, 415 not JSON, 503 queue full, 504 time limit); a client that
+//! disconnects cancels its generation; nothing a client sends stops the server. It listens on
+//! loopback unless told otherwise ([`check_bind`]), answers only loopback Host names and its own
+//! page's origin unless told otherwise ([`guard`]), and bounds connections, header and body time,
+//! body size, prompt text and image pixels ([`listen`], [`Limits`]).
 
 pub mod api;
 pub mod error;
+pub mod guard;
+pub mod listen;
 pub mod playground;
 pub mod worker;
 
@@ -48,11 +57,13 @@ use tokio::sync::{mpsc, oneshot};
 use vlm_burn::checkpoint::ChatRequest;
 use vlm_burn::generate::{SampleParams, Sampling};
 
+pub use api::InputLimits;
 pub use error::{ApiError, ServeError};
+pub use guard::Access;
 pub use worker::{ModelInfo, Worker};
 
 use crate::api::{BtBody, ChatBody};
-use crate::worker::{Cancel, CancelOnDrop, ChatEvent, Job};
+use crate::worker::{Cancel, CancelOnDrop, ChatEvent, Job, PlanProgress};
 
 /// Limits of the server.
 #[derive(Debug, Clone)]
@@ -61,11 +72,23 @@ pub struct Limits {
     pub max_body_bytes: usize,
     /// Time one request may take, queueing included.
     pub request_timeout: Duration,
+    /// Time a client has to send its request headers, and then its body.
+    pub read_timeout: Duration,
+    /// Connections served at once.
+    pub max_connections: usize,
+    /// What one request may carry (prompt text, image pixels), checked before any model work.
+    pub input: InputLimits,
 }
 
 impl Default for Limits {
     fn default() -> Self {
-        Limits { max_body_bytes: 16 * 1024 * 1024, request_timeout: Duration::from_secs(600) }
+        Limits {
+            max_body_bytes: 16 * 1024 * 1024,
+            request_timeout: Duration::from_secs(600),
+            read_timeout: Duration::from_secs(10),
+            max_connections: 256,
+            input: InputLimits::default(),
+        }
     }
 }
 
@@ -78,15 +101,16 @@ pub fn check_bind(addr: SocketAddr, allow_remote: bool) -> Result<(), ServeError
 pub struct AppState {
     worker: Worker,
     limits: Limits,
+    access: Access,
     suite: Suite,
     next_id: AtomicU64,
 }
 
 impl AppState {
     /// State over a started worker.
-    pub fn new(worker: Worker, limits: Limits) -> Result<Arc<Self>, ServeError> {
+    pub fn new(worker: Worker, limits: Limits, access: Access) -> Result<Arc<Self>, ServeError> {
         let suite = Suite::behavior1k().map_err(|e| ServeError::Model(format!("the benchmark suite: {e}")))?;
-        Ok(Arc::new(AppState { worker, limits, suite, next_id: AtomicU64::new(1) }))
+        Ok(Arc::new(AppState { worker, limits, access, suite, next_id: AtomicU64::new(1) }))
     }
 
     fn id(&self) -> String {
@@ -94,9 +118,8 @@ impl AppState {
     }
 }
 
-/// The routes over `state`.
+/// The routes over `state`, behind [`guard::check`].
 pub fn router(state: Arc<AppState>) -> Router {
-    let limit = state.limits.max_body_bytes;
     Router::new()
         .route("/v1/chat/completions", post(chat_completions))
         .route("/v1/bt", post(bt))
@@ -109,7 +132,9 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route("/playground.css", get(playground::style))
         .fallback(not_found)
         .method_not_allowed_fallback(method_not_allowed)
-        .layer(DefaultBodyLimit::max(limit))
+        // The guard has read the body within `max_body_bytes`: no second limit.
+        .layer(DefaultBodyLimit::disable())
+        .layer(axum::middleware::from_fn_with_state(state.clone(), guard::check))
         .with_state(state)
 }
 
@@ -119,7 +144,11 @@ pub async fn serve(
     state: Arc<AppState>,
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
-    axum::serve(listener, router(state)).with_graceful_shutdown(shutdown).await
+    let limits = listen::ConnectionLimits {
+        max_connections: state.limits.max_connections,
+        read_timeout: state.limits.read_timeout,
+    };
+    listen::serve(listener, router(state), limits, shutdown).await
 }
 
 async fn not_found() -> ApiError {
@@ -160,7 +189,7 @@ async fn chat_completions(State(state): State<Arc<AppState>>, body: Result<Bytes
 
 async fn chat_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -> Result<Response, ApiError> {
     let body: ChatBody = api::parse_json(&body_bytes(body)?)?;
-    let (messages, image) = api::messages(&body.messages, state.worker.info.takes_images)?;
+    let (messages, image) = api::messages(&body.messages, state.worker.info.takes_images, &state.limits.input)?;
     let max_new_tokens = api::max_tokens(body.max_completion_tokens.or(body.max_tokens), 512)?;
     let (temperature, top_p) = api::sampling_params(body.temperature, body.top_p)?;
     let temperature = temperature.unwrap_or(1.0);
@@ -271,13 +300,18 @@ async fn chat_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -
 
 async fn bt(State(state): State<Arc<AppState>>, body: Result<Bytes, BytesRejection>) -> Response {
     match bt_inner(state, body).await {
-        Ok(value) => Json(value).into_response(),
+        Ok(response) => response,
         Err(e) => e.into_response(),
     }
 }
 
 /// The prompt, verifier and settings of a `/v1/bt` body.
-pub fn plan_request(body: BtBody, suite: &Suite, takes_images: bool) -> Result<(PlanRequest, Verifier), ApiError> {
+pub fn plan_request(
+    body: BtBody,
+    suite: &Suite,
+    takes_images: bool,
+    limits: &InputLimits,
+) -> Result<(PlanRequest, Verifier), ApiError> {
     let (prompt, scene) = match &body.task {
         Some(name) => {
             if body.instruction.is_some()
@@ -299,6 +333,10 @@ pub fn plan_request(body: BtBody, suite: &Suite, takes_images: bool) -> Result<(
             (PromptSpec::benchmark(task, kind)?, Some(Scene::from_task(task)))
         }
         None => {
+            let lists = [&body.actions, &body.conditions, &body.objects];
+            let chars = body.instruction.as_deref().map_or(0, str::len)
+                + lists.iter().filter_map(|l| l.as_deref()).flatten().map(String::len).sum::<usize>();
+            api::check_prompt_chars(chars, limits, "instruction")?;
             if body.prompt.is_some() {
                 return Err(ApiError::bad_param(
                     "prompt",
@@ -326,7 +364,7 @@ pub fn plan_request(body: BtBody, suite: &Suite, takes_images: bool) -> Result<(
         Some(_) if !takes_images => {
             return Err(ApiError::bad_param("image", "this model is text-only: it takes no image"));
         }
-        Some(url) => Some(api::decode_data_url(url, "image")?),
+        Some(url) => Some(api::decode_data_url(url, "image", limits.max_image_pixels)?),
         None => None,
     };
     let (temperature, top_p) = api::sampling_params(body.temperature, body.top_p)?;
@@ -346,29 +384,54 @@ pub fn plan_request(body: BtBody, suite: &Suite, takes_images: bool) -> Result<(
     Ok((PlanRequest { prompt, image, settings }, verifier))
 }
 
-async fn bt_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -> Result<serde_json::Value, ApiError> {
+async fn bt_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -> Result<Response, ApiError> {
     let body: BtBody = api::parse_json(&body_bytes(body)?)?;
-    let (request, verifier) = plan_request(body, &state.suite, state.worker.info.takes_images)?;
+    let stream = body.stream.unwrap_or(false);
+    let (request, verifier) = plan_request(body, &state.suite, state.worker.info.takes_images, &state.limits.input)?;
     let (reply, rx) = oneshot::channel();
+    let (progress, progress_rx) = match stream {
+        true => {
+            let (tx, rx) = mpsc::unbounded_channel();
+            (Some(tx), Some(rx))
+        }
+        false => (None, None),
+    };
     let cancel = Cancel::default();
-    let _guard = CancelOnDrop(cancel.clone());
+    let guard = CancelOnDrop(cancel.clone());
     let limit = state.limits.request_timeout;
     let deadline = Instant::now() + limit;
     state.worker.submit(Job::Plan {
         request: Box::new(request),
         verifier: Box::new(verifier),
         reply,
+        progress,
         cancel,
         deadline,
         limit,
     })?;
     // The worker stops at the deadline itself; the grace covers its last step.
-    let outcome = tokio::time::timeout(limit + Duration::from_secs(5), rx)
-        .await
-        .map_err(|_| ApiError::timeout(limit))?
-        .map_err(|_| ApiError::internal("the model worker failed on this request"))??;
+    let grace = deadline + Duration::from_secs(5);
+    let outcome = async move {
+        let outcome = tokio::time::timeout_at(grace.into(), rx)
+            .await
+            .map_err(|_| ApiError::timeout(limit))?
+            .map_err(|_| ApiError::internal("the model worker failed on this request"))??;
+        Ok::<_, ApiError>(plan_json(&outcome))
+    };
+    match progress_rx {
+        None => {
+            let value = outcome.await?;
+            drop(guard);
+            Ok(Json(value).into_response())
+        }
+        Some(progress) => Ok(plan_stream(progress, grace, outcome, guard).into_response()),
+    }
+}
+
+/// `/v1/bt`'s answer: the chosen candidate, its validation and every candidate's report.
+fn plan_json(outcome: &bt_plan::PlanOutcome) -> serde_json::Value {
     let chosen = outcome.chosen();
-    Ok(json!({
+    json!({
         "scene_analysis": chosen.scene_analysis,
         "xml": chosen.xml,
         "raw": chosen.raw,
@@ -380,26 +443,62 @@ async fn bt_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -> 
             "explanation": outcome.explanation(),
             "candidates": outcome.candidates.iter().map(|c| c.report()).collect::<Vec<_>>(),
         },
-    }))
+    })
 }
 
-/// Runs the server until Ctrl-C: binds `addr` (refused outside loopback unless `allow_remote`),
-/// loads the model on its thread with `open`, calls `on_ready` with the bound address.
+/// A streamed `/v1/bt`: server-sent events `started`, `token` and `verified` per candidate as they
+/// happen, then one `result` (the same JSON as without `stream`) or one `error` (the API's error
+/// body). Dropping the stream (the client went away) cancels the plan through `guard`.
+fn plan_stream(
+    progress: mpsc::UnboundedReceiver<PlanProgress>,
+    deadline: Instant,
+    outcome: impl std::future::Future<Output = Result<serde_json::Value, ApiError>> + Send + 'static,
+    guard: CancelOnDrop,
+) -> Sse<impl futures_util::Stream<Item = Result<SseEvent, Infallible>>> {
+    use futures_util::StreamExt;
+    let events = futures_util::stream::unfold(progress, move |mut progress| async move {
+        let next = tokio::time::timeout_at(deadline.into(), progress.recv()).await.ok().flatten()?;
+        Some((Ok(progress_event(next)), progress))
+    });
+    let end = futures_util::stream::once(async move {
+        let _guard = guard;
+        Ok(match outcome.await {
+            Ok(value) => SseEvent::default().event("result").data(value.to_string()),
+            Err(e) => SseEvent::default().event("error").data(e.body().to_string()),
+        })
+    });
+    Sse::new(events.chain(end))
+}
+
+fn progress_event(progress: PlanProgress) -> SseEvent {
+    let (name, data) = match progress {
+        PlanProgress::Started { index, repair } => ("started", json!({ "candidate": index, "repair": repair })),
+        PlanProgress::Delta { index, text } => ("token", json!({ "candidate": index, "text": text })),
+        PlanProgress::Verified { index, passes, raw } => {
+            ("verified", json!({ "candidate": index, "passes": passes, "raw": raw }))
+        }
+    };
+    SseEvent::default().event(name).data(data.to_string())
+}
+
+/// Runs the server until Ctrl-C: binds `addr` (refused outside loopback unless
+/// `access.any_host`), loads the model on its thread with `open`, calls `on_ready` with the bound
+/// address.
 pub fn run(
     addr: SocketAddr,
-    allow_remote: bool,
+    access: Access,
     limits: Limits,
     queue: usize,
     name: String,
     open: impl FnOnce() -> Result<bt_plan::Planner, String> + Send + 'static,
     on_ready: impl FnOnce(SocketAddr),
 ) -> Result<(), ServeError> {
-    check_bind(addr, allow_remote)?;
+    check_bind(addr, access.any_host)?;
     let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     runtime.block_on(async move {
         let listener = tokio::net::TcpListener::bind(addr).await?;
         let worker = Worker::start(name, queue, open)?;
-        let state = AppState::new(worker, limits)?;
+        let state = AppState::new(worker, limits, access)?;
         on_ready(listener.local_addr()?);
         serve(listener, state, async {
             let _ = tokio::signal::ctrl_c().await;

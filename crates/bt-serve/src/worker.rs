@@ -14,6 +14,7 @@ use bt_plan::{Event, PlanError, PlanOutcome, PlanRequest, Planner, Verifier};
 use tokio::sync::{mpsc, oneshot};
 use vlm_burn::checkpoint::ChatRequest;
 use vlm_burn::generate::{LogitsFilter, StopReason};
+use vlm_burn::processing::tokenizer::TextTokenizer;
 
 use crate::error::{ApiError, ServeError};
 
@@ -61,6 +62,65 @@ pub enum ChatEvent {
     Done(Result<ChatDone, ApiError>),
 }
 
+/// What a streamed plan sends before its outcome, in order per candidate: `Started`, `Delta`s,
+/// `Verified`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlanProgress {
+    /// Candidate `index` starts (`repair`: it answers the repair prompt).
+    Started {
+        /// The candidate.
+        index: usize,
+        /// Whether it is the repair.
+        repair: bool,
+    },
+    /// New answer text of candidate `index`.
+    Delta {
+        /// The candidate.
+        index: usize,
+        /// The text.
+        text: String,
+    },
+    /// Candidate `index` was verified.
+    Verified {
+        /// The candidate.
+        index: usize,
+        /// Whether it passes.
+        passes: bool,
+        /// Its final text (may end differently from the deltas when the grammar's completion
+        /// replaced the last tokens).
+        raw: String,
+    },
+}
+
+/// Incremental detokenisation (as text-generation-inference does): each new token decodes a
+/// short window from `prefix`, and what it adds beyond the window up to `read` is new text,
+/// whole characters only (a byte-fallback token may end mid-character).
+#[derive(Debug, Default)]
+struct TextStream {
+    tokens: Vec<u32>,
+    prefix: usize,
+    read: usize,
+    sent: String,
+}
+
+impl TextStream {
+    /// Adds `token`; returns the text it completes, if any.
+    fn push(&mut self, tokenizer: &TextTokenizer, token: u32) -> Option<String> {
+        self.tokens.push(token);
+        let before = tokenizer.decode(&self.tokens[self.prefix..self.read], true).ok()?;
+        let now = tokenizer.decode(&self.tokens[self.prefix..], true).ok()?;
+        if now.len() > before.len() && now.is_char_boundary(before.len()) && !now.ends_with('\u{FFFD}') {
+            let delta = now[before.len()..].to_owned();
+            self.sent.push_str(&delta);
+            self.prefix = self.read;
+            self.read = self.tokens.len();
+            Some(delta)
+        } else {
+            None
+        }
+    }
+}
+
 /// A finished chat generation.
 #[derive(Debug, Clone)]
 pub struct ChatDone {
@@ -99,6 +159,8 @@ pub enum Job {
         verifier: Box<Verifier>,
         /// Where the outcome goes.
         reply: oneshot::Sender<Result<PlanOutcome, ApiError>>,
+        /// Where each candidate's start, text and verdict go as they happen (streamed requests).
+        progress: Option<mpsc::UnboundedSender<PlanProgress>>,
         /// Set when the client is gone.
         cancel: Cancel,
         /// When the request's time is up.
@@ -168,16 +230,31 @@ fn run(planner: &Planner, job: Job) {
             let done = chat(planner, &request, min_tokens, &events, &cancel, deadline, limit);
             let _ = events.send(ChatEvent::Done(done));
         }
-        Job::Plan { request, verifier, reply, cancel, deadline, limit } => {
+        Job::Plan { request, verifier, reply, progress, cancel, deadline, limit } => {
             if reply.is_closed() || cancel.is_cancelled() {
                 return;
             }
-            let mut on_event = |_: Event<'_>| {
+            let tokenizer = &planner.model().tokenizer;
+            let mut text = TextStream::default();
+            let mut on_event = |event: Event<'_>| {
                 if cancel.is_cancelled() || Instant::now() > deadline || reply.is_closed() {
-                    ControlFlow::Break(())
-                } else {
-                    ControlFlow::Continue(())
+                    return ControlFlow::Break(());
                 }
+                let Some(progress) = &progress else { return ControlFlow::Continue(()) };
+                let sent = match event {
+                    Event::Started { index, repair } => {
+                        text = TextStream::default();
+                        progress.send(PlanProgress::Started { index, repair })
+                    }
+                    Event::Token { index, token, .. } => match text.push(tokenizer, token) {
+                        Some(text) => progress.send(PlanProgress::Delta { index, text }),
+                        None => Ok(()),
+                    },
+                    Event::Verified { index, raw, verdict } => {
+                        progress.send(PlanProgress::Verified { index, passes: verdict.passes(), raw: raw.to_owned() })
+                    }
+                };
+                if sent.is_err() { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
             };
             let result = match planner.plan(&request, &verifier, &mut on_event) {
                 Err(PlanError::Cancelled) if Instant::now() > deadline => Err(ApiError::timeout(limit)),
@@ -231,34 +308,15 @@ fn chat(
     if events.is_closed() || cancel.is_cancelled() {
         return Err(ApiError::internal("cancelled before it started"));
     }
-    let mut tokens: Vec<u32> = Vec::new();
-    // Incremental detokenisation (as text-generation-inference does): decode a short window
-    // from `prefix` and send what it adds beyond the window up to `read`, whole characters only
-    // (a byte-fallback token may end mid-character).
-    let (mut prefix, mut read) = (0usize, 0usize);
-    let mut sent_text = String::new();
+    let mut text = TextStream::default();
     let mut min = MinTokens { stop: &model.stop_tokens, min: min_tokens, count: 0 };
     let filter = (min_tokens > 0).then_some(&mut min as &mut dyn LogitsFilter);
     let output = model.chat(request, filter, |token| {
         if cancel.is_cancelled() || limit_passed() {
             return ControlFlow::Break(());
         }
-        tokens.push(token);
-        let (Ok(before), Ok(now)) =
-            (model.tokenizer.decode(&tokens[prefix..read], true), model.tokenizer.decode(&tokens[prefix..], true))
-        else {
-            return ControlFlow::Continue(());
-        };
-        if now.len() > before.len() && now.is_char_boundary(before.len()) && !now.ends_with('\u{FFFD}') {
-            let delta = now[before.len()..].to_owned();
-            sent_text.push_str(&delta);
-            if events.send(ChatEvent::Delta(delta)).is_err() {
-                return ControlFlow::Break(());
-            }
-            prefix = read;
-            read = tokens.len();
-        }
-        ControlFlow::Continue(())
+        let sent = text.push(&model.tokenizer, token).map(|delta| events.send(ChatEvent::Delta(delta)));
+        if matches!(sent, Some(Err(_))) { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
     })?;
     let generation = &output.generation;
     if generation.stop_reason == StopReason::Cancelled {
@@ -269,6 +327,7 @@ fn chat(
         });
     }
     // The whole text is the concatenation of the deltas, so streamed and plain answers agree.
+    let mut sent_text = text.sent;
     if let Some(rest) = output.text.strip_prefix(sent_text.as_str())
         && !rest.is_empty()
     {

@@ -19,11 +19,17 @@ pub fn load_image(path: &Path) -> Result<RgbImage> {
 
 /// Decodes encoded image bytes (PNG, JPEG) to RGB.
 pub fn decode_image(bytes: &[u8]) -> std::result::Result<RgbImage, String> {
+    decode_image_within(bytes, MAX_IMAGE_PIXELS)
+}
+
+/// Decodes encoded image bytes (PNG, JPEG) to RGB, refusing images of more than `max_pixels`
+/// pixels from their header, before any pixel is decoded.
+pub fn decode_image_within(bytes: &[u8], max_pixels: u64) -> std::result::Result<RgbImage, String> {
     let reader =
         image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().map_err(|e| e.to_string())?;
     let (w, h) = reader.into_dimensions().map_err(|e| format!("cannot decode: {e}"))?;
-    if w as u64 * h as u64 > MAX_IMAGE_PIXELS {
-        return Err(format!("{w}×{h} pixels is larger than the {MAX_IMAGE_PIXELS}-pixel limit"));
+    if w as u64 * h as u64 > max_pixels {
+        return Err(format!("{w}×{h} pixels is larger than the {max_pixels}-pixel limit"));
     }
     let reader =
         image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().map_err(|e| e.to_string())?;
