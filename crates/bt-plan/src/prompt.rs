@@ -109,7 +109,7 @@ impl PromptSpec {
                 if is_condition {
                     library.conditions.contains_key(id) && s == id
                 } else {
-                    signature(&library, id) == *s
+                    library.primitives.contains_key(id) && signature(&library, id) == *s
                 }
             })
         };
@@ -289,6 +289,10 @@ mod tests {
         let lexical = "Instruction: put the cup on the table\nAllowed Actions: [GRAB(obj), PLACE_ON_TOP(obj, surface), RELEASE()]\n";
         let spec = PromptSpec::episode(lexical, &[]).unwrap();
         assert_eq!(spec.actions, strings(&["GRAB", "PLACE_ON_TOP", "RELEASE"]));
+        assert!(!spec.constrainable && spec.constraint_spec().is_none());
+        // A synonym written with the library's one-parameter form is no library action either.
+        let synonym = "Instruction: insert the peg\nAllowed Actions: [GO_TO(obj), INSERT_INTO(obj)]\n";
+        let spec = PromptSpec::episode(synonym, &[]).unwrap();
         assert!(!spec.constrainable && spec.constraint_spec().is_none());
         // A condition written with a parameter is not the training form.
         let odd = "Instruction: x\nAllowed Actions: [GRASP(obj)]\nAllowed Conditions: [IS_VISIBLE(obj)]\n";

@@ -389,12 +389,11 @@ async fn bt_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -> 
     let stream = body.stream.unwrap_or(false);
     let (request, verifier) = plan_request(body, &state.suite, state.worker.info.takes_images, &state.limits.input)?;
     let (reply, rx) = oneshot::channel();
-    let (progress, progress_rx) = match stream {
-        true => {
-            let (tx, rx) = mpsc::unbounded_channel();
-            (Some(tx), Some(rx))
-        }
-        false => (None, None),
+    let (progress, progress_rx) = if stream {
+        let (tx, rx) = mpsc::unbounded_channel();
+        (Some(tx), Some(rx))
+    } else {
+        (None, None)
     };
     let cancel = Cancel::default();
     let guard = CancelOnDrop(cancel.clone());
