@@ -21,7 +21,7 @@ pub fn run(args: &ServeArgs) -> Result<()> {
         read_timeout: Duration::from_secs_f64(args.read_timeout_s),
         max_connections: args.max_connections.max(1),
         input: bt_serve::InputLimits {
-            max_prompt_chars: args.max_prompt_kib.max(1) * 1024,
+            max_prompt_bytes: args.max_prompt_kib.max(1) * 1024,
             max_image_pixels: (args.max_image_mpx * 1e6) as u64,
         },
     };

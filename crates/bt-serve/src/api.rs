@@ -18,7 +18,7 @@ pub const MAX_TOKENS_LIMIT: usize = 8192;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct InputLimits {
     /// Bytes of prompt text: every message's text, or a plan's instruction and lists.
-    pub max_prompt_chars: usize,
+    pub max_prompt_bytes: usize,
     /// Pixels of the image (width × height, read from its header before decoding).
     pub max_image_pixels: u64,
 }
@@ -27,18 +27,18 @@ impl Default for InputLimits {
     /// 64 KiB of text (the benchmark's prompts are under 4 KiB) and 4096 × 4096 pixels (the
     /// processors shrink images far below that before the model sees them).
     fn default() -> Self {
-        InputLimits { max_prompt_chars: 64 * 1024, max_image_pixels: 4096 * 4096 }
+        InputLimits { max_prompt_bytes: 64 * 1024, max_image_pixels: 4096 * 4096 }
     }
 }
 
-/// Refuses `chars` bytes of prompt text above the limit, naming `param`.
-pub fn check_prompt_chars(chars: usize, limits: &InputLimits, param: &str) -> Result<(), ApiError> {
-    if chars > limits.max_prompt_chars {
+/// Refuses `bytes` bytes of prompt text above the limit, naming `param`.
+pub fn check_prompt_bytes(bytes: usize, limits: &InputLimits, param: &str) -> Result<(), ApiError> {
+    if bytes > limits.max_prompt_bytes {
         return Err(ApiError::bad_param(
             param,
             format!(
-                "the prompt has {chars} bytes of text, more than the server's {}-byte limit",
-                limits.max_prompt_chars
+                "the prompt has {bytes} bytes of text, more than the server's {}-byte limit",
+                limits.max_prompt_bytes
             ),
         ));
     }
@@ -148,7 +148,7 @@ pub fn messages(
         PartBody::Text { text } => text.len(),
         PartBody::ImageUrl { .. } => 0,
     };
-    let chars: usize = body
+    let bytes: usize = body
         .iter()
         .map(|m| match &m.content {
             None => 0,
@@ -156,7 +156,7 @@ pub fn messages(
             Some(ContentBody::Parts(parts)) => parts.iter().map(text_part).sum(),
         })
         .sum();
-    check_prompt_chars(chars, limits, "messages")?;
+    check_prompt_bytes(bytes, limits, "messages")?;
     let mut image = None;
     let mut out = Vec::with_capacity(body.len());
     for (i, message) in body.iter().enumerate() {
@@ -269,8 +269,9 @@ pub struct BtBody {
     pub min_p: Option<f32>,
     /// Seed of candidate 0 (default 0).
     pub seed: Option<u64>,
-    /// Answer with server-sent events as the candidates are generated (default false).
-    pub stream: Option<bool>,
+    /// Answer with server-sent events as the candidates are generated.
+    #[serde(default)]
+    pub stream: bool,
 }
 
 /// Parses a JSON body, a 400 naming what is wrong.
@@ -350,7 +351,7 @@ mod tests {
         let (m, image) = messages(&body.messages, true, &InputLimits::default()).unwrap();
         assert_eq!((m[0].content.clone(), image.is_none()), (vec![ContentPart::Text("x".into())], true));
         // The text of every message and part counts against the prompt limit.
-        let tight = InputLimits { max_prompt_chars: 3, ..InputLimits::default() };
+        let tight = InputLimits { max_prompt_bytes: 3, ..InputLimits::default() };
         let body: ChatBody = parse_json(br#"{"messages": [{"role": "system", "content": "ab"}, {"role": "user", "content": [{"type": "text", "text": "cd"}]}]}"#).unwrap();
         let e = messages(&body.messages, true, &tight).unwrap_err();
         assert!(e.message.contains("4 bytes of text, more than the server's 3-byte limit"), "{e:?}");

@@ -334,9 +334,9 @@ pub fn plan_request(
         }
         None => {
             let lists = [&body.actions, &body.conditions, &body.objects];
-            let chars = body.instruction.as_deref().map_or(0, str::len)
+            let bytes = body.instruction.as_deref().map_or(0, str::len)
                 + lists.iter().filter_map(|l| l.as_deref()).flatten().map(String::len).sum::<usize>();
-            api::check_prompt_chars(chars, limits, "instruction")?;
+            api::check_prompt_bytes(bytes, limits, "instruction")?;
             if body.prompt.is_some() {
                 return Err(ApiError::bad_param(
                     "prompt",
@@ -386,7 +386,7 @@ pub fn plan_request(
 
 async fn bt_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -> Result<Response, ApiError> {
     let body: BtBody = api::parse_json(&body_bytes(body)?)?;
-    let stream = body.stream.unwrap_or(false);
+    let stream = body.stream;
     let (request, verifier) = plan_request(body, &state.suite, state.worker.info.takes_images, &state.limits.input)?;
     let (reply, rx) = oneshot::channel();
     let (progress, progress_rx) = if stream {
