@@ -19,9 +19,10 @@ fn bt_sim(args: &[&str], stdin: Option<&str>) -> Output {
         .stderr(Stdio::piped())
         .spawn()
         .expect("bt-sim starts");
-    let mut input = child.stdin.take().expect("stdin");
-    input.write_all(stdin.unwrap_or("").as_bytes()).expect("stdin is written");
-    drop(input);
+    // bt-sim may exit (on an unknown task) before reading its input: a broken pipe is fine then.
+    if let Err(e) = child.stdin.take().expect("stdin").write_all(stdin.unwrap_or("").as_bytes()) {
+        assert_eq!(e.kind(), std::io::ErrorKind::BrokenPipe, "{e}");
+    }
     child.wait_with_output().expect("bt-sim finishes")
 }
 
