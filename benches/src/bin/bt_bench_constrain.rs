@@ -14,7 +14,7 @@ use anyhow::{Context, Result};
 use bddl_sim::benchmark::Suite;
 use bt_constrain::{ConstraintFactory, TokenConstraint, Vocabulary};
 use bt_core::Registry;
-use bt_plan::{BenchmarkPrompt, PromptSpec};
+use bt_judge::{PromptSpec, Prompting};
 use burn::tensor::Device;
 use clap::Parser;
 use vlm_burn::VlmError;
@@ -73,9 +73,9 @@ fn main() -> Result<()> {
     let model =
         ChatModel::open(&args.model, Device::flex()).with_context(|| format!("loading {}", args.model.display()))?;
     let suite = Suite::behavior1k()?;
-    let task = bt_plan::find_task(&suite, &args.task)?;
-    let prompt = PromptSpec::benchmark(task, BenchmarkPrompt::Cot)?;
-    let spec = prompt.constraint_spec().context("a benchmark prompt has actions")?;
+    let task = bt_judge::find_task(&suite, &args.task)?;
+    let prompt = PromptSpec::benchmark(task, Prompting::Cot)?;
+    let spec = bt_plan::constraint_spec(&prompt).context("a benchmark prompt has actions")?;
     let build = Instant::now();
     let vocabulary = Vocabulary::new(model.tokenizer.inner(), &model.stop_tokens, Some(model.network.vocab_size()))?;
     let factory = ConstraintFactory::new(vocabulary, Registry::pal_v1())?;

@@ -2,6 +2,7 @@
 
 use crate::shard::Shard;
 use crate::vlm::VlmArgs;
+use bt_cli::{ModeArg, RulesArg};
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -181,6 +182,18 @@ pub struct SimOptions {
     pub difficulty: ClassesArg,
 }
 
+impl SimOptions {
+    /// The rule set chosen.
+    pub fn rules(&self) -> bddl_sim::benchmark::RuleSet {
+        self.rules.rule_set()
+    }
+
+    /// The tick semantics chosen.
+    pub fn mode(&self) -> bddl_sim::episode::ExecMode {
+        self.mode.exec_mode()
+    }
+}
+
 /// Difficulty classes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum ClassesArg {
@@ -240,22 +253,4 @@ pub enum PlannerArg {
     /// A local model (`--model`) on each task's own prompt, through bt-gen's generation,
     /// verification and choice (bt-plan); needs a build with `--features vlm`.
     Vlm,
-}
-
-/// Which rule set.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum RulesArg {
-    /// The calibrated OmniGibson rules with the task's overrides.
-    Omnigibson,
-    /// Physically plausible rules.
-    Strict,
-}
-
-/// Which tick semantics.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum ModeArg {
-    /// The authors' Python executor (the scoring reference).
-    Reference,
-    /// BehaviorTree.CPP 4's builtin nodes.
-    Btcpp,
 }

@@ -15,9 +15,9 @@
 //! carries the run's description ([`RunInfo`]), the shard and its episodes, from which
 //! `bt-eval merge` prints exactly what the whole run would have ([`emit`]).
 
-use crate::args::{BenchArgs, ClassesArg, ModeArg, OutputArgs, PlannerArg};
-use crate::episodes::{Episode, Prompting, Runner, failure_words};
-use crate::output::{self, Exit};
+use crate::args::{BenchArgs, ClassesArg, OutputArgs, PlannerArg};
+use crate::episodes::Episode;
+use crate::output;
 use crate::report;
 use crate::shard::Shard;
 use crate::vlm::VlmPlanner;
@@ -25,6 +25,9 @@ use anyhow::{Context, Result};
 use bddl_sim::benchmark::{RuleSet, Suite, Task};
 use bddl_sim::planner::{self, Plan, PlanOptions};
 use bddl_sim::primitives::Primitive;
+use bt_cli::Exit;
+use bt_cli::ModeArg;
+use bt_judge::{Prompting, Runner};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, json};
 use std::collections::BTreeSet;
@@ -168,7 +171,7 @@ fn select_tasks<'a>(suite: &'a Suite, names: &[String]) -> Result<Vec<&'a Task>>
 /// `bt-eval bench`.
 pub fn run(args: &BenchArgs) -> Result<Exit> {
     let suite = Suite::behavior1k().context("loading the embedded BEHAVIOR-1K suite")?;
-    let runner = Runner::new(crate::offline::validator(None)?, &args.sim);
+    let runner = Runner::new(crate::offline::validator(None)?, args.sim.rules(), args.sim.mode());
     let tasks = select_tasks(&suite, &args.tasks)?;
     let vlm = match args.planner {
         PlannerArg::Vlm => Some(VlmPlanner::open(&args.vlm, args.attempts)?),
@@ -241,19 +244,7 @@ pub fn run(args: &BenchArgs) -> Result<Exit> {
         };
         bar.inc(1);
         let result = runner.run(task, &xml, None).map_err(anyhow::Error::msg)?;
-        episodes.push(Episode {
-            task: task.id.clone(),
-            difficulty: task.difficulty,
-            model: run.model.clone(),
-            prompting,
-            attempt,
-            bt_valid: result.bt_valid,
-            loads: result.result.load_error.is_none(),
-            success: result.result.success,
-            failure: failure_words(&result.result),
-            recorded: None,
-            time,
-        });
+        episodes.push(Episode::scored(task, (run.model.clone(), prompting, attempt), &result, None, time));
     }
     bar.finish_and_clear();
     let result = BenchResult { run, shard, episodes, unplanned };
@@ -261,7 +252,7 @@ pub fn run(args: &BenchArgs) -> Result<Exit> {
     if !args.output.quiet {
         eprintln!("bt-eval: {} attempt(s) run", result.episodes.len());
     }
-    Ok(Exit::Clean)
+    Ok(Exit::Success)
 }
 
 /// Prints the tables of `result` (and writes its figures): what `bench` prints, and what `merge`

@@ -1,25 +1,7 @@
-//! Reading JSON Lines, field aliases, and the record of skipped lines.
+//! JSON Lines records, field aliases, and the record of skipped lines.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use serde_json::{Map, Value, json};
-use std::io::Read;
-use std::path::Path;
-
-/// The whole text of `path` (`-`: standard input).
-pub fn read_text(path: &Path) -> Result<String> {
-    if path.as_os_str() == "-" {
-        let mut text = String::new();
-        std::io::stdin().read_to_string(&mut text).context("reading standard input")?;
-        Ok(text)
-    } else {
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))
-    }
-}
-
-/// How a file is named in messages.
-pub fn display_name(path: &Path) -> String {
-    if path.as_os_str() == "-" { "<stdin>".into() } else { path.display().to_string() }
-}
 
 /// A JSON Lines record: the object, or why the line is not one.
 pub type Record = Result<Map<String, Value>, String>;

@@ -27,11 +27,5 @@ fn main() -> ExitCode {
         Command::Bench(a) => bench::run(a),
         Command::Merge(a) => merge::run(a),
     };
-    match result {
-        Ok(exit) => exit.into(),
-        Err(error) => {
-            eprintln!("bt-eval: error: {error:#}");
-            ExitCode::from(2)
-        }
-    }
+    bt_cli::finish("bt-eval", result)
 }

@@ -9,12 +9,12 @@
 
 use crate::args::MergeArgs;
 use crate::bench::{self, BenchResult, RunInfo, unplanned_in_order};
-use crate::input::{display_name, read_text};
-use crate::output::Exit;
 use crate::report::episode_from_json;
 use crate::shard::Shard;
 use anyhow::{Context, Result, bail};
 use bddl_sim::benchmark::Suite;
+use bt_cli::Exit;
+use bt_cli::input::{display_name, read_text};
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -143,5 +143,5 @@ pub fn run(args: &MergeArgs) -> Result<Exit> {
     if !args.output.quiet {
         eprintln!("bt-eval: {} shard(s) merged, {} attempt(s)", files.len(), merged.episodes.len());
     }
-    Ok(Exit::Clean)
+    Ok(Exit::Success)
 }

@@ -1,9 +1,11 @@
 //! `bt-eval offline`: structural metrics of predictions against reference trees.
 
 use crate::args::{MissingArg, OfflineArgs, TagsArg};
-use crate::input::{Field, Issues, display_name, id_field, read_text, records, seconds, text_field};
-use crate::output::{self, Exit};
+use crate::input::{Field, Issues, id_field, records, seconds, text_field};
+use crate::output;
 use anyhow::{Context, Result};
+use bt_cli::Exit;
+use bt_cli::input::{display_name, read_text};
 use bt_core::{PrimitiveLibrary, Registry};
 use bt_validate::Validator;
 use metrics::offline::{GoldTree, OfflineReport, OfflineScorer, OfflineSummary, SampleScore, Subset, summarize};

@@ -2,29 +2,11 @@
 
 use crate::args::{FormatArg, OutputArgs};
 use anyhow::{Context, Result};
+use bt_cli::Exit;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use metrics::table::{Format, Table, render};
 use serde_json::{Map, Value};
 use std::io::{IsTerminal, Write};
-use std::process::ExitCode;
-
-/// What a subcommand ends with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Exit {
-    /// Every line was scored.
-    Clean,
-    /// Some lines were skipped.
-    Skipped,
-}
-
-impl From<Exit> for ExitCode {
-    fn from(exit: Exit) -> ExitCode {
-        match exit {
-            Exit::Clean => ExitCode::SUCCESS,
-            Exit::Skipped => ExitCode::from(1),
-        }
-    }
-}
 
 fn format(format: FormatArg) -> Format {
     match format {
@@ -63,5 +45,5 @@ pub fn finish(scored: usize, skipped: usize, what: &str) -> Result<Exit> {
     if scored == 0 {
         anyhow::bail!("no {what} could be scored ({skipped} input line(s) skipped)");
     }
-    Ok(if skipped > 0 { Exit::Skipped } else { Exit::Clean })
+    Ok(if skipped > 0 { Exit::Failure } else { Exit::Success })
 }

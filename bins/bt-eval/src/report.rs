@@ -1,8 +1,9 @@
 //! The simulation tables, shared by `sim` and `bench`.
 
 use crate::args::ClassesArg;
-use crate::episodes::{Episode, Prompting, Recorded};
+use crate::episodes::{Episode, Recorded};
 use bddl_sim::benchmark::{Difficulty, Suite, Task};
+use bt_judge::Prompting;
 use metrics::sim::{AttemptOutcome, PaperDifficulty, SimSummary, TaskAttempts, paper_difficulty, summarize_tasks};
 use metrics::stats::{Ratio, mean_std};
 use metrics::table::{Cell, Table};

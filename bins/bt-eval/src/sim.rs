@@ -1,13 +1,16 @@
 //! `bt-eval sim`: run recorded or predicted trees in the symbolic world and score them.
 
 use crate::args::{PreferArg, SimArgs};
-use crate::episodes::{Episode, Prompting, Recorded, Runner, failure_words};
-use crate::input::{Field, Issues, Record, display_name, read_text, records, seconds, text_field};
-use crate::output::{self, Exit};
+use crate::episodes::{Episode, Recorded};
+use crate::input::{Field, Issues, Record, records, seconds, text_field};
+use crate::output;
 use crate::report;
 use anyhow::{Context, Result};
 use bddl_sim::benchmark::Suite;
 use bddl_sim::episode::mapping_from_json;
+use bt_cli::Exit;
+use bt_cli::input::{display_name, read_text};
+use bt_judge::{Prompting, Runner};
 use serde_json::{Map, Value, json};
 use std::collections::HashMap;
 
@@ -85,7 +88,7 @@ fn parse_line<'a>(suite: &'a Suite, r: &Map<String, Value>, prefer: PreferArg) -
 /// `bt-eval sim`.
 pub fn run(args: &SimArgs) -> Result<Exit> {
     let suite = Suite::behavior1k().context("loading the embedded BEHAVIOR-1K suite")?;
-    let runner = Runner::new(crate::offline::validator(args.library.as_deref())?, &args.sim);
+    let runner = Runner::new(crate::offline::validator(args.library.as_deref())?, args.sim.rules(), args.sim.mode());
     let file = display_name(&args.pred);
     let text = read_text(&args.pred)?;
     let mut issues = Issues::new(args.output.quiet);
@@ -119,19 +122,8 @@ pub fn run(args: &SimArgs) -> Result<Exit> {
             }
         };
         seen.insert(key, n);
-        episodes.push(Episode {
-            task: line.task.id.clone(),
-            difficulty: line.task.difficulty,
-            model: line.model,
-            prompting: line.prompting,
-            attempt: line.attempt,
-            bt_valid: run.bt_valid,
-            loads: run.result.load_error.is_none(),
-            success: run.result.success,
-            failure: failure_words(&run.result),
-            recorded: line.recorded,
-            time: line.time,
-        });
+        let attempt = (line.model, line.prompting, line.attempt);
+        episodes.push(Episode::scored(line.task, attempt, &run, line.recorded, line.time));
     }
     bar.finish_and_clear();
     if episodes.is_empty() {
@@ -141,8 +133,8 @@ pub fn run(args: &SimArgs) -> Result<Exit> {
         "Episodes run in bddl-sim under the {} rules, {} tick semantics; the {} of each line is run.",
         runner.rules(),
         match args.sim.mode {
-            crate::args::ModeArg::Reference => "reference-executor",
-            crate::args::ModeArg::Btcpp => "BehaviorTree.CPP",
+            bt_cli::ModeArg::Reference => "reference-executor",
+            bt_cli::ModeArg::Btcpp => "BehaviorTree.CPP",
         },
         match args.prefer {
             PreferArg::Tree => "tree (`bt_xml`; the raw output where there is none)",

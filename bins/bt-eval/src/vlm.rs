@@ -13,9 +13,9 @@
 //! The planner links burn, so it is built only with the `vlm` feature; without it the flags are
 //! still accepted and [`VlmPlanner::open`] says how to rebuild.
 
-use crate::episodes::Prompting;
 use anyhow::Result;
 use bddl_sim::benchmark::Task;
+use bt_judge::Prompting;
 use indicatif::ProgressBar;
 
 /// `bt-eval bench --planner vlm`: the model and how it generates — bt-gen's own flags
@@ -109,18 +109,15 @@ impl VlmPlanner {
 
     /// The tree for one attempt and the seconds it took.
     pub fn tree(&self, task: &Task, prompting: Prompting, attempt: u32, bar: &ProgressBar) -> Result<(String, f64)> {
-        use bt_plan::{BenchmarkPrompt, Event, PlanRequest, PromptSpec, Scene, Settings, Verifier};
+        use bt_judge::{PromptSpec, Scene, Verifier};
+        use bt_plan::{Event, PlanRequest, Settings};
         use std::ops::ControlFlow;
-        let kind = match prompting {
-            Prompting::Cot => BenchmarkPrompt::Cot,
-            Prompting::ZeroShot => BenchmarkPrompt::Zs,
-        };
         let greedy = self.settings.temperature().is_none();
         let key = (task.id.clone(), prompting);
         if greedy && let Some(answer) = self.greedy.lock().expect("no thread panicked").get(&key) {
             return Ok(answer.clone());
         }
-        let prompt = PromptSpec::benchmark(task, kind)?;
+        let prompt = PromptSpec::benchmark(task, prompting)?;
         let verifier = Verifier::new(&prompt, Some(Scene::from_task(task)));
         let per_attempt = (self.settings.samples + usize::from(self.settings.repair)) as u64;
         let settings = Settings {

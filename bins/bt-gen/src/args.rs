@@ -4,7 +4,8 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 
 use bt_cli::{DecodeArgs, ModelArgs};
-use clap::{Parser, Subcommand, ValueEnum};
+use bt_judge::Prompting;
+use clap::{Parser, Subcommand};
 
 /// Generate a behaviour tree with a local VLM (SmolVLM2, Gemma-3, Qwen2.5-VL, or a text-only
 /// Llama such as SmolLM2 from GGUF): the student prompt of the paper's training records is built
@@ -80,15 +81,6 @@ pub struct ServeArgs {
     pub max_image_mpx: f64,
 }
 
-/// A benchmark prompt condition.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum PromptArg {
-    /// Chain of thought (with the task's workflow hint).
-    Cot,
-    /// Zero-shot.
-    Zs,
-}
-
 /// One generation, or one per line of --jsonl.
 #[derive(Debug, clap::Args)]
 pub struct GenerateArgs {
@@ -115,8 +107,8 @@ pub struct GenerateArgs {
     #[arg(long, value_name = "NAME", conflicts_with = "jsonl")]
     pub task: Option<String>,
     /// Which of the task's prompts (with --task).
-    #[arg(long, value_enum, default_value_t = PromptArg::Cot, requires = "task")]
-    pub prompt: PromptArg,
+    #[arg(long, value_enum, default_value_t = Prompting::Cot, requires = "task")]
+    pub prompt: Prompting,
     /// A scene description (JSON: {"problem": BDDL problem text, "aliases": {name: instance}})
     /// to dry-run candidates in under strict rules.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["task", "jsonl"])]

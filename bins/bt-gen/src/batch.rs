@@ -10,12 +10,13 @@ use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
 use std::ops::ControlFlow;
 use std::path::Path;
-use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use bddl_sim::benchmark::Suite;
-use bt_plan::{BenchmarkPrompt, Event, PlanRequest, Planner, PromptSpec, Scene, Verifier, find_task};
+use bt_cli::Exit;
+use bt_judge::{PromptSpec, Prompting, Scene, Verifier, find_task};
+use bt_plan::{Event, PlanRequest, Planner};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Deserialize;
 use serde_json::json;
@@ -45,7 +46,7 @@ struct Job {
 
 /// Runs the batch; exit 0 when every request was answered, 1 when some failed (named on
 /// stderr; a rerun retries them).
-pub fn run(args: &GenerateArgs, prompts: &Path, out: &Path) -> Result<ExitCode> {
+pub fn run(args: &GenerateArgs, prompts: &Path, out: &Path) -> Result<Exit> {
     let jobs = read_jobs(prompts)?;
     let done = answered_ids(out)?;
     let todo: Vec<&Job> = jobs.iter().filter(|j| !done.contains(&j.id)).collect();
@@ -57,7 +58,7 @@ pub fn run(args: &GenerateArgs, prompts: &Path, out: &Path) -> Result<ExitCode> 
         todo.len()
     );
     if todo.is_empty() {
-        return Ok(ExitCode::SUCCESS);
+        return Ok(Exit::Success);
     }
     let model = args.model.open()?;
     let planner = Planner::new(model);
@@ -111,9 +112,9 @@ pub fn run(args: &GenerateArgs, prompts: &Path, out: &Path) -> Result<ExitCode> 
     bar.finish_and_clear();
     if failed > 0 {
         eprintln!("bt-gen: {failed} requests failed; rerun the same command to retry them");
-        return Ok(ExitCode::from(1));
+        return Ok(Exit::Failure);
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(Exit::Success)
 }
 
 /// Reads and resolves every input line; the first bad one is an error naming its line.
@@ -159,7 +160,7 @@ fn resolve(line: Line, suite: &mut Option<Suite>) -> Result<Job> {
             };
             let task = find_task(suite, &name)?;
             let prompting = line.prompting.as_deref().unwrap_or("cot");
-            let kind = BenchmarkPrompt::parse(prompting)
+            let kind = Prompting::parse(prompting)
                 .with_context(|| format!("prompting must be `cot` or `zs`, not {prompting:?}"))?;
             (PromptSpec::benchmark(task, kind)?, Some(Scene::from_task(task)))
         }

@@ -12,17 +12,11 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     let args = args::Args::parse();
     let result = match &args.command {
-        Some(args::Command::Serve(serve)) => serve::run(serve).map(|()| ExitCode::SUCCESS),
+        Some(args::Command::Serve(serve)) => serve::run(serve).map(|()| bt_cli::Exit::Success),
         None => match (&args.generate.jsonl, &args.generate.out) {
             (Some(prompts), Some(out)) => batch::run(&args.generate, prompts, out),
             _ => run::run(&args.generate),
         },
     };
-    match result {
-        Ok(status) => status,
-        Err(error) => {
-            eprintln!("bt-gen: error: {error:#}");
-            ExitCode::from(2)
-        }
-    }
+    bt_cli::finish("bt-gen", result)
 }

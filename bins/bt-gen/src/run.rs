@@ -1,22 +1,21 @@
 //! One generation: resolve the prompt and scene, plan (draw, verify, repair, choose), print.
 
 use std::ops::ControlFlow;
-use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use bddl_sim::benchmark::Suite;
-use bt_plan::{
-    BenchmarkPrompt, Event, PlanOutcome, PlanRequest, Planner, PromptSpec, Scene, Settings, Verifier, find_task,
-};
+use bt_cli::Exit;
+use bt_judge::{PromptSpec, Scene, Verifier, find_task};
+use bt_plan::{Event, PlanOutcome, PlanRequest, Planner, Settings};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 use vlm_burn::processing::image::load_image;
 
-use crate::args::{GenerateArgs, PromptArg};
+use crate::args::GenerateArgs;
 
 /// Runs the command; the exit status says whether the chosen tree passes verification.
-pub fn run(args: &GenerateArgs) -> Result<ExitCode> {
+pub fn run(args: &GenerateArgs) -> Result<Exit> {
     let model_path = args.model.path()?;
     let (prompt, scene) = resolve_prompt(args)?;
     let settings = Settings { constrain: args.decode.constrained() && !args.raw, ..args.decode.settings() };
@@ -62,7 +61,7 @@ pub fn run(args: &GenerateArgs) -> Result<ExitCode> {
         write_groot(outcome.chosen().xml.as_deref(), path)?;
     }
     print(args, model_path, &outcome, load_time, verifier.scene().map(|s| s.name.as_str()))?;
-    Ok(if outcome.chosen().passes { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if outcome.chosen().passes { Exit::Success } else { Exit::Failure })
 }
 
 /// The prompt and, when the symbolic state is known, the scene.
@@ -70,11 +69,7 @@ fn resolve_prompt(args: &GenerateArgs) -> Result<(PromptSpec, Option<Scene>)> {
     if let Some(name) = &args.task {
         let suite = Suite::behavior1k().context("loading the embedded BEHAVIOR-1K suite")?;
         let task = find_task(&suite, name)?;
-        let kind = match args.prompt {
-            PromptArg::Cot => BenchmarkPrompt::Cot,
-            PromptArg::Zs => BenchmarkPrompt::Zs,
-        };
-        return Ok((PromptSpec::benchmark(task, kind)?, Some(Scene::from_task(task))));
+        return Ok((PromptSpec::benchmark(task, args.prompt)?, Some(Scene::from_task(task))));
     }
     let instruction = args.instruction.as_deref().unwrap_or_default();
     let prompt = if args.raw {
@@ -104,36 +99,10 @@ fn print(
 ) -> Result<()> {
     let chosen = outcome.chosen();
     if args.json {
-        let candidates: Vec<_> = outcome.candidates.iter().map(|c| c.report()).collect();
-        let mut validation = chosen.verdict.validation.clone();
-        if let Some(id) = validation.get_mut("id") {
+        let mut value = outcome.report(scene, Some(load_time.as_secs_f64()));
+        if let Some(id) = value.pointer_mut("/validation/id") {
             *id = json!(model.display().to_string());
         }
-        let value = json!({
-            "scene_analysis": chosen.scene_analysis,
-            "xml": chosen.xml,
-            "raw": chosen.raw,
-            "token_ids": chosen.token_ids,
-            "prompt_tokens": chosen.prompt_tokens,
-            "stop_reason": chosen.stop_reason,
-            "constrained": chosen.constrained,
-            "timings": {
-                "load_s": load_time.as_secs_f64(),
-                "prefill_s": chosen.prefill_s,
-                "decode_s": chosen.decode_s,
-                "decode_tokens_per_s": chosen.decode_tokens_per_s(),
-            },
-            "validation": validation,
-            "unlisted_objects": chosen.verdict.unlisted_objects,
-            "verification": {
-                "scene": scene,
-                "passes": chosen.passes,
-                "chosen": outcome.chosen,
-                "reason": outcome.reason,
-                "explanation": outcome.explanation(),
-                "candidates": candidates,
-            },
-        });
         println!("{}", serde_json::to_string_pretty(&value)?);
         return Ok(());
     }

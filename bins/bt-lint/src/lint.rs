@@ -5,35 +5,15 @@ use crate::inputs::{self, InputError};
 use crate::outputs;
 use crate::render::{self, Style};
 use anyhow::{Context, Result};
+use bt_cli::Exit;
 use bt_core::{PrimitiveLibrary, Registry};
 use bt_validate::render::json::JsonReport;
 use bt_validate::{Code, Options, Validator};
 use rayon::prelude::*;
 use std::io::{IsTerminal, Write};
-use std::process::ExitCode;
-
-/// How the run ended.
-pub enum Status {
-    /// Every input is btcpp_valid and conformant.
-    Clean,
-    /// At least one input is not.
-    Findings,
-    /// An input could not be read.
-    Error,
-}
-
-impl From<Status> for ExitCode {
-    fn from(status: Status) -> Self {
-        ExitCode::from(match status {
-            Status::Clean => 0,
-            Status::Findings => 1,
-            Status::Error => 2,
-        })
-    }
-}
 
 /// Runs bt-lint.
-pub fn run(args: &Args) -> Result<Status> {
+pub fn run(args: &Args) -> Result<Exit> {
     if args.rules {
         return print_rules();
     }
@@ -90,7 +70,7 @@ pub fn run(args: &Args) -> Result<Status> {
             clean += usize::from(is_clean);
             if let Err(e) = stdout.write_all(&text) {
                 if e.kind() == std::io::ErrorKind::BrokenPipe {
-                    return Ok(Status::Findings);
+                    return Ok(Exit::Failure);
                 }
                 return Err(e).context("cannot write the report");
             }
@@ -106,11 +86,11 @@ pub fn run(args: &Args) -> Result<Status> {
         return Err(error);
     }
     Ok(if failed_inputs > 0 {
-        Status::Error
+        Exit::Error
     } else if clean == total {
-        Status::Clean
+        Exit::Success
     } else {
-        Status::Findings
+        Exit::Failure
     })
 }
 
@@ -172,7 +152,7 @@ fn write_files(args: &Args, id: &str, bytes: &[u8], extract: bool, registry: &Re
     Ok(())
 }
 
-fn print_rules() -> Result<Status> {
+fn print_rules() -> Result<Exit> {
     let mut stdout = std::io::stdout().lock();
     for code in Code::ALL {
         writeln!(
@@ -184,5 +164,5 @@ fn print_rules() -> Result<Status> {
             code.summary()
         )?;
     }
-    Ok(Status::Clean)
+    Ok(Exit::Success)
 }

@@ -12,11 +12,5 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let args = args::Args::parse();
-    match lint::run(&args) {
-        Ok(status) => status.into(),
-        Err(error) => {
-            eprintln!("bt-lint: error: {error:#}");
-            ExitCode::from(2)
-        }
-    }
+    bt_cli::finish("bt-lint", lint::run(&args))
 }

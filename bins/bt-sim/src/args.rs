@@ -1,6 +1,7 @@
 //! Command-line arguments.
 
-use clap::{Parser, Subcommand, ValueEnum};
+use bt_cli::{ModeArg, RulesArg};
+use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 /// Run behaviour trees in the symbolic BEHAVIOR-1K world of the paper's 15 tasks.
@@ -96,22 +97,4 @@ pub struct PlanArgs {
     /// The search's state budget.
     #[arg(long, value_name = "N", default_value_t = 100_000)]
     pub max_nodes: usize,
-}
-
-/// Which rule set.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum RulesArg {
-    /// The calibrated OmniGibson rules with the task's overrides (`Rules::omnigibson_for_task`).
-    Omnigibson,
-    /// Physically plausible rules (`Rules::strict`).
-    Strict,
-}
-
-/// Which tick semantics.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum ModeArg {
-    /// The authors' Python executor (the scoring reference).
-    Reference,
-    /// BehaviorTree.CPP 4's builtin nodes.
-    Btcpp,
 }

@@ -15,11 +15,5 @@ fn main() -> ExitCode {
         Command::Tasks(a) => sim::tasks(a),
         Command::Plan(a) => sim::plan(a),
     };
-    match result {
-        Ok(exit) => exit.into(),
-        Err(error) => {
-            eprintln!("bt-sim: error: {error:#}");
-            ExitCode::from(2)
-        }
-    }
+    bt_cli::finish("bt-sim", result)
 }

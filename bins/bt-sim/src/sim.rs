@@ -1,63 +1,18 @@
 //! The subcommands.
 
-use crate::args::{BatchArgs, ModeArg, PlanArgs, RulesArg, RunArgs, TasksArgs};
+use crate::args::{BatchArgs, PlanArgs, RunArgs, TasksArgs};
 use anyhow::{Context, Result, bail};
 use bddl_sim::bddl::{Binder, Formula};
-use bddl_sim::benchmark::{RuleSet, Suite, Task};
-use bddl_sim::episode::{EpisodeResult, EpisodeSetup, ExecMode, mapping_from_json, run_episode};
+use bddl_sim::benchmark::{Suite, Task};
+use bddl_sim::episode::{EpisodeResult, EpisodeSetup, mapping_from_json, run_episode};
 use bddl_sim::planner::{self, PlanOptions};
-use bddl_sim::primitives::Rules;
+use bt_cli::input::read_text;
+use bt_cli::{Exit, ModeArg, RulesArg};
 use serde_json::{Map, Value, json};
-use std::io::{Read, Write};
-use std::path::Path;
-use std::process::ExitCode;
-
-/// What a subcommand asks `main` to exit with.
-pub enum Exit {
-    /// 0.
-    Ok,
-    /// 1: the goal did not hold.
-    Failed,
-    /// 2: some input was malformed (already reported).
-    Malformed,
-}
-
-impl From<Exit> for ExitCode {
-    fn from(exit: Exit) -> ExitCode {
-        match exit {
-            Exit::Ok => ExitCode::SUCCESS,
-            Exit::Failed => ExitCode::from(1),
-            Exit::Malformed => ExitCode::from(2),
-        }
-    }
-}
-
-fn read_input(path: &Path) -> Result<String> {
-    if path.as_os_str() == "-" {
-        let mut text = String::new();
-        std::io::stdin().read_to_string(&mut text).context("reading standard input")?;
-        Ok(text)
-    } else {
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))
-    }
-}
-
-fn rules_for(rules: RulesArg, task: &Task) -> Rules {
-    task.rules_for(match rules {
-        RulesArg::Omnigibson => RuleSet::Omnigibson,
-        RulesArg::Strict => RuleSet::Strict,
-    })
-}
-
-fn mode(mode: ModeArg) -> ExecMode {
-    match mode {
-        ModeArg::Reference => ExecMode::Reference,
-        ModeArg::Btcpp => ExecMode::BtCpp,
-    }
-}
+use std::io::Write;
 
 fn setup(task: &Task, rules: RulesArg, exec: ModeArg, mapping: Option<Vec<(String, String)>>) -> EpisodeSetup {
-    EpisodeSetup { mode: mode(exec), mapping, ..task.setup(rules_for(rules, task)) }
+    EpisodeSetup { mode: exec.exec_mode(), mapping, ..task.setup(task.rules_for(rules.rule_set())) }
 }
 
 fn suite() -> Result<Suite> {
@@ -96,7 +51,7 @@ fn failure_json(result: &EpisodeResult) -> Value {
 pub fn run(args: &RunArgs) -> Result<Exit> {
     let suite = suite()?;
     let task = suite.task(&args.task)?;
-    let xml = read_input(&args.bt)?;
+    let xml = read_text(&args.bt)?;
     let result = run_episode(&task.problem, &xml, &setup(task, args.rules, args.mode, None));
     let mut out = std::io::stdout().lock();
     if args.json {
@@ -157,7 +112,7 @@ pub fn run(args: &RunArgs) -> Result<Exit> {
     if let Some(e) = &result.error {
         bail!("{e}");
     }
-    Ok(if result.success { Exit::Ok } else { Exit::Failed })
+    Ok(if result.success { Exit::Success } else { Exit::Failure })
 }
 
 /// One batch record: its task, tree and mapping; the rest is passed through.
@@ -189,7 +144,7 @@ fn batch_line(suite: &Suite, line: &str, args: &BatchArgs) -> Result<Value> {
 /// `bt-sim batch`.
 pub fn batch(args: &BatchArgs) -> Result<Exit> {
     let suite = suite()?;
-    let text = read_input(&args.jsonl)?;
+    let text = read_text(&args.jsonl)?;
     let mut out = std::io::stdout().lock();
     let mut malformed = 0usize;
     for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
@@ -205,9 +160,9 @@ pub fn batch(args: &BatchArgs) -> Result<Exit> {
     }
     if malformed > 0 {
         eprintln!("bt-sim: {malformed} malformed line(s)");
-        return Ok(Exit::Malformed);
+        return Ok(Exit::Error);
     }
-    Ok(Exit::Ok)
+    Ok(Exit::Success)
 }
 
 /// `bt-sim tasks`.
@@ -227,14 +182,14 @@ pub fn tasks(args: &TasksArgs) -> Result<Exit> {
             writeln!(out, "{:<44} {:<7} {}", t.id, t.difficulty.to_string(), t.activity)?;
         }
     }
-    Ok(Exit::Ok)
+    Ok(Exit::Success)
 }
 
 /// `bt-sim plan`: the planner's linear tree on stdout, a summary (and its replay) on stderr.
 pub fn plan(args: &PlanArgs) -> Result<Exit> {
     let suite = suite()?;
     let task = suite.task(&args.task)?;
-    let rules = rules_for(args.rules, task);
+    let rules = task.rules_for(args.rules.rule_set());
     let options = PlanOptions { max_nodes: args.max_nodes, ..PlanOptions::default() };
     let found = planner::plan(&task.problem, &rules, &options).with_context(|| format!("plan: task {}", task.id))?;
     let xml = found.to_xml();
@@ -247,5 +202,5 @@ pub fn plan(args: &PlanArgs) -> Result<Exit> {
         found.expanded,
         replay.success
     );
-    Ok(if replay.success { Exit::Ok } else { Exit::Failed })
+    Ok(if replay.success { Exit::Success } else { Exit::Failure })
 }

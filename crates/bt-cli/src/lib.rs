@@ -1,17 +1,25 @@
-//! The flags several mmbt binaries take, declared once: which model to load and how
-//! ([`ModelArgs`]: `--model`, `--adapter`, `--merge-adapter`, `--nf4`, `--device`) and how it
-//! generates ([`DecodeArgs`]: token budget, sampling, constraint, candidates, repair). bt-gen,
-//! `bt-gen serve` and `bt-eval bench --planner vlm` flatten these structs into their own
-//! arguments, so a flag means the same everywhere.
+//! What several mmbt binaries share on the command line, declared once: which model to load and
+//! how ([`ModelArgs`]: `--model`, `--adapter`, `--merge-adapter`, `--nf4`, `--device`), how it
+//! generates ([`DecodeArgs`]: token budget, sampling, constraint, candidates, repair), the
+//! simulator's `--rules` and `--mode` (`RulesArg`, `ModeArg`, with the `sim` feature), reading a file or `-`
+//! ([`input`]) and the exit status ([`Exit`], [`finish`]). bt-gen, `bt-gen serve`, bt-eval,
+//! bt-sim and bt-lint use these, so a flag or a status means the same everywhere.
 //!
 //! The declarations are burn-free; the `model` feature adds the conversions to a loaded
 //! [`vlm_burn::checkpoint::ChatModel`] and to [`bt_plan::planner::Settings`].
 
 mod decode;
+mod exit;
+pub mod input;
 mod model;
+#[cfg(feature = "sim")]
+mod sim;
 
 pub use decode::DecodeArgs;
+pub use exit::{Exit, finish};
 pub use model::{DeviceArg, ModelArgs};
+#[cfg(feature = "sim")]
+pub use sim::{ModeArg, RulesArg};
 
 /// A flag combination that cannot be carried out.
 #[derive(Debug, thiserror::Error)]

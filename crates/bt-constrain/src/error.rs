@@ -6,29 +6,12 @@ pub enum ConstrainError {
     /// `allowed_actions` is empty: no tree could be written.
     #[error("the allowed action list is empty: a tree needs at least one action")]
     NoActions,
-    /// An allowed action or condition is not a primitive of the library.
-    #[error("{kind} '{name}' is not in the primitive library '{library}'{hint}")]
-    UnknownPrimitive {
-        /// `action` or `condition`.
-        kind: &'static str,
-        /// The name as given.
-        name: String,
-        /// The library's name.
-        library: String,
-        /// `" (did you mean GRASP?)"` or empty.
-        hint: String,
-    },
+    /// An allowed primitive or object name is not allowed (bt-core's rule).
+    #[error(transparent)]
+    Allowed(#[from] bt_core::allowed::AllowedError),
     /// The objects list is given but empty.
     #[error("the available-objects list is empty (leave it out to allow any object name)")]
     NoObjects,
-    /// An object name cannot appear as an `obj` value.
-    #[error("object name {name:?} is invalid: {reason}")]
-    InvalidObject {
-        /// The name as given.
-        name: String,
-        /// What is wrong with it.
-        reason: &'static str,
-    },
     /// A control or decorator of the structure cannot be used.
     #[error("{id} cannot be used as a {role}: {reason}")]
     UnsupportedNode {

@@ -39,5 +39,5 @@ mod vocab;
 
 pub use constraint::{CompiledConstraint, ConstraintFactory, Finish, MAX_FINISH_BYTES, TokenConstraint};
 pub use error::{ConstrainError, Result};
-pub use spec::{ConstraintSpec, MAX_OBJECT_NAME, ObjectList, Structure, TreeFormat};
+pub use spec::{ConstraintSpec, ObjectList, Structure, TreeFormat};
 pub use vocab::Vocabulary;

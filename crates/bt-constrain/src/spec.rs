@@ -2,11 +2,9 @@
 //! against the primitive library before any grammar is built.
 
 use crate::error::{ConstrainError, Result};
+use bt_core::allowed::{check_object_name, check_primitive};
 use bt_core::manifest::Requirement;
 use bt_core::{NodeKind, PortType, Registry};
-
-/// The longest object name accepted in an objects list.
-pub const MAX_OBJECT_NAME: usize = 64;
 
 /// The required format of one generation.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -125,21 +123,6 @@ impl ConstraintSpec {
     }
 }
 
-fn check_primitive(registry: &Registry, name: &str, kind: NodeKind) -> Result<()> {
-    let found = registry.get(name).filter(|m| !m.builtin && m.kind == kind);
-    if found.is_some() {
-        return Ok(());
-    }
-    let library = registry.library();
-    let hint = match library.synonym_of(name) {
-        Some(id) => format!(" (did you mean {id}?)"),
-        None if registry.get(name).is_some() => format!(" (it is a {})", registry.get(name).map_or(kind, |m| m.kind)),
-        None => String::new(),
-    };
-    let kind = if kind == NodeKind::Condition { "condition" } else { "action" };
-    Err(ConstrainError::UnknownPrimitive { kind, name: name.to_owned(), library: library.name.clone(), hint })
-}
-
 impl ObjectList {
     /// The listed names, each admitting numbered instances when `numbered_instances`.
     pub fn new<S: Into<String>>(names: impl IntoIterator<Item = S>, numbered_instances: bool) -> Self {
@@ -150,22 +133,7 @@ impl ObjectList {
         if self.names.is_empty() {
             return Err(ConstrainError::NoObjects);
         }
-        self.names.iter().try_for_each(|name| check_object_name(name))
-    }
-}
-
-/// Object names are what BDDL and the prompts use: ASCII letters, digits, `_`, `.` and `-`,
-/// starting with a letter or digit.
-fn check_object_name(name: &str) -> Result<()> {
-    let invalid = |reason| Err(ConstrainError::InvalidObject { name: name.to_owned(), reason });
-    match name.chars().next() {
-        None => invalid("it is empty"),
-        Some(first) if !first.is_ascii_alphanumeric() => invalid("it must start with a letter or digit"),
-        _ if name.len() > MAX_OBJECT_NAME => invalid("it is longer than 64 characters"),
-        _ if !name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '-')) => {
-            invalid("only ASCII letters, digits, '_', '.' and '-' are allowed")
-        }
-        _ => Ok(()),
+        self.names.iter().try_for_each(|name| check_object_name(name).map_err(ConstrainError::from))
     }
 }
 

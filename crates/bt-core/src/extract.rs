@@ -98,6 +98,22 @@ pub fn extract(text: &str) -> Result<ModelAnswer, ExtractError> {
     Ok(ModelAnswer { scene_analysis: extract_scene_analysis(text)?, tree: extract_tree(text)? })
 }
 
+/// Whether `text` is a bare tree (its first non-blank character is `<`) rather than model text
+/// whose tree must be extracted: the one rule every judge of an answer applies.
+pub fn is_bare_tree(text: &str) -> bool {
+    text.trim_start().starts_with('<')
+}
+
+/// The tree of an answer: a [bare tree](is_bare_tree) as it is, otherwise [`extract_tree`]'s.
+/// `None` when there is no tree.
+pub fn tree_text(text: &str) -> Option<std::borrow::Cow<'_, str>> {
+    if is_bare_tree(text) {
+        Some(std::borrow::Cow::Borrowed(text))
+    } else {
+        extract_tree(text).ok().map(|t| std::borrow::Cow::Owned(t.xml))
+    }
+}
+
 fn is_fence(line: &str) -> bool {
     line.trim().starts_with("```")
 }
@@ -273,6 +289,9 @@ mod tests {
         let text = "<root>old</root> then <rootless> <root>\n<BehaviorTree>";
         let tree = extract_tree(text).unwrap();
         assert_eq!(tree.xml, "<root>\n<BehaviorTree>");
+        assert!(tree_text("I cannot help with that.").is_none());
+        assert_eq!(tree_text("  <root/>").as_deref(), Some("  <root/>"));
+        assert!(is_bare_tree("\n <root/>") && !is_bare_tree("Plan:\n<root/>"));
         assert_eq!(extract_tree("no xml here"), Err(ExtractError::NoTree));
         assert_eq!(extract_tree("x <BehaviorTree ID='A'/> y").unwrap().xml, "<BehaviorTree ID='A'/> y");
     }

@@ -34,6 +34,7 @@
 /// so that typical node names and parameters cost no allocation. Derefs to `&str`.
 pub type Text = compact_str::CompactString;
 
+pub mod allowed;
 pub mod builtins;
 pub mod extract;
 pub mod groot;

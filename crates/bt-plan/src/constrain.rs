@@ -1,8 +1,23 @@
-//! The grammar constraint (bt-constrain) as vlm-burn's logits filter.
+//! The grammar constraint (bt-constrain) of a prompt, as vlm-burn's logits filter.
 
-use bt_constrain::{Finish, TokenConstraint};
+use bt_constrain::{ConstraintSpec, Finish, ObjectList, TokenConstraint};
+use bt_judge::PromptSpec;
 use vlm_burn::VlmError;
 use vlm_burn::generate::LogitsFilter;
+
+/// The grammar constraint's spec for answers to `prompt` (`None` for a raw prompt and one that
+/// is not [`PromptSpec::constrainable`]).
+pub fn constraint_spec(prompt: &PromptSpec) -> Option<ConstraintSpec> {
+    if prompt.is_raw() || !prompt.constrainable {
+        return None;
+    }
+    let mut spec = ConstraintSpec::new(prompt.actions.iter().cloned());
+    spec.allowed_conditions = prompt.conditions.clone();
+    if !prompt.objects.is_empty() {
+        spec.objects = Some(ObjectList::new(prompt.objects.iter().cloned(), prompt.numbered_instances));
+    }
+    Some(spec)
+}
 
 /// A per-generation grammar state that masks logits.
 pub(crate) struct Constrained(pub(crate) TokenConstraint);
@@ -34,5 +49,22 @@ impl LogitsFilter for Constrained {
 
     fn is_finished(&self) -> bool {
         self.0.is_finished()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn constrainable_prompts_get_a_spec_that_the_library_accepts() {
+        let text = "Instruction: pick the cup\nAllowed Actions: [NAVIGATE_TO(obj), GRASP(obj)]\nAllowed Conditions: [IS_VISIBLE]\n";
+        let spec = constraint_spec(&PromptSpec::episode(text, &["cup".into()]).unwrap()).expect("constrainable");
+        assert_eq!((spec.allowed_actions.len(), spec.allowed_conditions.len()), (2, 1));
+        assert_eq!(spec.objects.as_ref().map(|o| o.names.clone()), Some(vec!["cup".to_owned()]));
+        assert_eq!(spec.check(&bt_core::Registry::pal_v1()), Ok(()));
+        let lexical = "Instruction: put the cup down\nAllowed Actions: [GRAB(obj), PLACE_ON_TOP(obj, surface)]\n";
+        assert!(constraint_spec(&PromptSpec::episode(lexical, &[]).unwrap()).is_none());
+        assert!(constraint_spec(&PromptSpec::raw("anything")).is_none());
     }
 }

@@ -1,5 +1,5 @@
 //! Why a plan could not be made. Problems *in* a generated tree are data (a
-//! [`Verdict`](crate::verify::Verdict)), never an error.
+//! [`Verdict`](bt_judge::Verdict)), never an error.
 
 /// Everything that can go wrong in this crate.
 #[derive(Debug, thiserror::Error)]
@@ -21,6 +21,15 @@ pub enum PlanError {
     /// The caller's progress callback asked to stop.
     #[error("generation cancelled")]
     Cancelled,
+}
+
+impl From<bt_judge::JudgeError> for PlanError {
+    fn from(e: bt_judge::JudgeError) -> Self {
+        match e {
+            bt_judge::JudgeError::BadRequest(message) => PlanError::BadRequest(message),
+            bt_judge::JudgeError::Scene(message) => PlanError::Scene(message),
+        }
+    }
 }
 
 impl From<bt_constrain::ConstrainError> for PlanError {

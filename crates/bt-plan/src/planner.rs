@@ -3,10 +3,11 @@
 //! [`Planner::plan`] draws [`Settings::samples`] candidates: candidate *i* is sampled with seed
 //! `seed + i` (greedy when there is one sample and no temperature; with several samples the
 //! temperature defaults to [`DEFAULT_SAMPLING_TEMPERATURE`]). Every candidate is verified
-//! ([`Verifier`]); drawing stops at the first that passes. When none passes and
+//! ([`Verifier`](bt_judge::Verifier)); drawing stops at the first that passes. When none passes and
 //! [`Settings::repair`] is set, the model is asked once more, in a second turn after the best
 //! candidate, with that candidate's problems listed ([`repair_text`]); the answer is candidate
-//! `samples` (seed `seed + samples`). The choice among all candidates is [`choose`]'s.
+//! `samples` (seed `seed + samples`). The choice among all candidates is
+//! [`choose`](bt_judge::choose)'s.
 
 use std::ops::ControlFlow;
 use std::sync::{Arc, OnceLock};
@@ -14,17 +15,16 @@ use std::time::Duration;
 
 use bt_constrain::{ConstraintFactory, Vocabulary};
 use bt_core::Registry;
-use bt_core::extract::{SceneAnalysis, extract_scene_analysis, extract_tree};
+use bt_core::extract::{SceneAnalysis, extract_scene_analysis};
+use bt_judge::{ChoiceReason, PromptSpec, Score, Verdict, Verifier, choose};
 use image::RgbImage;
 use serde::Serialize;
 use vlm_burn::checkpoint::{ChatModel, ChatRequest};
 use vlm_burn::generate::{LogitsFilter, SampleParams, Sampling, StopReason};
 use vlm_burn::processing::{ChatMessage, ContentPart};
 
-use crate::constrain::Constrained;
+use crate::constrain::{Constrained, constraint_spec};
 use crate::error::{PlanError, Result};
-use crate::prompt::PromptSpec;
-use crate::verify::{ChoiceReason, Score, Verdict, Verifier, choose};
 
 /// The temperature candidates are sampled at when several are drawn and none is given.
 pub const DEFAULT_SAMPLING_TEMPERATURE: f32 = 0.7;
@@ -245,6 +245,39 @@ impl PlanOutcome {
         &self.candidates[self.chosen]
     }
 
+    /// The answer `bt-gen --json` and `/v1/bt` print: the chosen candidate (scene analysis, tree,
+    /// text, tokens, timings, validation in bt-validate's JSON shape, unlisted objects) and the
+    /// verification of every candidate. `scene` names the dry-run scene; `load_s` is the model's
+    /// load time, when the caller measured it.
+    pub fn report(&self, scene: Option<&str>, load_s: Option<f64>) -> serde_json::Value {
+        let chosen = self.chosen();
+        serde_json::json!({
+            "scene_analysis": chosen.scene_analysis,
+            "xml": chosen.xml,
+            "raw": chosen.raw,
+            "token_ids": chosen.token_ids,
+            "prompt_tokens": chosen.prompt_tokens,
+            "stop_reason": chosen.stop_reason,
+            "constrained": chosen.constrained,
+            "timings": {
+                "load_s": load_s,
+                "prefill_s": chosen.prefill_s,
+                "decode_s": chosen.decode_s,
+                "decode_tokens_per_s": chosen.decode_tokens_per_s(),
+            },
+            "validation": chosen.verdict.validation,
+            "unlisted_objects": chosen.verdict.unlisted_objects,
+            "verification": {
+                "scene": scene,
+                "passes": chosen.passes,
+                "chosen": self.chosen,
+                "reason": self.reason,
+                "explanation": self.explanation(),
+                "candidates": self.candidates.iter().map(Candidate::report).collect::<Vec<_>>(),
+            },
+        })
+    }
+
     /// Why the chosen candidate was chosen, in words.
     pub fn explanation(&self) -> String {
         let chosen = self.chosen();
@@ -370,7 +403,7 @@ impl Planner {
             return Err(PlanError::Cancelled);
         }
         let sampling = settings.sampling(index);
-        let spec = if settings.constrain { request.prompt.constraint_spec() } else { None };
+        let spec = if settings.constrain { constraint_spec(&request.prompt) } else { None };
         let mut constraint = match &spec {
             Some(spec) => Some(Constrained(self.factory()?.constraint(spec)?)),
             None => None,
@@ -416,7 +449,7 @@ impl Planner {
             temperature,
             constrained: constraint.is_some(),
             scene_analysis: extract_scene_analysis(&raw).ok(),
-            xml: extract_tree(&raw).ok().map(|t| t.xml),
+            xml: verdict.xml.clone(),
             passes: verdict.passes(),
             score: verdict.score(),
             verdict,

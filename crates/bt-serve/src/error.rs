@@ -86,6 +86,12 @@ impl IntoResponse for ApiError {
     }
 }
 
+impl From<bt_judge::JudgeError> for ApiError {
+    fn from(e: bt_judge::JudgeError) -> Self {
+        ApiError::bad_request(e.to_string())
+    }
+}
+
 impl From<bt_plan::PlanError> for ApiError {
     fn from(e: bt_plan::PlanError) -> Self {
         use bt_plan::PlanError;

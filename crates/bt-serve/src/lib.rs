@@ -51,7 +51,8 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
 use bddl_sim::benchmark::Suite;
-use bt_plan::{BenchmarkPrompt, PlanRequest, PromptSpec, Scene, Settings, Verifier, find_task};
+use bt_judge::{PromptSpec, Prompting, Scene, Verifier, find_task};
+use bt_plan::{PlanRequest, Settings};
 use serde_json::json;
 use tokio::sync::{mpsc, oneshot};
 use vlm_burn::checkpoint::ChatRequest;
@@ -326,9 +327,10 @@ pub fn plan_request(
             }
             let task = find_task(suite, name).map_err(|e| ApiError::bad_param("task", e.to_string()))?;
             let kind = match body.prompt.as_deref() {
-                None => BenchmarkPrompt::Cot,
-                Some(p) => BenchmarkPrompt::parse(p)
-                    .ok_or_else(|| ApiError::bad_param("prompt", "prompt must be `cot` or `zs`"))?,
+                None => Prompting::Cot,
+                Some(p) => {
+                    Prompting::parse(p).ok_or_else(|| ApiError::bad_param("prompt", "prompt must be `cot` or `zs`"))?
+                }
             };
             (PromptSpec::benchmark(task, kind)?, Some(Scene::from_task(task)))
         }
@@ -388,6 +390,7 @@ async fn bt_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -> 
     let body: BtBody = api::parse_json(&body_bytes(body)?)?;
     let stream = body.stream;
     let (request, verifier) = plan_request(body, &state.suite, state.worker.info.takes_images, &state.limits.input)?;
+    let verifier_scene = verifier.scene().map(|s| s.name.clone());
     let (reply, rx) = oneshot::channel();
     let (progress, progress_rx) = if stream {
         let (tx, rx) = mpsc::unbounded_channel();
@@ -415,7 +418,7 @@ async fn bt_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -> 
             .await
             .map_err(|_| ApiError::timeout(limit))?
             .map_err(|_| ApiError::internal("the model worker failed on this request"))??;
-        Ok::<_, ApiError>(plan_json(&outcome))
+        Ok::<_, ApiError>(outcome.report(verifier_scene.as_deref(), None))
     };
     match progress_rx {
         None => {
@@ -425,24 +428,6 @@ async fn bt_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -> 
         }
         Some(progress) => Ok(plan_stream(progress, grace, outcome, guard).into_response()),
     }
-}
-
-/// `/v1/bt`'s answer: the chosen candidate, its validation and every candidate's report.
-fn plan_json(outcome: &bt_plan::PlanOutcome) -> serde_json::Value {
-    let chosen = outcome.chosen();
-    json!({
-        "scene_analysis": chosen.scene_analysis,
-        "xml": chosen.xml,
-        "raw": chosen.raw,
-        "validation": chosen.verdict.validation,
-        "verification": {
-            "passes": chosen.passes,
-            "chosen": outcome.chosen,
-            "reason": outcome.reason,
-            "explanation": outcome.explanation(),
-            "candidates": outcome.candidates.iter().map(|c| c.report()).collect::<Vec<_>>(),
-        },
-    })
 }
 
 /// A streamed `/v1/bt`: server-sent events `started`, `token` and `verified` per candidate as they

@@ -9,7 +9,7 @@
 //!   model (`validation` in bt-validate's JSON shape, `unlisted_objects`) and the picture: the SVG
 //!   of [`bt_core::svg`] with, per box, the executor's path of its node (`paths`), or why the tree
 //!   cannot be drawn (`picture_error`).
-//! * `POST /v1/dryrun` — `{xml, task}` → the strict dry run [`bt_plan::Verifier`] judges by,
+//! * `POST /v1/dryrun` — `{xml, task}` → the strict dry run [`bt_judge::Verifier`] judges by,
 //!   every executed action and condition in order (`steps`, each with its `path`).
 //!
 //! A broken tree is data (diagnostics, a failed step), never an error; a malformed request is a
@@ -23,11 +23,10 @@ use axum::extract::rejection::BytesRejection;
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use bddl_sim::benchmark::Suite;
-use bt_core::extract::extract_tree;
 use bt_core::layout::{TreeLayout, layout_document};
 use bt_core::tree::{Document, Node};
 use bt_core::{NodeKind, Registry};
-use bt_plan::{BenchmarkPrompt, PromptSpec, Scene, Verifier, dry_run_episode, find_task};
+use bt_judge::{PromptSpec, Prompting, Scene, Verifier, dry_run_episode, find_task};
 use serde::Deserialize;
 use serde_json::{Value, json};
 
@@ -145,7 +144,7 @@ pub fn lint_prompt(body: &LintBody, suite: &Suite) -> Result<PromptSpec, ApiErro
         }
         (Some(name), _) => {
             let task = find_task(suite, name).map_err(|e| ApiError::bad_param("task", e.to_string()))?;
-            Ok(PromptSpec::benchmark(task, BenchmarkPrompt::Cot)?)
+            Ok(PromptSpec::benchmark(task, Prompting::Cot)?)
         }
         // The instruction is not part of any check; the student prompt checks the lists.
         (None, Some(actions)) => Ok(PromptSpec::student(
@@ -164,12 +163,13 @@ pub fn lint_prompt(body: &LintBody, suite: &Suite) -> Result<PromptSpec, ApiErro
 /// The verdict and picture of `text` against `prompt` (the body of `/v1/lint`).
 pub fn lint_value(prompt: &PromptSpec, text: &str) -> Value {
     let verdict = Verifier::new(prompt, None).verify(text);
-    let (svg, paths, picture_error) = match picture(text) {
+    let xml = verdict.xml.clone().unwrap_or_else(|| text.to_owned());
+    let (svg, paths, picture_error) = match picture(&xml) {
         Ok((svg, paths)) => (Some(svg), Some(paths), None),
         Err(e) => (None, None, Some(e)),
     };
     json!({
-        "xml": tree_text(text),
+        "xml": xml,
         "xml_valid": verdict.xml_valid,
         "btcpp_valid": verdict.btcpp_valid,
         "conformant": verdict.conformant,
@@ -198,19 +198,15 @@ pub fn dry_run_value(scene: &Scene, text: &str) -> Value {
     })
 }
 
-/// The tree in `text`: the text itself when it starts with `<`, else the extracted tree, else
-/// the text (so that what fails shows why).
+/// The tree in `text` ([`bt_core::extract::tree_text`]), else the text (so that what fails shows
+/// why).
 fn tree_text(text: &str) -> String {
-    if text.trim_start().starts_with('<') {
-        return text.to_owned();
-    }
-    extract_tree(text).map(|t| t.xml).unwrap_or_else(|_| text.to_owned())
+    bt_core::extract::tree_text(text).map_or_else(|| text.to_owned(), |tree| tree.into_owned())
 }
 
-/// The SVG of the tree in `text` and the executor's path of each box, or why it cannot be drawn.
-fn picture(text: &str) -> Result<(String, Vec<String>), String> {
-    let document =
-        bt_core::parse(&tree_text(text), &Registry::pal_v1()).map_err(|e| format!("the tree cannot be read: {e}"))?;
+/// The SVG of the tree `xml` and the executor's path of each box, or why it cannot be drawn.
+fn picture(xml: &str) -> Result<(String, Vec<String>), String> {
+    let document = bt_core::parse(xml, &Registry::pal_v1()).map_err(|e| format!("the tree cannot be read: {e}"))?;
     let layout = layout_document(&document).map_err(|e| e.to_string())?;
     let paths = box_paths(&document, &layout);
     Ok((bt_core::svg::to_svg(&layout), paths))
@@ -300,7 +296,7 @@ mod tests {
         assert_eq!(steps[1]["path"], "0/1");
         assert!(steps[1]["reason"].as_str().is_some_and(|r| !r.is_empty()), "{run}");
         assert_eq!((run["loads"].as_bool(), run["completed"].as_bool()), (Some(true), Some(false)));
-        let lint = lint_value(&PromptSpec::benchmark(task, BenchmarkPrompt::Cot).unwrap(), xml);
+        let lint = lint_value(&PromptSpec::benchmark(task, Prompting::Cot).unwrap(), xml);
         assert_eq!(lint["paths"][3], "0/1");
         assert!(lint["svg"].as_str().unwrap().contains(">PLACE_INSIDE</text>"));
     }

@@ -10,7 +10,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use bt_plan::{Event, PlanError, PlanOutcome, PlanRequest, Planner, Verifier};
+use bt_judge::Verifier;
+use bt_plan::{Event, PlanError, PlanOutcome, PlanRequest, Planner};
 use tokio::sync::{mpsc, oneshot};
 use vlm_burn::checkpoint::ChatRequest;
 use vlm_burn::generate::{LogitsFilter, StopReason};

@@ -56,6 +56,17 @@ pub struct Options {
     pub allowed_conditions: Option<BTreeSet<String>>,
 }
 
+/// A model answer as [`Validator::check_model_output`] judged it.
+#[derive(Debug, Clone)]
+pub struct Checked {
+    /// The verdicts; positions refer to the answer.
+    pub report: Report,
+    /// The tree judged (the answer itself when it is a bare tree); `None` when it has none.
+    pub tree: Option<String>,
+    /// The tree parsed, when it reads as a `<root>` document.
+    pub document: Option<Document>,
+}
+
 /// The verdicts and findings for one input.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Report {
@@ -116,25 +127,41 @@ impl Validator {
         }
     }
 
-    /// Validates a model's raw answer: XML as it is when the text starts with `<`, otherwise the tree
-    /// is extracted first ([`bt_core::extract::extract_tree`]). Positions refer to `text`.
+    /// Validates a model's raw answer: a [bare tree](bt_core::extract::is_bare_tree) as it is,
+    /// otherwise the tree is extracted first ([`bt_core::extract::extract_tree`]). Positions refer to `text`.
     pub fn validate_model_output(&self, text: &str) -> Report {
-        if text.trim_start().starts_with('<') { self.validate(text) } else { self.validate_extracted(text) }
+        self.check_model_output(text).report
+    }
+
+    /// [`Validator::validate_model_output`], keeping the tree it judged and that tree parsed, so
+    /// a caller that goes on with the tree extracts and parses it once.
+    pub fn check_model_output(&self, text: &str) -> Checked {
+        if bt_core::extract::is_bare_tree(text) {
+            let (report, document) = self.validate_parsed(text);
+            Checked { report, tree: Some(text.to_owned()), document }
+        } else {
+            self.check_extracted(text)
+        }
     }
 
     /// Extracts the tree from model text ([`bt_core::extract::extract_tree`]) and validates it;
     /// positions refer to `text`. No tree at all is an `E022` error.
     pub fn validate_extracted(&self, text: &str) -> Report {
+        self.check_extracted(text).report
+    }
+
+    fn check_extracted(&self, text: &str) -> Checked {
         let tree = match bt_core::extract::extract_tree(text) {
             Ok(tree) => tree,
             Err(e) => {
                 let mut d = Diagnostic::new(Code::NoTree, bt_core::Span::point(0), e.to_string())
                     .with_help("the answer must contain <root …> … </root>");
                 locate(text, std::slice::from_mut(&mut d));
-                return Report { xml_valid: false, btcpp_valid: false, conformant: false, diagnostics: vec![d] };
+                let report = Report { xml_valid: false, btcpp_valid: false, conformant: false, diagnostics: vec![d] };
+                return Checked { report, tree: None, document: None };
             }
         };
-        let mut report = self.validate(&tree.xml);
+        let (mut report, document) = self.validate_parsed(&tree.xml);
         // The tree is a contiguous slice of `text` unless fence lines were cut out of its middle.
         if text.get(tree.span.start..tree.span.end) == Some(tree.xml.as_str()) {
             for d in &mut report.diagnostics {
@@ -142,11 +169,16 @@ impl Validator {
             }
             locate(text, &mut report.diagnostics);
         }
-        report
+        Checked { report, tree: Some(tree.xml), document }
     }
 
     /// Validates one XML text.
     pub fn validate(&self, text: &str) -> Report {
+        self.validate_parsed(text).0
+    }
+
+    /// Validates one XML text and hands back its document (`None` when it does not parse).
+    fn validate_parsed(&self, text: &str) -> (Report, Option<Document>) {
         let mut diagnostics = Vec::new();
         let parsed = bt_core::xml::parse(text);
         let strict = checks::strict::check(text, parsed.as_ref().ok());
@@ -185,7 +217,7 @@ impl Validator {
         let conformant = doc.is_some() && !failed(Verdict::Conformance) && !unknown_nodes;
         cap(&mut diagnostics);
         locate(text, &mut diagnostics);
-        Report { xml_valid, btcpp_valid, conformant, diagnostics }
+        (Report { xml_valid, btcpp_valid, conformant, diagnostics }, doc)
     }
 }
 

@@ -46,7 +46,8 @@
 //! ```
 
 use crate::stats::{MeanStd, Ratio, mean_std};
-use crate::structure::{TagSet, TreeShape, jaccard, tree_text};
+use crate::structure::{TagSet, TreeShape, jaccard};
+use bt_core::extract::tree_text;
 use bt_validate::Validator;
 use serde::{Deserialize, Serialize};
 use std::fmt;

@@ -39,7 +39,6 @@
 
 use bt_core::xml::{XmlDocument, XmlNode};
 use serde::{Deserialize, Serialize};
-use std::borrow::Cow;
 use std::collections::BTreeSet;
 
 /// The paper's decorator tags (its text lists five).
@@ -169,17 +168,6 @@ impl TreeShape {
     }
 }
 
-/// The tree in a prediction: text that starts with `<` (after whitespace) is taken as it is,
-/// anything else has its tree extracted ([`bt_core::extract::extract_tree`]: markdown fences
-/// dropped, the last `<root` to the first `</root>` after it). `None` when there is no tree.
-pub fn tree_text(output: &str) -> Option<Cow<'_, str>> {
-    if output.trim_start().starts_with('<') {
-        Some(Cow::Borrowed(output))
-    } else {
-        bt_core::extract::extract_tree(output).ok().map(|t| Cow::Owned(t.xml))
-    }
-}
-
 /// Jaccard similarity |A ∩ B| / |A ∪ B|; **0 when both sets are empty** (the reference's
 /// convention: two trees without a single primitive do not agree on anything).
 pub fn jaccard<T: Ord>(a: &BTreeSet<T>, b: &BTreeSet<T>) -> f64 {
@@ -252,11 +240,9 @@ mod tests {
     #[test]
     fn trees_in_model_text() {
         let answer = "scene_analysis:\n  target: cup\nPlan:\n```xml\n<root><BehaviorTree ID=\"M\"><GRASP obj=\"cup\"/></BehaviorTree></root>\n```\n";
-        let tree = tree_text(answer).expect("a tree");
+        let tree = bt_core::extract::tree_text(answer).expect("a tree");
         assert!(tree.starts_with("<root>") && tree.ends_with("</root>"), "{tree}");
         assert_eq!(TreeShape::from_xml(&tree).expect("well-formed").actions, set(&["GRASP"]));
-        assert!(tree_text("I cannot help with that.").is_none());
-        assert_eq!(tree_text("  <root/>").as_deref(), Some("  <root/>"));
     }
 
     #[test]

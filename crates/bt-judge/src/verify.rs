@@ -21,9 +21,9 @@ use std::cmp::Ordering;
 
 use bddl_sim::episode::{EpisodeResult, EpisodeSetup, ExecMode, run_episode};
 use bddl_sim::primitives::Rules;
-use bt_core::extract::extract_tree;
+use bt_core::Document;
 use bt_validate::render::json::JsonReport;
-use bt_validate::{Report, Validator};
+use bt_validate::{Checked, Validator};
 use serde::Serialize;
 
 use crate::prompt::PromptSpec;
@@ -70,7 +70,11 @@ pub struct Verdict {
     pub btcpp_valid: bool,
     /// Only allowed primitives with their required parameters.
     pub conformant: bool,
-    /// `obj` values that are not in the objects list.
+    /// The tree judged: the answer itself when it is a bare tree, else the one extracted from it
+    /// (not in the JSON: the candidate report carries it).
+    #[serde(skip)]
+    pub xml: Option<String>,
+    /// `obj` values of the tree's nodes that are not in the objects list, in tree order.
     pub unlisted_objects: Vec<String>,
     /// The dry run, when there is a scene.
     pub dry_run: Option<DryRun>,
@@ -186,27 +190,24 @@ impl Verifier {
         self.scene.as_ref()
     }
 
-    /// Verifies one answer (raw model text or a bare tree).
+    /// Verifies one answer (raw model text or a bare tree): its tree is extracted and parsed once,
+    /// and that parse serves validation, the object check and the dry run's input.
     pub fn verify(&self, text: &str) -> Verdict {
-        let report: Report = self.validator.validate_model_output(text);
-        let xml = if text.trim_start().starts_with('<') {
-            Some(text.to_owned())
-        } else {
-            extract_tree(text).ok().map(|t| t.xml)
-        };
-        let unlisted = xml.as_deref().map(|x| self.unlisted_objects(x)).unwrap_or_default();
+        let Checked { report, tree, document } = self.validator.check_model_output(text);
+        let unlisted = document.as_ref().map(|doc| self.unlisted_objects(doc)).unwrap_or_default();
         let errors = report
             .diagnostics
             .iter()
             .filter(|d| d.is_error())
             .map(|d| format!("{}: {}", d.code.as_str(), d.message))
             .collect();
-        let dry_run = self.scene.as_ref().map(|scene| dry_run(scene, xml.as_deref().unwrap_or(text)));
+        let dry_run = self.scene.as_ref().map(|scene| dry_run(scene, tree.as_deref().unwrap_or(text)));
         let validation = serde_json::to_value(JsonReport::new("candidate", &report)).unwrap_or(serde_json::Value::Null);
         Verdict {
             xml_valid: report.xml_valid,
             btcpp_valid: report.btcpp_valid,
             conformant: report.conformant,
+            xml: tree,
             unlisted_objects: unlisted,
             dry_run,
             validation,
@@ -214,11 +215,13 @@ impl Verifier {
         }
     }
 
-    fn unlisted_objects(&self, xml: &str) -> Vec<String> {
+    fn unlisted_objects(&self, doc: &Document) -> Vec<String> {
         let mut out: Vec<String> = Vec::new();
-        for part in xml.split("obj=\"").skip(1) {
-            let value = part.split('"').next().unwrap_or_default();
-            if !self.prompt.lists_object(value) && !out.iter().any(|o| o == value) {
+        for node in doc.trees().flat_map(|tree| tree.walk()) {
+            if let Some(value) = node.attribute("obj")
+                && !self.prompt.lists_object(value)
+                && !out.iter().any(|o| o == value)
+            {
                 out.push(value.to_owned());
             }
         }
@@ -293,7 +296,8 @@ mod tests {
     use super::*;
     use bddl_sim::benchmark::Suite;
 
-    use crate::prompt::{BenchmarkPrompt, find_task};
+    use crate::prompt::find_task;
+    use crate::prompting::Prompting;
 
     fn tree(actions: &[(&str, &str)]) -> String {
         let body: String = actions
@@ -314,7 +318,7 @@ mod tests {
     fn trash_verifier() -> Verifier {
         let suite = Suite::behavior1k().unwrap();
         let task = find_task(&suite, "01_picking_up_trash").unwrap();
-        Verifier::new(&PromptSpec::benchmark(task, BenchmarkPrompt::Cot).unwrap(), Some(Scene::from_task(task)))
+        Verifier::new(&PromptSpec::benchmark(task, Prompting::Cot).unwrap(), Some(Scene::from_task(task)))
     }
 
     #[test]
@@ -337,7 +341,7 @@ mod tests {
         // Task 12: the refrigerator starts closed; strict rules need it opened first.
         let suite = Suite::behavior1k().unwrap();
         let task = find_task(&suite, "12_preparing_lunch_box").unwrap();
-        let prompt = PromptSpec::benchmark(task, BenchmarkPrompt::Cot).unwrap();
+        let prompt = PromptSpec::benchmark(task, Prompting::Cot).unwrap();
         let verifier = Verifier::new(&prompt, Some(Scene::from_task(task)));
         let (object, container) = ("chocolate_chip_cookie".to_owned(), "electric_refrigerator".to_owned());
         assert!(prompt.lists_object(&object) && prompt.lists_object(&container));
@@ -373,6 +377,15 @@ mod tests {
         assert!(!no_tree.xml_valid && !no_tree.passes());
         let unlisted = verifier.verify(&tree(&[("NAVIGATE_TO", "sink")]));
         assert_eq!(unlisted.unlisted_objects, ["sink"]);
+        // Read from the parsed tree: single quotes count, a `target_obj` port is no `obj`.
+        let quoted = "<root main_tree_to_execute='MainTree'><BehaviorTree ID='MainTree'><Sequence>\
+            <Action ID='NAVIGATE_TO' obj='stove'/><Action ID='GRASP' obj=\"can_of_soda_1\" target_obj=\"oven\"/>\
+            </Sequence></BehaviorTree></root>";
+        assert_eq!(verifier.verify(quoted).unlisted_objects, ["stove"]);
+        let answer =
+            format!("scene_analysis:\n  target: can\nPlan:\n```xml\n{}\n```", tree(&[("GRASP", "can_of_soda_1")]));
+        let extracted = verifier.verify(&answer);
+        assert_eq!(extracted.xml.as_deref(), Some(tree(&[("GRASP", "can_of_soda_1")]).as_str()));
         assert!(!unlisted.score().conformant);
         let failing = verifier.verify(&tree(&[("GRASP", "can_of_soda_1"), ("NAVIGATE_TO", "ashcan")]));
         let good = verifier.verify(&tree(&[("NAVIGATE_TO", "can_of_soda_2"), ("GRASP", "can_of_soda_2")]));

@@ -20,9 +20,9 @@
 //!     (:objects radio_receiver.n.01_1 - radio_receiver.n.01 floor.n.01_1 - floor.n.01) \
 //!     (:init (ontop radio_receiver.n.01_1 floor.n.01_1)) (:goal (and (toggled_on ?radio_receiver.n.01_1))))";
 //! let text = serde_json::json!({ "problem": problem, "aliases": { "radio": "radio_receiver.n.01_1" } }).to_string();
-//! let scene = bt_plan::scene::Scene::from_json("kitchen.json", &text)?;
+//! let scene = bt_judge::scene::Scene::from_json("kitchen.json", &text)?;
 //! assert_eq!(scene.name, "kitchen.json");
-//! # Ok::<(), bt_plan::PlanError>(())
+//! # Ok::<(), bt_judge::JudgeError>(())
 //! ```
 
 use bddl_sim::bddl::{Problem, parse_problem};
@@ -30,7 +30,7 @@ use bddl_sim::benchmark::Task;
 use bddl_sim::grounding::AliasTable;
 use serde::Deserialize;
 
-use crate::error::{PlanError, Result};
+use crate::error::{JudgeError, Result};
 
 /// A symbolic world to dry-run trees in.
 #[derive(Debug, Clone)]
@@ -59,10 +59,10 @@ impl Scene {
 
     /// Reads a scene description (see the [module docs](self)); `name` names it in reports.
     pub fn from_json(name: &str, text: &str) -> Result<Self> {
-        let file: SceneFile = serde_json::from_str(text).map_err(|e| PlanError::Scene(format!("{name}: {e}")))?;
-        let problem = parse_problem(&file.problem).map_err(|e| PlanError::Scene(format!("{name}: problem: {e}")))?;
+        let file: SceneFile = serde_json::from_str(text).map_err(|e| JudgeError::Scene(format!("{name}: {e}")))?;
+        let problem = parse_problem(&file.problem).map_err(|e| JudgeError::Scene(format!("{name}: problem: {e}")))?;
         // A world that cannot be built is refused now rather than in every dry run.
-        bddl_sim::world::World::from_problem(&problem).map_err(|e| PlanError::Scene(format!("{name}: world: {e}")))?;
+        bddl_sim::world::World::from_problem(&problem).map_err(|e| JudgeError::Scene(format!("{name}: world: {e}")))?;
         Ok(Scene { name: name.to_owned(), problem, aliases: file.aliases })
     }
 }

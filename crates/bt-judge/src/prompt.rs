@@ -4,43 +4,14 @@
 //! the primitive library before a model is touched.
 
 use bddl_sim::benchmark::{Suite, Task};
-use bt_constrain::{ConstraintSpec, ObjectList};
-use bt_core::Registry;
+use bt_core::allowed::{check_object_name, check_primitive};
 use bt_core::library::PrimitiveLibrary;
 use bt_core::prompt::{episode_prompt, signature, student_user_text};
+use bt_core::{NodeKind, Registry};
 use bt_validate::{Options, Validator};
-use serde::Serialize;
 
-use crate::error::{PlanError, Result};
-
-/// The two prompt conditions of the benchmark.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum BenchmarkPrompt {
-    /// Chain of thought: the prompt adds a `Workflow:` hint.
-    Cot,
-    /// Zero-shot.
-    Zs,
-}
-
-impl BenchmarkPrompt {
-    /// `cot`, or `zs` / `zero-shot` / `zero_shot`.
-    pub fn parse(text: &str) -> Option<Self> {
-        match text.trim().to_ascii_lowercase().as_str() {
-            "cot" => Some(Self::Cot),
-            "zs" | "zero-shot" | "zero_shot" => Some(Self::Zs),
-            _ => None,
-        }
-    }
-
-    /// The suite's key (`cot`, `zs`).
-    pub fn key(self) -> &'static str {
-        match self {
-            Self::Cot => "cot",
-            Self::Zs => "zs",
-        }
-    }
-}
+use crate::error::{JudgeError, Result};
+use crate::prompting::Prompting;
 
 /// One prompt and the lists its answer is checked (and, when constrained, generated) against.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -70,7 +41,7 @@ impl PromptSpec {
     /// name that cannot appear as an `obj` value.
     pub fn student(instruction: &str, actions: &[String], conditions: &[String], objects: &[String]) -> Result<Self> {
         if instruction.trim().is_empty() {
-            return Err(PlanError::BadRequest("the instruction is empty".into()));
+            return Err(JudgeError::BadRequest("the instruction is empty".into()));
         }
         let clean =
             |list: &[String]| list.iter().map(|s| s.trim().to_owned()).filter(|s| !s.is_empty()).collect::<Vec<_>>();
@@ -100,7 +71,7 @@ impl PromptSpec {
         };
         let (actions, conditions) = (list("Allowed Actions: ["), list("Allowed Conditions: ["));
         if actions.is_empty() {
-            return Err(PlanError::BadRequest("the episode prompt has no `Allowed Actions: [...]` line".into()));
+            return Err(JudgeError::BadRequest("the episode prompt has no `Allowed Actions: [...]` line".into()));
         }
         let library = PrimitiveLibrary::pal_v1();
         let written_as_library = |signatures: &[String], is_condition: bool| {
@@ -131,10 +102,10 @@ impl PromptSpec {
 
     /// A benchmark task's own prompt (rooms, instruction, allowed actions, available objects and,
     /// for `cot`, the workflow hint), with its lists from the task definition.
-    pub fn benchmark(task: &Task, prompt: BenchmarkPrompt) -> Result<Self> {
+    pub fn benchmark(task: &Task, prompt: Prompting) -> Result<Self> {
         let (text, info) = match prompt {
-            BenchmarkPrompt::Cot => (task.prompt_cot, &task.info.prompts.cot),
-            BenchmarkPrompt::Zs => (task.prompt_zs, &task.info.prompts.zs),
+            Prompting::Cot => (task.prompt_cot, &task.info.prompts.cot),
+            Prompting::ZeroShot => (task.prompt_zs, &task.info.prompts.zs),
         };
         let spec = PromptSpec {
             user_text: text.trim_end().to_owned(),
@@ -165,20 +136,6 @@ impl PromptSpec {
         self.actions.is_empty()
     }
 
-    /// The grammar constraint's spec (`None` for a raw prompt and one that is not
-    /// [`PromptSpec::constrainable`]).
-    pub fn constraint_spec(&self) -> Option<ConstraintSpec> {
-        if self.is_raw() || !self.constrainable {
-            return None;
-        }
-        let mut spec = ConstraintSpec::new(self.actions.iter().cloned());
-        spec.allowed_conditions = self.conditions.clone();
-        if !self.objects.is_empty() {
-            spec.objects = Some(ObjectList::new(self.objects.iter().cloned(), self.numbered_instances));
-        }
-        Some(spec)
-    }
-
     /// The validator for answers to this prompt: PAL v1 with the allowed lists (no list for a raw
     /// prompt).
     pub fn validator(&self) -> Validator {
@@ -204,13 +161,23 @@ impl PromptSpec {
         }
     }
 
+    /// Checks the lists against PAL v1: at least one action, every action and condition a
+    /// primitive of its kind, every object a valid `obj` value.
     fn check(&self) -> Result<()> {
-        let spec = self.constraint_spec().ok_or_else(|| {
-            PlanError::BadRequest(
+        if self.actions.is_empty() {
+            return Err(JudgeError::BadRequest(
                 "the allowed action list is empty: give at least one action, e.g. NAVIGATE_TO,GRASP,RELEASE".into(),
-            )
-        })?;
-        spec.check(&Registry::pal_v1()).map_err(|e| PlanError::BadRequest(e.to_string()))
+            ));
+        }
+        let registry = Registry::pal_v1();
+        let primitives = self.actions.iter().map(|a| (a, NodeKind::Action));
+        for (name, kind) in primitives.chain(self.conditions.iter().map(|c| (c, NodeKind::Condition))) {
+            check_primitive(&registry, name, kind).map_err(|e| JudgeError::BadRequest(e.to_string()))?;
+        }
+        for name in &self.objects {
+            check_object_name(name).map_err(|e| JudgeError::BadRequest(e.to_string()))?;
+        }
+        Ok(())
     }
 }
 
@@ -243,7 +210,7 @@ fn signature_id(signature: &str) -> &str {
 pub fn find_task<'a>(suite: &'a Suite, name: &str) -> Result<&'a Task> {
     suite.task(name).map_err(|e| {
         let known: Vec<&str> = suite.tasks().iter().map(|t| t.id.as_str()).collect();
-        PlanError::BadRequest(format!("{e}; known tasks: {}", known.join(", ")))
+        JudgeError::BadRequest(format!("{e}; known tasks: {}", known.join(", ")))
     })
 }
 
@@ -284,16 +251,16 @@ mod tests {
             (spec.actions.clone(), spec.conditions.clone()),
             (strings(&["NAVIGATE_TO", "GRASP"]), strings(&["IS_VISIBLE"]))
         );
-        assert!(spec.constrainable && spec.constraint_spec().is_some());
+        assert!(spec.constrainable);
         // Lexical augmentation: a synonym and a two-parameter placement.
         let lexical = "Instruction: put the cup on the table\nAllowed Actions: [GRAB(obj), PLACE_ON_TOP(obj, surface), RELEASE()]\n";
         let spec = PromptSpec::episode(lexical, &[]).unwrap();
         assert_eq!(spec.actions, strings(&["GRAB", "PLACE_ON_TOP", "RELEASE"]));
-        assert!(!spec.constrainable && spec.constraint_spec().is_none());
+        assert!(!spec.constrainable);
         // A synonym written with the library's one-parameter form is no library action either.
         let synonym = "Instruction: insert the peg\nAllowed Actions: [GO_TO(obj), INSERT_INTO(obj)]\n";
         let spec = PromptSpec::episode(synonym, &[]).unwrap();
-        assert!(!spec.constrainable && spec.constraint_spec().is_none());
+        assert!(!spec.constrainable);
         // A condition written with a parameter is not the training form.
         let odd = "Instruction: x\nAllowed Actions: [GRASP(obj)]\nAllowed Conditions: [IS_VISIBLE(obj)]\n";
         assert!(!PromptSpec::episode(odd, &[]).unwrap().constrainable);
@@ -305,13 +272,13 @@ mod tests {
     fn benchmark_prompt_and_numbered_instances() {
         let suite = Suite::behavior1k().unwrap();
         let task = find_task(&suite, "picking_up_trash").unwrap();
-        let spec = PromptSpec::benchmark(task, BenchmarkPrompt::Cot).unwrap();
+        let spec = PromptSpec::benchmark(task, Prompting::Cot).unwrap();
         assert!(spec.user_text.contains("Workflow:"));
         assert_eq!(spec.actions, strings(&["NAVIGATE_TO", "GRASP", "PLACE_INSIDE"]));
         assert!(spec.numbered_instances);
         assert!(spec.lists_object("ashcan") && spec.lists_object("ashcan_2") && spec.lists_object("can_of_soda_3"));
         assert!(!spec.lists_object("ashcan_0") && !spec.lists_object("ashcan_100") && !spec.lists_object("sink"));
-        let zs = PromptSpec::benchmark(task, BenchmarkPrompt::Zs).unwrap();
+        let zs = PromptSpec::benchmark(task, Prompting::ZeroShot).unwrap();
         assert!(!zs.user_text.contains("Workflow:"));
         let err = find_task(&suite, "no_such_task").unwrap_err().to_string();
         assert!(err.contains("known tasks: 00_turning_on_radio, 01_picking_up_trash"), "{err}");
