@@ -18,7 +18,7 @@ use bt_judge::{PromptSpec, Prompting};
 use burn::tensor::Device;
 use clap::Parser;
 use vlm_burn::VlmError;
-use vlm_burn::checkpoint::{ChatModel, ChatRequest};
+use vlm_burn::chat_model::{ChatModel, ChatRequest};
 use vlm_burn::generate::{LogitsFilter, Sampling};
 use vlm_burn::processing::{ChatMessage, ContentPart};
 

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use burn::tensor::Device;
 use clap::Parser;
-use vlm_burn::checkpoint::{ChatModel, LoadOptions, Network};
+use vlm_burn::chat_model::{ChatModel, LoadOptions, Network};
 use vlm_burn::generate::{GenerationConfig, generate};
 use vlm_burn::processing::{ChatMessage, ContentStyle};
 use vlm_burn::quant::Nf4Params;

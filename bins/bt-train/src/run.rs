@@ -9,7 +9,7 @@ use anyhow::{Context, Result, bail};
 use burn::tensor::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
-use vlm_burn::checkpoint::{ChatModel, LoadOptions};
+use vlm_burn::chat_model::{ChatModel, LoadOptions};
 use vlm_burn::loading::fingerprint::model_sha256;
 use vlm_burn::lora::LoraConfig;
 use vlm_burn::quant::Nf4Params;

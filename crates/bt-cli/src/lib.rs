@@ -6,7 +6,7 @@
 //! bt-sim and bt-lint use these, so a flag or a status means the same everywhere.
 //!
 //! The declarations are burn-free; the `model` feature adds the conversions to a loaded
-//! [`vlm_burn::checkpoint::ChatModel`] and to [`bt_plan::planner::Settings`].
+//! [`vlm_burn::chat_model::ChatModel`] and to [`bt_plan::planner::Settings`].
 
 mod decode;
 mod exit;

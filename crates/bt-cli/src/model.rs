@@ -68,8 +68,8 @@ impl ModelArgs {
     }
 
     /// The loader's options.
-    pub fn load_options(&self) -> vlm_burn::checkpoint::LoadOptions {
-        vlm_burn::checkpoint::LoadOptions {
+    pub fn load_options(&self) -> vlm_burn::chat_model::LoadOptions {
+        vlm_burn::chat_model::LoadOptions {
             adapter: self.adapter.clone(),
             merge_adapter: self.merge_adapter,
             quantize: self.nf4.then(vlm_burn::quant::Nf4Params::default),
@@ -78,9 +78,9 @@ impl ModelArgs {
     }
 
     /// Loads the model these flags name.
-    pub fn open(&self) -> Result<vlm_burn::checkpoint::ChatModel, CliError> {
+    pub fn open(&self) -> Result<vlm_burn::chat_model::ChatModel, CliError> {
         let path = self.path()?;
-        vlm_burn::checkpoint::ChatModel::open_with(path, self.device()?, &self.load_options())
+        vlm_burn::chat_model::ChatModel::open_with(path, self.device()?, &self.load_options())
             .map_err(|source| CliError::Load { path: path.to_owned(), source })
     }
 }

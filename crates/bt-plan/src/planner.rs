@@ -19,7 +19,7 @@ use bt_core::extract::{SceneAnalysis, extract_scene_analysis};
 use bt_judge::{ChoiceReason, PromptSpec, Score, Verdict, Verifier, choose};
 use image::RgbImage;
 use serde::Serialize;
-use vlm_burn::checkpoint::{ChatModel, ChatRequest};
+use vlm_burn::chat_model::{ChatModel, ChatRequest};
 use vlm_burn::generate::{LogitsFilter, SampleParams, Sampling, StopReason};
 use vlm_burn::processing::{ChatMessage, ContentPart};
 

@@ -55,7 +55,7 @@ use bt_judge::{PromptSpec, Prompting, Scene, Verifier, find_task};
 use bt_plan::{PlanRequest, Settings};
 use serde_json::json;
 use tokio::sync::{mpsc, oneshot};
-use vlm_burn::checkpoint::ChatRequest;
+use vlm_burn::chat_model::ChatRequest;
 use vlm_burn::generate::{SampleParams, Sampling};
 
 pub use api::InputLimits;

@@ -13,7 +13,7 @@ use std::time::Instant;
 use bt_judge::Verifier;
 use bt_plan::{Event, PlanError, PlanOutcome, PlanRequest, Planner};
 use tokio::sync::{mpsc, oneshot};
-use vlm_burn::checkpoint::ChatRequest;
+use vlm_burn::chat_model::ChatRequest;
 use vlm_burn::generate::{LogitsFilter, StopReason};
 use vlm_burn::processing::tokenizer::TextTokenizer;
 

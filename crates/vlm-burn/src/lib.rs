@@ -3,10 +3,10 @@
 //! `burn::tensor::Tensor`; the backend is the tensor's device (`flex` on CPU by default, `wgpu`
 //! behind the cargo feature of that name).
 //!
-//! Entry points: [`checkpoint::ChatModel::open`] then [`checkpoint::ChatModel::chat`]; the
+//! Entry points: [`chat_model::ChatModel::open`] then [`chat_model::ChatModel::chat`]; the
 //! generation loop is [`generate::generate`].
 
-pub mod checkpoint;
+pub mod chat_model;
 pub mod config;
 pub mod error;
 pub mod generate;

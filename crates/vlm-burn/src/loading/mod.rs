@@ -15,7 +15,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::error::{Result, VlmError};
 use crate::lora::{LayerLora, LoraInjector, LoraPlan, LoraSet};
-use crate::quant::{BnbParts, Nf4Matrix, Nf4Params};
+use crate::quant::{Nf4Matrix, Nf4Params, bnb};
 
 /// A tensor decoded to f32, row-major.
 #[derive(Debug, Clone)]
@@ -84,36 +84,12 @@ impl Weights {
     /// `{prefix}.weight` as stored by transformers + bitsandbytes in 4-bit NF4, if it is.
     pub fn bnb_nf4(&self, prefix: &str, d_in: usize, d_out: usize) -> Result<Option<Nf4Matrix>> {
         let name = format!("{prefix}.weight");
-        let state = format!("{name}.quant_state.bitsandbytes__nf4");
-        let Some(state_bytes) = self.source.u8_bytes(&state) else { return Ok(None) };
-        let bytes = |suffix: &str| -> Result<Vec<u8>> {
-            let n = format!("{name}{suffix}");
-            self.source.u8_bytes(&n).map(<[u8]>::to_vec).ok_or_else(|| self.missing(&n))
+        let file = bnb::TensorReader {
+            u8s: |n: &str| self.source.u8_bytes(n).map(<[u8]>::to_vec),
+            f32s: |n: &str| if self.contains(n) { Ok(Some(self.source.read(n)?.data)) } else { Ok(None) },
+            missing: |n: &str| self.missing(n),
         };
-        let floats = |suffix: &str| -> Result<Option<Vec<f32>>> {
-            let n = format!("{name}{suffix}");
-            if self.contains(&n) { Ok(Some(self.source.read(&n)?.data)) } else { Ok(None) }
-        };
-        let nested_absmax = floats(".nested_absmax")?;
-        let absmax_is_u8 = nested_absmax.is_some();
-        let absmax = if absmax_is_u8 {
-            bytes(".absmax")?
-        } else {
-            floats(".absmax")?
-                .ok_or_else(|| self.missing(&format!("{name}.absmax")))?
-                .iter()
-                .flat_map(|v| v.to_le_bytes())
-                .collect()
-        };
-        let parts = BnbParts {
-            packed: bytes("")?,
-            absmax,
-            absmax_is_u8,
-            quant_map: floats(".quant_map")?.ok_or_else(|| self.missing(&format!("{name}.quant_map")))?,
-            nested_absmax,
-            nested_quant_map: floats(".nested_quant_map")?,
-            quant_state_json: state_bytes.to_vec(),
-        };
+        let Some(parts) = bnb::read_parts(&name, &file)? else { return Ok(None) };
         let matrix = Nf4Matrix::from_bnb_parts(&parts)
             .map_err(|e| VlmError::bad_weights(self.source.origin(), format!("`{name}`: {e}")))?;
         if (matrix.rows, matrix.cols) != (d_out, d_in) {

@@ -12,7 +12,7 @@ use super::adapter::{AdapterModule, LoraAdapter};
 use super::config::LoraConfig;
 use super::module_path::ModulePath;
 use crate::error::Result;
-use crate::models::llama::to_vec;
+use crate::nn::to_vec;
 
 /// One module's `A` (`[r, in]`) and `B` (`[out, r]`).
 #[derive(Debug, Clone)]

@@ -10,7 +10,6 @@ use std::ops::Range;
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use serde_json::Value;
 
-use super::llama::{merge_heads, split_heads, to_vec};
 use super::siglip::{SiglipConfig, SiglipVision};
 use super::{VlmInput, splice_features};
 use crate::config::{AttentionShape, Bound, ConfigObject, JsonFile, rope_settings};
@@ -21,6 +20,7 @@ use crate::nn::rope::inverse_frequencies;
 use crate::nn::{
     Activation, AttentionMask, GatedMlp, KvCache, LayerCache, Linear, RmsNorm, RmsNormKind, RopeAngles, attend,
 };
+use crate::nn::{merge_heads, split_heads, to_vec};
 
 /// RoPE base of the global layers when the config names none (transformers' default).
 const DEFAULT_GLOBAL_THETA: f64 = 1_000_000.0;

@@ -13,6 +13,7 @@ use crate::loading::gguf::GgufFile;
 use crate::nn::rope::inverse_frequencies;
 use crate::nn::{
     Activation, AttentionMask, GatedMlp, KvCache, LayerCache, Linear, RmsNorm, RmsNormKind, RopeAngles, attend,
+    merge_heads, split_heads, to_vec,
 };
 use crate::quant::Nf4Matrix;
 
@@ -259,7 +260,7 @@ impl Llama {
     /// Feeds one token; returns the next-token logits.
     pub fn step(&self, token: u32, cache: &mut KvCache) -> Result<Vec<f32>> {
         let hidden = self.forward_hidden(self.embed(&[token]), cache);
-        last_logits(self, hidden)
+        self.last_logits(hidden)
     }
 
     /// Logits `[rows, vocab]` of `[1, rows, hidden]` hidden states.
@@ -267,18 +268,12 @@ impl Llama {
         let [_, rows, d] = hidden.dims();
         self.lm_head.forward_2d(hidden.reshape([rows, d]))
     }
-}
 
-/// Splits `[1, len, heads·d]` into `[1, heads, len, d]`.
-pub(crate) fn split_heads(x: Tensor<3>, heads: usize, head_dim: usize) -> Tensor<4> {
-    let [b, l, _] = x.dims();
-    x.reshape([b, l, heads, head_dim]).swap_dims(1, 2)
-}
-
-/// Joins `[1, heads, len, d]` into `[1, len, heads·d]`.
-pub(crate) fn merge_heads(x: Tensor<4>) -> Tensor<3> {
-    let [b, h, l, d] = x.dims();
-    x.swap_dims(1, 2).reshape([b, l, h * d])
+    /// Logits of the last row of `[1, len, hidden]` hidden states, as a vector.
+    pub fn last_logits(&self, hidden: Tensor<3>) -> Result<Vec<f32>> {
+        let len = hidden.dims()[1];
+        to_vec(self.logits(hidden.narrow(1, len - 1, 1)))
+    }
 }
 
 impl Layer {
@@ -296,18 +291,6 @@ impl Layer {
     }
 }
 
-/// Logits of the last row of `[1, len, hidden]` hidden states, as a vector.
-pub(crate) fn last_logits(model: &Llama, hidden: Tensor<3>) -> Result<Vec<f32>> {
-    let len = hidden.dims()[1];
-    let last = hidden.narrow(1, len - 1, 1);
-    to_vec(model.logits(last))
-}
-
-/// Copies a float tensor to the host.
-pub(crate) fn to_vec<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>> {
-    t.into_data().try_into_vec::<f32>().map_err(|e| crate::VlmError::Backend(format!("{e:?}")))
-}
-
 impl crate::generate::CausalModel for Llama {
     type Input = Vec<u32>;
     type State = KvCache;
@@ -315,7 +298,7 @@ impl crate::generate::CausalModel for Llama {
     fn prefill(&self, ids: &Vec<u32>) -> Result<(KvCache, Vec<f32>)> {
         let mut cache = self.new_cache();
         let hidden = self.forward_hidden(self.embed(ids), &mut cache);
-        Ok((cache, last_logits(self, hidden)?))
+        Ok((cache, self.last_logits(hidden)?))
     }
 
     fn step(&self, token: u32, cache: &mut KvCache) -> Result<Vec<f32>> {

@@ -5,11 +5,11 @@
 
 use burn::tensor::{Int, Tensor, TensorData};
 
-use super::llama::{merge_heads, split_heads};
 use crate::config::{Bound, ConfigObject};
 use crate::error::Result;
 use crate::loading::Weights;
 use crate::nn::{Activation, AttentionMask, LayerNorm, Linear, PlainMlp, attend};
+use crate::nn::{merge_heads, split_heads};
 
 /// SigLIP hyper-parameters (`vision_config`).
 #[derive(Debug, Clone, PartialEq)]

@@ -6,7 +6,7 @@ use std::ops::Range;
 
 use burn::tensor::Tensor;
 
-use super::llama::{Llama, LlamaConfig, last_logits};
+use super::llama::{Llama, LlamaConfig};
 use super::siglip::{SiglipConfig, SiglipVision};
 use super::{VlmInput, splice_features};
 use crate::config::{Bound, JsonFile};
@@ -121,7 +121,7 @@ impl CausalModel for SmolVlm {
     fn prefill(&self, input: &VlmInput) -> Result<(KvCache, Vec<f32>)> {
         let mut cache = self.text.new_cache();
         let hidden = self.text.forward_hidden(self.input_embeds(input)?, &mut cache);
-        Ok((cache, last_logits(&self.text, hidden)?))
+        Ok((cache, self.text.last_logits(hidden)?))
     }
 
     fn step(&self, token: u32, cache: &mut KvCache) -> Result<Vec<f32>> {

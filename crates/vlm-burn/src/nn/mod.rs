@@ -4,6 +4,7 @@
 //! [`Weights`]: crate::loading::Weights
 
 pub mod attention;
+pub mod heads;
 pub mod kv_cache;
 pub mod linear;
 pub mod mlp;
@@ -12,6 +13,7 @@ pub mod norm;
 pub mod rope;
 
 pub use attention::{AttentionMask, attend};
+pub use heads::{merge_heads, split_heads, to_vec};
 pub use kv_cache::{KvCache, LayerCache};
 pub use linear::Linear;
 pub use mlp::{Activation, GatedMlp, PlainMlp};

@@ -1,9 +1,9 @@
-//! 4-bit NF4 weights as bitsandbytes (QLoRA) makes them: bit-exact quantisation and
-//! (de)serialisation in [`nf4`], CPU matmul kernels on the packed codes in [`kernel`], the
-//! matmul as a burn op in [`op`] (CubeCL kernels in `cube` with the `wgpu` feature), and a
+//! 4-bit NF4 weights as bitsandbytes (QLoRA) makes them: bit-exact quantisation in [`nf4`], the
+//! checkpoint format both ways in [`bnb`], CPU matmul kernels on the packed codes in [`kernel`],
+//! the matmul as a burn op in [`op`] (CubeCL kernels in `cube` with the `wgpu` feature), and a
 //! matrix on a device in [`tensor`].
 
-pub mod checkpoint;
+pub mod bnb;
 #[cfg(feature = "wgpu")]
 mod cube;
 pub mod kernel;
@@ -11,6 +11,7 @@ pub mod nf4;
 pub mod op;
 pub mod tensor;
 
+pub use bnb::BnbParts;
 pub use kernel::{Nf4View, kernel_name, nf4_matmul, nf4_matmul_grad_input, nf4_matmul_portable};
-pub use nf4::{Absmax, BnbParts, NF4_CODEBOOK, Nf4Matrix, Nf4Params, dynamic_map_signed};
+pub use nf4::{Absmax, NF4_CODEBOOK, Nf4Matrix, Nf4Params, dynamic_map_signed};
 pub use tensor::Nf4Tensor;

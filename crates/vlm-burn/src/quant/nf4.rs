@@ -1,6 +1,6 @@
 //! Bit-exact bitsandbytes NF4 (`quantize_4bit(quant_type="nf4")` of bitsandbytes 0.50.2 on CPU),
-//! with optional double quantisation of the per-block absmax, and the tensors a transformers
-//! checkpoint stores for one quantised linear (docs/formats.md#nf4-bitsandbytes-4-bit-qlora).
+//! with optional double quantisation of the per-block absmax (docs/formats.md#nf4-bitsandbytes-4-bit-qlora);
+//! the tensors a checkpoint stores for it are [`bnb`](super::bnb)'s.
 //!
 //! What "bit-exact" needs, beyond the layout in docs/formats.md:
 //! * full 4-bit blocks are scaled by the float32 reciprocal of their absmax, a trailing partial
@@ -137,27 +137,7 @@ pub struct Nf4Matrix {
     pub source_dtype: String,
 }
 
-/// The tensors a transformers + bitsandbytes checkpoint stores for one `<prefix>.weight`
-/// (docs/formats.md#in-a-transformers-checkpoint), in memory.
-#[derive(Debug, Clone, PartialEq)]
-pub struct BnbParts {
-    /// `<prefix>.weight`: U8 `[(n + 1) / 2, 1]`, the packed codes.
-    pub packed: Vec<u8>,
-    /// `<prefix>.weight.absmax`, raw little-endian bytes: U8 codes when nested, F32 otherwise.
-    pub absmax: Vec<u8>,
-    /// Whether [`BnbParts::absmax`] holds U8 codes (double quantisation) rather than F32 values.
-    pub absmax_is_u8: bool,
-    /// `<prefix>.weight.quant_map`: F32 `[16]`, the NF4 code book.
-    pub quant_map: Vec<f32>,
-    /// `<prefix>.weight.nested_absmax`: F32 `[ceil(n_blocks / 256)]` (double quantisation only).
-    pub nested_absmax: Option<Vec<f32>>,
-    /// `<prefix>.weight.nested_quant_map`: F32 `[256]` (double quantisation only).
-    pub nested_quant_map: Option<Vec<f32>>,
-    /// `<prefix>.weight.quant_state.bitsandbytes__nf4`: the UTF-8 JSON quant state.
-    pub quant_state_json: Vec<u8>,
-}
-
-fn err(message: impl Into<String>) -> VlmError {
+pub(super) fn err(message: impl Into<String>) -> VlmError {
     VlmError::Quant(message.into())
 }
 
@@ -328,20 +308,6 @@ fn quantize_blockwise_dynamic(values: &[f32], blocksize: usize) -> (Vec<u8>, Vec
     (codes, absmax)
 }
 
-/// Python's `repr` of a float (what `json.dumps` writes), for the quant-state JSON.
-fn py_float_repr(v: f64) -> String {
-    if v == 0.0 || (1e-4..1e16).contains(&v.abs()) {
-        let s = format!("{v:?}");
-        if s.contains('.') || s.contains('e') || s.contains("inf") || s.contains("NaN") { s } else { format!("{s}.0") }
-    } else {
-        // Rust `1.5e-5` -> Python `1.5e-05`.
-        let s = format!("{v:e}");
-        let (mantissa, exp) = s.split_once('e').unwrap_or((&s, "0"));
-        let (sign, digits) = exp.strip_prefix('-').map_or(("+", exp), |d| ("-", d));
-        format!("{mantissa}e{sign}{digits:0>2}")
-    }
-}
-
 impl Nf4Matrix {
     /// Quantises a row-major `[rows, cols]` float32 weight as bnb does. Fails on an empty or
     /// mis-sized matrix, an unsupported block size, or a non-finite value.
@@ -424,138 +390,6 @@ impl Nf4Matrix {
         let code = if i.is_multiple_of(2) { byte >> 4 } else { byte & 0x0F };
         NF4_CODEBOOK[usize::from(code)] * absmax[i / self.blocksize]
     }
-
-    /// Builds the matrix from the tensors a transformers + bnb checkpoint stores for
-    /// `<prefix>.weight` (docs/formats.md#in-a-transformers-checkpoint), checking the quant state
-    /// (quant type `nf4`, block sizes, dtype, 2-D shape), the code book (must equal
-    /// [`NF4_CODEBOOK`]) and every size.
-    pub fn from_bnb_parts(parts: &BnbParts) -> Result<Self> {
-        let state: serde_json::Value = serde_json::from_slice(&parts.quant_state_json)
-            .map_err(|e| err(format!("quant state is not JSON: {e}")))?;
-        let field = |name: &str| state.get(name).ok_or_else(|| err(format!("quant state lacks `{name}`")));
-        let quant_type = field("quant_type")?.as_str().unwrap_or("");
-        if quant_type != "nf4" {
-            return Err(err(format!("quant_type is {}, only nf4 is supported", field("quant_type")?)));
-        }
-        let blocksize = as_usize(field("blocksize")?, "blocksize")?;
-        check_blocksize(blocksize)?;
-        let dtype = field("dtype")?.as_str().unwrap_or("").to_string();
-        if !matches!(dtype.as_str(), "float32" | "bfloat16" | "float16") {
-            return Err(err(format!("dtype {} is not float32, bfloat16 or float16", field("dtype")?)));
-        }
-        let shape: Vec<usize> = field("shape")?
-            .as_array()
-            .ok_or_else(|| err("quant state `shape` is not a list"))?
-            .iter()
-            .map(|d| as_usize(d, "shape"))
-            .collect::<Result<_>>()?;
-        let [rows, cols] = shape[..] else {
-            return Err(err(format!("shape {shape:?} is not 2-D [out, in]")));
-        };
-        let n = rows.checked_mul(cols).filter(|&n| n > 0).ok_or_else(|| err(format!("bad shape {shape:?}")))?;
-        if parts.packed.len() != n.div_ceil(2) {
-            return Err(err(format!(
-                "packed weight has {} bytes, shape {shape:?} needs {}",
-                parts.packed.len(),
-                n.div_ceil(2)
-            )));
-        }
-        if parts.quant_map.len() != 16
-            || parts.quant_map.iter().zip(&NF4_CODEBOOK).any(|(a, b)| a.to_bits() != b.to_bits())
-        {
-            return Err(err(format!("quant_map {:?} is not the NF4 code book", parts.quant_map)));
-        }
-        let n_blocks = n.div_ceil(blocksize);
-        let nested = state.get("nested_blocksize").is_some();
-        if nested != parts.absmax_is_u8 {
-            return Err(err(if nested {
-                "quant state is double-quantised but absmax is float32"
-            } else {
-                "absmax is 8-bit but the quant state has no nested_blocksize"
-            }));
-        }
-        let absmax = if nested {
-            let blocksize2 = as_usize(field("nested_blocksize")?, "nested_blocksize")?;
-            if blocksize2 == 0 {
-                return Err(err("nested_blocksize is 0"));
-            }
-            if let Some(d) = state.get("nested_dtype").and_then(|d| d.as_str())
-                && d != "float32"
-            {
-                return Err(err(format!("nested_dtype {d} is not float32")));
-            }
-            let offset = field("nested_offset")?.as_f64().ok_or_else(|| err("nested_offset is not a number"))? as f32;
-            if !offset.is_finite() {
-                return Err(err("nested_offset is not finite"));
-            }
-            if parts.absmax.len() != n_blocks {
-                return Err(err(format!("absmax has {} codes, {n_blocks} blocks expected", parts.absmax.len())));
-            }
-            let absmax2 = parts.nested_absmax.clone().ok_or_else(|| err("nested_absmax is missing"))?;
-            if absmax2.len() != n_blocks.div_ceil(blocksize2) {
-                return Err(err(format!(
-                    "nested_absmax has {} values, {} expected",
-                    absmax2.len(),
-                    n_blocks.div_ceil(blocksize2)
-                )));
-            }
-            if absmax2.iter().any(|v| !v.is_finite()) {
-                return Err(err("nested_absmax holds a non-finite value"));
-            }
-            let map = parts.nested_quant_map.clone().ok_or_else(|| err("nested_quant_map is missing"))?;
-            if map.len() != 256 || map.iter().any(|v| !v.is_finite()) {
-                return Err(err(format!("nested_quant_map has {} values (256 finite expected)", map.len())));
-            }
-            Absmax::Double { codes: parts.absmax.clone(), absmax2, offset, map, blocksize2 }
-        } else {
-            if parts.absmax.len() != 4 * n_blocks {
-                return Err(err(format!(
-                    "absmax has {} bytes, {n_blocks} float32 blocks ({} bytes) expected",
-                    parts.absmax.len(),
-                    4 * n_blocks
-                )));
-            }
-            let values: Vec<f32> =
-                parts.absmax.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
-            if values.iter().any(|v| !v.is_finite()) {
-                return Err(err("absmax holds a non-finite value"));
-            }
-            if parts.nested_absmax.is_some() || parts.nested_quant_map.is_some() {
-                return Err(err("nested tensors given for a weight without double quantisation"));
-            }
-            Absmax::Plain(values)
-        };
-        Ok(Nf4Matrix { rows, cols, blocksize, packed: parts.packed.clone(), absmax, source_dtype: dtype })
-    }
-
-    /// The tensors to save for `<prefix>.weight` so that transformers + bnb load the file
-    /// (the JSON is byte-identical to what bnb writes for the same state).
-    pub fn to_bnb_parts(&self) -> BnbParts {
-        let mut json = format!(
-            "{{\"quant_type\": \"nf4\", \"blocksize\": {}, \"dtype\": \"{}\", \"shape\": [{}, {}]",
-            self.blocksize, self.source_dtype, self.rows, self.cols
-        );
-        let (absmax, absmax_is_u8, nested_absmax, nested_quant_map) = match &self.absmax {
-            Absmax::Plain(a) => (a.iter().flat_map(|v| v.to_le_bytes()).collect(), false, None, None),
-            Absmax::Double { codes, absmax2, offset, map, blocksize2 } => {
-                json.push_str(&format!(
-                    ", \"nested_blocksize\": {blocksize2}, \"nested_dtype\": \"float32\", \"nested_offset\": {}",
-                    py_float_repr(f64::from(*offset))
-                ));
-                (codes.clone(), true, Some(absmax2.clone()), Some(map.clone()))
-            }
-        };
-        json.push('}');
-        BnbParts {
-            packed: self.packed.clone(),
-            absmax,
-            absmax_is_u8,
-            quant_map: NF4_CODEBOOK.to_vec(),
-            nested_absmax,
-            nested_quant_map,
-            quant_state_json: json.into_bytes(),
-        }
-    }
 }
 
 /// bnb's double quantisation of the absmax values.
@@ -566,18 +400,12 @@ fn double_quantize(absmax: &[f32]) -> Absmax {
     Absmax::Double { codes, absmax2, offset, map: dynamic_map_signed().to_vec(), blocksize2: NESTED_BLOCKSIZE }
 }
 
-fn check_blocksize(blocksize: usize) -> Result<()> {
+pub(super) fn check_blocksize(blocksize: usize) -> Result<()> {
     if blocksize.is_power_of_two() && (32..=4096).contains(&blocksize) {
         Ok(())
     } else {
         Err(err(format!("block size {blocksize} is not a power of two in 32..=4096")))
     }
-}
-
-fn as_usize(v: &serde_json::Value, what: &str) -> Result<usize> {
-    v.as_u64()
-        .and_then(|v| usize::try_from(v).ok())
-        .ok_or_else(|| err(format!("quant state `{what}` holds {v}, not a non-negative integer")))
 }
 
 #[cfg(test)]
@@ -609,14 +437,6 @@ mod tests {
         assert_eq!(torch_sum_f32(&x), expect);
         let ones = vec![1.0f32; 100_001];
         assert_eq!(torch_sum_f32(&ones), 100_001.0);
-    }
-
-    #[test]
-    fn python_float_repr() {
-        assert_eq!(py_float_repr(0.25306984782218933), "0.25306984782218933");
-        assert_eq!(py_float_repr(1.5e-5), "1.5e-05");
-        assert_eq!(py_float_repr(0.0), "0.0");
-        assert_eq!(py_float_repr(2.0), "2.0");
     }
 
     #[test]

@@ -13,7 +13,7 @@ use burn::tensor::activation::log_softmax;
 use burn::tensor::{Int, Tensor, TensorData};
 
 use super::record::TrainRecord;
-use crate::checkpoint::{ChatModel, PreparedInput};
+use crate::chat_model::{ChatModel, PreparedInput};
 use crate::error::{Result, VlmError};
 use crate::processing::image::load_image;
 use crate::processing::{ChatMessage, ContentPart, ContentStyle};

@@ -14,12 +14,12 @@ use serde::{Deserialize, Serialize};
 
 use super::adamw::{AdamW, AdamWConfig, linear_schedule};
 use super::example::TrainExample;
-use crate::checkpoint::ChatModel;
+use crate::chat_model::ChatModel;
 use crate::error::{Result, VlmError};
 use crate::loading::WeightSource;
 use crate::loading::safetensors::{SafetensorsSource, f32_entry, write_file};
 use crate::lora::{LoraAdapter, LoraPair, LoraSet};
-use crate::models::llama::to_vec;
+use crate::nn::to_vec;
 
 /// Training hyper-parameters; the defaults are the paper's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use burn::tensor::Device;
 use common::tiny_dir;
-use vlm_burn::checkpoint::{ChatModel, ChatRequest};
+use vlm_burn::chat_model::{ChatModel, ChatRequest};
 use vlm_burn::generate::Sampling;
 use vlm_burn::processing::ChatMessage;
 use vlm_burn::processing::image::load_image;

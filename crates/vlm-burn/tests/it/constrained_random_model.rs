@@ -15,7 +15,7 @@ use bt_validate::{Options, Validator};
 use burn::tensor::Device;
 use common::tiny_dir;
 use vlm_burn::VlmError;
-use vlm_burn::checkpoint::ChatModel;
+use vlm_burn::chat_model::ChatModel;
 use vlm_burn::generate::{GenerationConfig, LogitsFilter, SampleParams, Sampling, generate};
 use vlm_burn::models::VlmInput;
 
@@ -40,7 +40,7 @@ const OBJECTS: [&str; 2] = ["cup", "sink"];
 #[test]
 fn constrained_random_model_output_is_always_valid() {
     let model = ChatModel::open(&tiny_dir("smolvlm2_tiny"), Device::flex()).unwrap();
-    let vlm_burn::checkpoint::Network::SmolVlm(vlm, _) = &model.network else { panic!("SmolVLM2 fixture") };
+    let vlm_burn::chat_model::Network::SmolVlm(vlm, _) = &model.network else { panic!("SmolVLM2 fixture") };
     let vlm = vlm.as_ref();
     let vocabulary =
         Vocabulary::new(model.tokenizer.inner(), &model.stop_tokens, Some(model.network.vocab_size())).unwrap();

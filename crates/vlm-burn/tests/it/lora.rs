@@ -6,7 +6,7 @@ use crate::common;
 
 use burn::tensor::Device;
 use common::{assert_close, goldens, manifest, max_abs_diff, tiny_dir};
-use vlm_burn::checkpoint::{ChatModel, LoadOptions};
+use vlm_burn::chat_model::{ChatModel, LoadOptions};
 use vlm_burn::lora::{LoraAdapter, LoraConfig, TargetModules};
 use vlm_burn::processing::image::load_image;
 

@@ -6,7 +6,7 @@ use crate::common;
 
 use burn::tensor::{Device, Distribution, Tensor, TensorData};
 use common::{goldens, max_abs_diff, tiny_dir};
-use vlm_burn::checkpoint::{ChatModel, LoadOptions};
+use vlm_burn::chat_model::{ChatModel, LoadOptions};
 use vlm_burn::config::JsonFile;
 use vlm_burn::generate::CausalModel;
 use vlm_burn::loading::Weights;
@@ -111,7 +111,7 @@ fn qlora_trains_on_an_nf4_base() {
 #[test]
 fn a_checkpoint_quantised_by_mmbt_equals_the_bitsandbytes_one() {
     let out = tempfile::tempdir().unwrap();
-    let n = vlm_burn::checkpoint::quantize_checkpoint(&tiny_dir("smolvlm2_tiny"), out.path(), Nf4Params::default())
+    let n = vlm_burn::chat_model::quantize_checkpoint(&tiny_dir("smolvlm2_tiny"), out.path(), Nf4Params::default())
         .unwrap();
     assert_eq!(n, 27);
     let ours = std::fs::read(out.path().join("model.safetensors")).unwrap();

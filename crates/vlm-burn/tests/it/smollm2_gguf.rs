@@ -11,7 +11,7 @@ use std::path::PathBuf;
 
 use burn::tensor::Device;
 use common::*;
-use vlm_burn::checkpoint::ChatModel;
+use vlm_burn::chat_model::ChatModel;
 use vlm_burn::generate::{GenerationConfig, generate};
 use vlm_burn::loading::gguf::GgufFile;
 use vlm_burn::processing::{ChatMessage, ContentStyle, TextTokenizer};
@@ -58,7 +58,7 @@ fn tokenizer_from_gguf_metadata_matches_transformers() {
 fn greedy_continuations_match_transformers() {
     let Some(path) = gguf_path() else { return };
     let model = ChatModel::open(&path, Device::flex()).unwrap();
-    let vlm_burn::checkpoint::Network::Llama(llama) = &model.network else { panic!("GGUF loads as Llama") };
+    let vlm_burn::chat_model::Network::Llama(llama) = &model.network else { panic!("GGUF loads as Llama") };
     let llama = llama.as_ref();
     let reference = reference();
     let golden = goldens(

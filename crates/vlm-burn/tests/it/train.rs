@@ -6,7 +6,7 @@ use crate::common;
 
 use burn::tensor::Device;
 use common::{goldens, tiny_dir};
-use vlm_burn::checkpoint::{ChatModel, LoadOptions, PreparedInput};
+use vlm_burn::chat_model::{ChatModel, LoadOptions, PreparedInput};
 use vlm_burn::generate::{GenerationConfig, StopReason};
 use vlm_burn::lora::{LoraConfig, LoraPair, TargetModules};
 use vlm_burn::models::VlmInput;

@@ -380,7 +380,7 @@ pub fn quantize_checkpoint(src: &Path, out: &Path, params: Nf4Params) -> Result<
     let model = ChatModel::open_with(src, Device::flex(), &options)?;
     std::fs::create_dir_all(out).map_err(|e| VlmError::io(out, e))?;
     let source = SafetensorsSource::open(src)?;
-    let n = crate::quant::checkpoint::write_nf4_safetensors(&source, &model.quantized, params, out)?;
+    let n = crate::quant::bnb::write_nf4_safetensors(&source, &model.quantized, params, out)?;
     let entries = std::fs::read_dir(src).map_err(|e| VlmError::io(src, e))?;
     for entry in entries {
         let path = entry.map_err(|e| VlmError::io(src, e))?.path();
@@ -389,7 +389,7 @@ pub fn quantize_checkpoint(src: &Path, out: &Path, params: Nf4Params) -> Result<
             continue;
         }
         if name == "config.json" {
-            let config = crate::quant::checkpoint::quantized_config(&JsonFile::read(&path)?.value, params);
+            let config = crate::quant::bnb::quantized_config(&JsonFile::read(&path)?.value, params);
             let text = serde_json::to_string_pretty(&config).expect("JSON serialises");
             crate::loading::write_atomically(&out.join(&name), text.as_bytes())?;
         } else {
