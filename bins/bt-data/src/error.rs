@@ -35,20 +35,28 @@ pub enum Error {
     File(#[from] FileError),
     /// The teacher client could not be set up.
     #[error("teacher client: {0}")]
-    Client(#[from] ClientError),
+    Client(ClientError),
     /// An operating-system resource (a directory, a socket, the async runtime) failed.
-    #[error("{what}: {source}")]
+    #[error("{what}: {cause}")]
     Io {
         /// What was being done.
         what: String,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
 }
 
 impl Error {
     /// An [`Error::Io`] while doing `what`.
     pub fn io(what: impl std::fmt::Display) -> impl FnOnce(std::io::Error) -> Error {
-        move |source| Error::Io { what: what.to_string(), source }
+        move |source| Error::Io { what: what.to_string(), cause: source }
+    }
+}
+
+// The cause is part of the message, so it is not also the error's `source()` (an error chain
+// would print it twice).
+impl From<ClientError> for Error {
+    fn from(e: ClientError) -> Self {
+        Error::Client(e)
     }
 }

@@ -47,6 +47,7 @@ fn missing_directories_and_files_exit_2_with_a_message() {
         let stderr = text(&output.stderr);
         assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
         assert!(stderr.starts_with(&expected), "{args:?}: {stderr}");
+        assert!(stderr.matches("No such file").count() <= 1, "the cause is named once: {stderr}");
     }
     assert!(!dir.path().join("missing").exists(), "nothing was created");
     let usage = bt_data(&["build", "--rlds", empty, "--out", empty, "--timeout-s=-1"]);

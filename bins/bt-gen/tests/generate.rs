@@ -183,6 +183,14 @@ fn bad_input_is_a_clear_error() {
         bt_gen().arg("--model").arg(tiny_model().path()).args(["--instruction", &long, "--actions", "GRASP"]).output();
     let stderr = String::from_utf8_lossy(&out.expect("run bt-gen").stderr).into_owned();
     assert_eq!(stderr.matches("model's context is").count(), 1, "{stderr}");
+    // An unreadable model names the file and the OS's reason once.
+    let missing = tempfile::tempdir().unwrap();
+    let out = bt_gen().arg("--model").arg(missing.path()).args(["--instruction", "x", "--actions", "GRASP"]).output();
+    let out = out.expect("run bt-gen");
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("config.json"), "{stderr}");
+    assert_eq!(stderr.matches("No such file or directory").count(), 1, "{stderr}");
     if !cfg!(feature = "wgpu") {
         fails_with(&["--instruction", "x", "--actions", "GRASP", "--device", "wgpu"], "rebuild with `--features wgpu`");
     }

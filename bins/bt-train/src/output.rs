@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use metrics::plot::{LossCurve, write_png};
 use vlm_burn::lora::{AdapterDtype, LoraConfig};
-use vlm_burn::train::{StepReport, TrainConfig, Trainer};
+use vlm_burn::train::{RunState, StepReport, TrainConfig, Trainer};
 
 /// The step reports' file name in `--out`.
 pub const HISTORY: &str = "history.jsonl";
@@ -66,38 +66,42 @@ pub fn record_lines(path: &Path) -> Result<Vec<usize>> {
     Ok(text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()).map(|(i, _)| i + 1).collect())
 }
 
-/// Settings a resumed run may change: the length and the optimiser's, not the data order.
-const CHANGEABLE: [&str; 5] = ["max_steps", "learning_rate", "warmup_ratio", "max_grad_norm", "adamw"];
-
 /// Checks that a checkpoint belongs to this run: the settings that decide which examples each
 /// step sees (`epochs`, `batch_size`, `seed`) and the adapters must be the checkpoint's. Returns
 /// the optimiser settings that differ (a resumed run may lower the learning rate after a
-/// divergence, say), as `name value (checkpoint: value)`.
+/// divergence, say), as `name value (checkpoint: value)`; the run's length (`max_steps`) may
+/// change silently.
 pub fn check_resumable(checkpoint: &Path, config: &TrainConfig, lora: &LoraConfig) -> Result<Vec<String>> {
-    let state_path = checkpoint.join("trainer_state.json");
-    let text = std::fs::read_to_string(&state_path).with_context(|| format!("cannot read {}", state_path.display()))?;
-    let state: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("{} is not a trainer state", state_path.display()))?;
-    let saved = state.get("config").cloned().unwrap_or_default();
-    let now = serde_json::to_value(config)?;
-    let (changed, refused): (Vec<_>, Vec<_>) = now
-        .as_object()
-        .into_iter()
-        .flatten()
-        .filter(|(k, v)| k.as_str() != "max_steps" && saved.get(k.as_str()) != Some(v))
-        .map(|(k, v)| {
-            let was = saved.get(k.as_str()).unwrap_or(&serde_json::Value::Null);
-            (CHANGEABLE.contains(&k.as_str()), format!("{k} {v} (checkpoint: {was})"))
-        })
-        .partition(|(ok, _)| *ok);
+    let saved = RunState::read(checkpoint)?.config;
+    // Every setting is named here, so that a new one has to be sorted into one of the lists.
+    let TrainConfig { learning_rate, epochs, batch_size, warmup_ratio, adamw, max_grad_norm, seed, max_steps: _ } =
+        config;
+    let differs =
+        |name: &str, now: String, was: String| (now != was).then(|| format!("{name} {now} (checkpoint: {was})"));
+    let refused: Vec<String> = [
+        differs("epochs", epochs.to_string(), saved.epochs.to_string()),
+        differs("batch_size", batch_size.to_string(), saved.batch_size.to_string()),
+        differs("seed", seed.to_string(), saved.seed.to_string()),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     if !refused.is_empty() {
-        let refused: Vec<String> = refused.into_iter().map(|(_, d)| d).collect();
         bail!(
             "{} was written with another data order: {}; resume with the same --epochs, --batch-size and --seed",
             checkpoint.display(),
             refused.join(", ")
         );
     }
+    let changed: Vec<String> = [
+        differs("learning_rate", learning_rate.to_string(), saved.learning_rate.to_string()),
+        differs("warmup_ratio", warmup_ratio.to_string(), saved.warmup_ratio.to_string()),
+        differs("max_grad_norm", format!("{max_grad_norm:?}"), format!("{:?}", saved.max_grad_norm)),
+        differs("adamw", format!("{adamw:?}"), format!("{:?}", saved.adamw)),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     let adapter = LoraConfig::read(&checkpoint.join("adapter_config.json"))?;
     if (adapter.r, adapter.lora_alpha, &adapter.target_modules) != (lora.r, lora.lora_alpha, &lora.target_modules) {
         bail!(
@@ -111,7 +115,7 @@ pub fn check_resumable(checkpoint: &Path, config: &TrainConfig, lora: &LoraConfi
             lora.target_modules
         );
     }
-    Ok(changed.into_iter().map(|(_, d)| d).collect())
+    Ok(changed)
 }
 
 /// Writes the trained adapter to `out/adapter` (a PEFT directory, matrices as `dtype`), replacing an earlier one

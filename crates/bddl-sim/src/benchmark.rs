@@ -179,12 +179,12 @@ impl Task {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BenchmarkError {
     /// An embedded problem file did not parse.
-    #[error("task {task}: problem.bddl: {source}")]
+    #[error("task {task}: problem.bddl: {cause}")]
     Problem {
         /// The task id.
         task: String,
         /// The parse error.
-        source: BddlError,
+        cause: BddlError,
     },
     /// Embedded JSON (a `task.json` or `aliases.json`) is malformed.
     #[error("{file}: {message}")]
@@ -276,7 +276,7 @@ impl Suite {
                     });
                 }
                 let problem = parse_problem(e.problem)
-                    .map_err(|source| BenchmarkError::Problem { task: e.id.to_owned(), source })?;
+                    .map_err(|source| BenchmarkError::Problem { task: e.id.to_owned(), cause: source })?;
                 Ok(Task {
                     id: e.id.to_owned(),
                     activity: info.activity.clone(),

@@ -84,10 +84,10 @@ impl Plan {
 pub enum PlanError {
     /// The problem's world could not be built.
     #[error("world: {0}")]
-    World(#[from] WorldError),
+    World(WorldError),
     /// The goal could not be evaluated.
     #[error("goal: {0}")]
-    Goal(#[from] GoalError),
+    Goal(GoalError),
     /// Every reachable state (within the depth limit) was searched without reaching the goal.
     #[error("no plan found after expanding {expanded} states")]
     NotFound {
@@ -274,6 +274,22 @@ fn relevant_objects(problem: &Problem, world: &World) -> Objects {
         }
     }
     Objects { goal, relevant, movable }
+}
+
+// The cause is part of the message, so it is not also the error's `source()` (an error chain
+// would print it twice).
+impl From<WorldError> for PlanError {
+    fn from(e: WorldError) -> Self {
+        PlanError::World(e)
+    }
+}
+
+// The cause is part of the message, so it is not also the error's `source()` (an error chain
+// would print it twice).
+impl From<GoalError> for PlanError {
+    fn from(e: GoalError) -> Self {
+        PlanError::Goal(e)
+    }
 }
 
 #[cfg(test)]

@@ -60,7 +60,7 @@ pub enum LibraryError {
     },
     /// The JSON is malformed or has the wrong shape.
     #[error("malformed primitive library: {0}")]
-    Json(#[from] serde_json::Error),
+    Json(serde_json::Error),
     /// A parameter has a type this crate does not know.
     #[error(
         "primitive {primitive}: parameter '{param}' has unknown type '{ty}' (expected string, int, unsigned, bool, double or any)"
@@ -173,6 +173,14 @@ fn port_type(name: &str) -> Option<PortType> {
         "any" => PortType::Any,
         _ => return None,
     })
+}
+
+// The cause is part of the message, so it is not also the error's `source()` (an error chain
+// would print it twice).
+impl From<serde_json::Error> for LibraryError {
+    fn from(e: serde_json::Error) -> Self {
+        LibraryError::Json(e)
+    }
 }
 
 #[cfg(test)]

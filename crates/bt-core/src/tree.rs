@@ -131,7 +131,7 @@ pub struct Document {
 pub enum ParseError {
     /// tinyxml2 (and so BT.CPP) cannot parse the XML.
     #[error("Error parsing the XML: {0}")]
-    Xml(#[from] XmlError),
+    Xml(XmlError),
     /// There is no element at all (only comments or text).
     #[error("Invalid XML: missing root element")]
     MissingRoot,
@@ -374,6 +374,14 @@ fn node(mut element: XmlElement, registry: &Registry) -> Node {
         children: children(element.children, registry),
         span: element.span,
         id_span,
+    }
+}
+
+// The cause is part of the message, so it is not also the error's `source()` (an error chain
+// would print it twice).
+impl From<XmlError> for ParseError {
+    fn from(e: XmlError) -> Self {
+        ParseError::Xml(e)
     }
 }
 

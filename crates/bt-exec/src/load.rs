@@ -84,7 +84,7 @@ pub enum LoadError {
     },
     /// The text is not XML.
     #[error("XML parse error: {0}")]
-    Xml(#[from] ParseError),
+    Xml(ParseError),
     /// Reference mode: non-blank text outside the root element (Python's XML parser rejects it).
     #[error("text outside the root element: {0:?}")]
     TextOutsideRoot(Text),
@@ -681,6 +681,14 @@ fn classify_btcpp(node: &Node, path: &str) -> Result<Class, LoadError> {
         Some(NodeKind::Condition) => Ok(Class::Node(NodeType::Leaf(LeafKind::Condition), NodeKind::Condition)),
         Some(_) => Err(unsupported("builtin not implemented by the symbolic executor")),
         None => Err(LoadError::UnknownNode { id: node.id.clone(), path: path.into() }),
+    }
+}
+
+// The cause is part of the message, so it is not also the error's `source()` (an error chain
+// would print it twice).
+impl From<ParseError> for LoadError {
+    fn from(e: ParseError) -> Self {
+        LoadError::Xml(e)
     }
 }
 

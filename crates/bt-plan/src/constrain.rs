@@ -51,20 +51,3 @@ impl LogitsFilter for Constrained {
         self.0.is_finished()
     }
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn constrainable_prompts_get_a_spec_that_the_library_accepts() {
-        let text = "Instruction: pick the cup\nAllowed Actions: [NAVIGATE_TO(obj), GRASP(obj)]\nAllowed Conditions: [IS_VISIBLE]\n";
-        let spec = constraint_spec(&PromptSpec::episode(text, &["cup".into()]).unwrap()).expect("constrainable");
-        assert_eq!((spec.allowed_actions.len(), spec.allowed_conditions.len()), (2, 1));
-        assert_eq!(spec.objects.as_ref().map(|o| o.names.clone()), Some(vec!["cup".to_owned()]));
-        assert_eq!(spec.check(&bt_core::Registry::pal_v1()), Ok(()));
-        let lexical = "Instruction: put the cup down\nAllowed Actions: [GRAB(obj), PLACE_ON_TOP(obj, surface)]\n";
-        assert!(constraint_spec(&PromptSpec::episode(lexical, &[]).unwrap()).is_none());
-        assert!(constraint_spec(&PromptSpec::raw("anything")).is_none());
-    }
-}

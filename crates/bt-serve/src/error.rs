@@ -17,7 +17,7 @@ pub enum ServeError {
     Model(String),
     /// Binding or serving failed.
     #[error("{0}")]
-    Io(#[from] std::io::Error),
+    Io(std::io::Error),
 }
 
 /// A failed request, rendered as OpenAI renders errors.
@@ -112,5 +112,13 @@ impl From<vlm_burn::VlmError> for ApiError {
             VlmError::Prompt(_) | VlmError::Image(_) | VlmError::Template(_) => ApiError::bad_request(e.to_string()),
             other => ApiError::internal(other.to_string()),
         }
+    }
+}
+
+// The cause is part of the message, so it is not also the error's `source()` (an error chain
+// would print it twice).
+impl From<std::io::Error> for ServeError {
+    fn from(e: std::io::Error) -> Self {
+        ServeError::Io(e)
     }
 }

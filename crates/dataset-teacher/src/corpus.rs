@@ -28,12 +28,12 @@ pub struct CorpusRecord {
 #[derive(Debug, thiserror::Error)]
 pub enum CorpusError {
     /// The file could not be read.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: String,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A line is not a corpus record.
     #[error("{path}:{line}: {message}")]
@@ -50,7 +50,8 @@ pub enum CorpusError {
 /// Reads every record of a corpus file.
 pub fn read_corpus(path: &Path) -> Result<Vec<CorpusRecord>, CorpusError> {
     let shown = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| CorpusError::Io { path: shown.clone(), source })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|source| CorpusError::Io { path: shown.clone(), cause: source })?;
     text.lines()
         .enumerate()
         .filter(|(_, line)| !line.trim().is_empty())

@@ -7,12 +7,12 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum FileError {
     /// Reading or writing failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The content is not valid.
     #[error("{path}: {message}")]
@@ -33,14 +33,14 @@ impl FileError {
 
 /// Reads `path` as text.
 pub fn read_text(path: &Path) -> Result<String, FileError> {
-    std::fs::read_to_string(path).map_err(|source| FileError::Io { path: path.to_owned(), source })
+    std::fs::read_to_string(path).map_err(|source| FileError::Io { path: path.to_owned(), cause: source })
 }
 
 /// Writes `bytes` to `path` through a temporary file and a rename, so a kill leaves either the
 /// old file or the new one.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
     fn io(path: &Path) -> impl FnOnce(std::io::Error) -> FileError + '_ {
-        move |source| FileError::Io { path: path.to_owned(), source }
+        move |source| FileError::Io { path: path.to_owned(), cause: source }
     }
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(io(parent))?;

@@ -108,12 +108,12 @@ impl PaperRecord {
 #[derive(Debug, thiserror::Error)]
 pub enum PaperError {
     /// Reading the split file failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Read {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A line is not a split record.
     #[error("{path}:{line}: {message}")]
@@ -149,12 +149,12 @@ pub enum PaperError {
 
 /// Reads a split file: every non-blank line a [`PaperRecord`], ids unique within each split.
 pub fn read_paper_splits(path: &Path) -> Result<Vec<PaperRecord>, PaperError> {
-    let file = std::fs::File::open(path).map_err(|source| PaperError::Read { path: path.to_owned(), source })?;
+    let file = std::fs::File::open(path).map_err(|source| PaperError::Read { path: path.to_owned(), cause: source })?;
     let mut records = Vec::new();
     let mut first_line: HashMap<(String, String), usize> = HashMap::new();
     for (index, line) in std::io::BufReader::new(file).lines().enumerate() {
         let line_number = index + 1;
-        let line = line.map_err(|source| PaperError::Read { path: path.to_owned(), source })?;
+        let line = line.map_err(|source| PaperError::Read { path: path.to_owned(), cause: source })?;
         if line.trim().is_empty() {
             continue;
         }

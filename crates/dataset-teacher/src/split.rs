@@ -62,7 +62,7 @@ pub fn write_splits(out: &Path, variant: Variant) -> Result<SplitSummary, SplitE
         let mut text = lines.join("\n");
         text.push('\n');
         write_atomically(&dir.join("train_e2e.jsonl"), text.as_bytes())?;
-        link_images(&dir).map_err(|source| SplitError::Io { path: dir.display().to_string(), source })?;
+        link_images(&dir).map_err(|source| SplitError::Io { path: dir.display().to_string(), cause: source })?;
         summary.insert(split, lines.len());
     }
     Ok(summary)
@@ -92,11 +92,11 @@ pub enum SplitError {
     #[error(transparent)]
     File(#[from] FileError),
     /// Linking the images failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The path.
         path: String,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
 }

@@ -33,12 +33,12 @@ pub enum PlotError {
     #[error("the embedded DejaVu Sans font could not be read")]
     Font,
     /// The output directory could not be created.
-    #[error("cannot create {path}: {source}")]
+    #[error("cannot create {path}: {cause}")]
     Io {
         /// The directory.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Drawing or encoding failed.
     #[error("writing {path}: {message}")]
@@ -98,7 +98,7 @@ pub fn write_svg(figure: &impl Figure, path: &Path) -> Result<(), PlotError> {
 
 /// Writes `dir/name.png` and `dir/name.svg`, creating `dir` if needed.
 pub fn write_both(figure: &impl Figure, dir: &Path, name: &str) -> Result<(), PlotError> {
-    std::fs::create_dir_all(dir).map_err(|source| PlotError::Io { path: dir.to_path_buf(), source })?;
+    std::fs::create_dir_all(dir).map_err(|source| PlotError::Io { path: dir.to_path_buf(), cause: source })?;
     write_png(figure, &dir.join(format!("{name}.png")))?;
     write_svg(figure, &dir.join(format!("{name}.svg")))
 }

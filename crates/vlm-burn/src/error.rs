@@ -5,13 +5,14 @@ use std::path::PathBuf;
 /// Everything that can go wrong loading or running a model.
 #[derive(Debug, thiserror::Error)]
 pub enum VlmError {
-    /// A file could not be read.
-    #[error("cannot read {path}: {source}")]
+    /// A file could not be read. The cause is part of the message and deliberately not the
+    /// error's `source()`, so that an error chain does not print it twice.
+    #[error("cannot read {path}: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A weights file is malformed or truncated.
     #[error("{path}: {message}")]
@@ -91,7 +92,7 @@ pub type Result<T, E = VlmError> = std::result::Result<T, E>;
 
 impl VlmError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        VlmError::Io { path: path.into(), source }
+        VlmError::Io { path: path.into(), cause: source }
     }
     pub(crate) fn bad_weights(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
         VlmError::BadWeights { path: path.into(), message: message.into() }

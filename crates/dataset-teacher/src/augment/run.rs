@@ -42,20 +42,20 @@ pub enum AugmentError {
     #[error(transparent)]
     Store(#[from] StoreError),
     /// A record's tree could not be transformed.
-    #[error("{key}: {source}")]
+    #[error("{key}: {cause}")]
     Lexical {
         /// The record.
         key: String,
         /// The cause.
-        source: LexicalError,
+        cause: LexicalError,
     },
     /// An output file could not be replaced.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: String,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
 }
 
@@ -185,13 +185,13 @@ fn write_lexical(
         if let Err(source) = std::fs::remove_file(&path)
             && source.kind() != std::io::ErrorKind::NotFound
         {
-            return Err(AugmentError::Io { path: path.display().to_string(), source });
+            return Err(AugmentError::Io { path: path.display().to_string(), cause: source });
         }
     }
     let mut store = Store::open(out, output, false)?;
     let mut summary = LexicalSummary { records: records.len(), ..LexicalSummary::default() };
     for (index, record) in records.iter().enumerate() {
-        let error = |source| AugmentError::Lexical { key: record.key.clone(), source };
+        let error = |source| AugmentError::Lexical { key: record.key.clone(), cause: source };
         let mut out_record = record.clone();
         if let Some(changes) = changes_of(index, record).map_err(error)? {
             summary.transformed += 1;
@@ -254,7 +254,7 @@ pub async fn structural_pass(
     }
     let mut store = Store::open(out, AUGMENTED, true)?;
     let failures_path = out.join(format!("{AUGMENT_FAILURES}.jsonl"));
-    let io = |source| AugmentError::Io { path: failures_path.display().to_string(), source };
+    let io = |source| AugmentError::Io { path: failures_path.display().to_string(), cause: source };
     let mut failures = std::fs::OpenOptions::new().create(true).append(true).open(&failures_path).map_err(io)?;
     let mut summary = StructuralSummary::default();
     for (offset, split_records) in by_split.values().enumerate() {
@@ -269,7 +269,7 @@ pub async fn structural_pass(
             }
             let actions = actions_of(&record.conformance_xml).map_err(|message| AugmentError::Lexical {
                 key: record.key.clone(),
-                source: LexicalError::Parse(message),
+                cause: LexicalError::Parse(message),
             })?;
             let selection = select_decorator(&actions, config, &mut rng_for(seed, &record.key));
             match augment_record(record, &selection, teacher, config, seed).await {

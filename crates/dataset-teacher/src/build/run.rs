@@ -85,7 +85,7 @@ pub enum BuildError {
     },
     /// The teacher client could not be set up.
     #[error("teacher client: {0}")]
-    Client(#[from] crate::teacher::ClientError),
+    Client(crate::teacher::ClientError),
 }
 
 /// An episode that could not be annotated, as logged in `failures.jsonl`.
@@ -406,4 +406,12 @@ fn progress_bar(show: bool, pending: usize, done: usize) -> indicatif::ProgressB
         bar.println(format!("resuming: {done} records already committed"));
     }
     bar
+}
+
+// The cause is part of the message, so it is not also the error's `source()` (an error chain
+// would print it twice).
+impl From<crate::teacher::ClientError> for BuildError {
+    fn from(e: crate::teacher::ClientError) -> Self {
+        BuildError::Client(e)
+    }
 }

@@ -22,12 +22,12 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
     /// A file operation failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Records exist and the run was not asked to resume.
     #[error("{0} already holds records: pass --resume to continue that run, or choose another --out")]
@@ -72,7 +72,7 @@ pub struct Store {
 }
 
 fn io_error(path: &Path) -> impl Fn(std::io::Error) -> StoreError + '_ {
-    move |source| StoreError::Io { path: path.to_owned(), source }
+    move |source| StoreError::Io { path: path.to_owned(), cause: source }
 }
 
 /// A manifest as read: its committed entries, the byte length of the part to keep, and the

@@ -158,9 +158,9 @@ fn visit(dir: &Path, depth: usize, found: &mut Vec<PathBuf>) -> Result<(), Datas
     if depth == 2 {
         return Ok(());
     }
-    let entries = std::fs::read_dir(dir).map_err(|source| DatasetError::Io { path: dir.to_owned(), source })?;
+    let entries = std::fs::read_dir(dir).map_err(|source| DatasetError::Io { path: dir.to_owned(), cause: source })?;
     for entry in entries {
-        let entry = entry.map_err(|source| DatasetError::Io { path: dir.to_owned(), source })?;
+        let entry = entry.map_err(|source| DatasetError::Io { path: dir.to_owned(), cause: source })?;
         if entry.path().is_dir() {
             visit(&entry.path(), depth + 1, found)?;
         }

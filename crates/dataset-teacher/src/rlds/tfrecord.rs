@@ -16,12 +16,12 @@ pub fn masked_crc32c(bytes: &[u8]) -> u32 {
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
     /// The shard could not be opened or read.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The shard.
         path: PathBuf,
         /// The cause.
-        source: io::Error,
+        cause: io::Error,
     },
     /// The record is damaged: a CRC mismatch or a truncated frame.
     #[error("{path}: record {index} (byte {offset}): {problem}")]
@@ -60,7 +60,8 @@ pub struct RecordReader<R> {
 impl RecordReader<io::BufReader<std::fs::File>> {
     /// Opens a shard file.
     pub fn open(path: &Path) -> Result<Self, RecordError> {
-        let file = std::fs::File::open(path).map_err(|source| RecordError::Io { path: path.to_owned(), source })?;
+        let file =
+            std::fs::File::open(path).map_err(|source| RecordError::Io { path: path.to_owned(), cause: source })?;
         Ok(Self::new(io::BufReader::new(file), path))
     }
 }
@@ -122,7 +123,7 @@ impl<R: Read> RecordReader<R> {
     }
 
     fn io(&self, source: io::Error) -> RecordError {
-        RecordError::Io { path: self.path.clone(), source }
+        RecordError::Io { path: self.path.clone(), cause: source }
     }
 }
 
@@ -153,8 +154,10 @@ impl<R: Read> Iterator for RecordReader<R> {
 
 /// Reads the one record at `location` of the shard at `path`.
 pub fn read_record_at(path: &Path, location: RecordLocation) -> Result<Vec<u8>, RecordError> {
-    let mut file = std::fs::File::open(path).map_err(|source| RecordError::Io { path: path.to_owned(), source })?;
-    file.seek(SeekFrom::Start(location.offset)).map_err(|source| RecordError::Io { path: path.to_owned(), source })?;
+    let mut file =
+        std::fs::File::open(path).map_err(|source| RecordError::Io { path: path.to_owned(), cause: source })?;
+    file.seek(SeekFrom::Start(location.offset))
+        .map_err(|source| RecordError::Io { path: path.to_owned(), cause: source })?;
     let mut reader = RecordReader::new(io::BufReader::new(file), path);
     reader.next = location;
     match reader.next() {

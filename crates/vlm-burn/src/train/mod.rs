@@ -9,4 +9,4 @@ pub mod trainer;
 pub use adamw::{AdamW, AdamWConfig, linear_schedule};
 pub use example::TrainExample;
 pub use record::TrainRecord;
-pub use trainer::{StepReport, TrainConfig, TrainError, Trainer, latest_checkpoint};
+pub use trainer::{RunState, StepReport, TrainConfig, TrainError, Trainer, latest_checkpoint};

@@ -381,7 +381,7 @@ impl Trainer {
             base_sha256: self.base_sha256.clone(),
         };
         let json = serde_json::to_string_pretty(&state).expect("the run state serialises");
-        crate::loading::write_atomically(&tmp.join("trainer_state.json"), json.as_bytes())?;
+        crate::loading::write_atomically(&tmp.join(RunState::FILE), json.as_bytes())?;
         if final_dir.exists() {
             std::fs::remove_dir_all(&final_dir).map_err(|e| VlmError::io(&final_dir, e))?;
         }
@@ -392,10 +392,7 @@ impl Trainer {
     /// Continues from a checkpoint written by [`Trainer::save_checkpoint`] with the same data
     /// and settings: adapters, moments, step and history are restored exactly.
     pub fn resume(&mut self, checkpoint: &Path) -> Result<()> {
-        let text = std::fs::read_to_string(checkpoint.join("trainer_state.json"))
-            .map_err(|e| VlmError::io(checkpoint.join("trainer_state.json"), e))?;
-        let state: RunState = serde_json::from_str(&text)
-            .map_err(|e| VlmError::bad_config(checkpoint.join("trainer_state.json"), e.to_string()))?;
+        let state = RunState::read(checkpoint)?;
         let adapter = LoraAdapter::read(checkpoint)?;
         let set = lora(&self.replicas[0])?;
         let device = self.replicas[0].device();
@@ -416,14 +413,14 @@ impl Trainer {
         let quantized = self.replicas[0].quantized.len();
         if let Some(saved) = state.quantized_at_load.filter(|&n| n != quantized) {
             return Err(VlmError::bad_config(
-                checkpoint.join("trainer_state.json"),
+                checkpoint.join(RunState::FILE),
                 format!(
                     "the run trained on a base with {saved} layers quantised to NF4 at load, this model has \
                      {quantized}: resume on the same base (bt-train --base)"
                 ),
             ));
         }
-        let state_path = checkpoint.join("trainer_state.json");
+        let state_path = checkpoint.join(RunState::FILE);
         if let Some(saved) = state.records_sha256.as_ref().filter(|&h| *h != self.records_sha256) {
             return Err(VlmError::bad_config(
                 &state_path,
@@ -495,22 +492,37 @@ fn dropout_seed(run_seed: u64, step: usize, example: usize) -> u64 {
     rng.next_u64()
 }
 
-/// `trainer_state.json`.
-#[derive(Debug, Serialize, Deserialize)]
-struct RunState {
-    step: usize,
-    config: TrainConfig,
-    history: Vec<StepReport>,
+/// A checkpoint's `trainer_state.json`: where the run stood and what it was run with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunState {
+    /// Optimiser steps taken.
+    pub step: usize,
+    /// The run's settings.
+    pub config: TrainConfig,
+    /// Every step so far.
+    pub history: Vec<StepReport>,
     /// How many linear layers the replicas quantised to NF4 at load: resuming on another base
     /// would not continue the same run (absent in checkpoints of older versions).
     #[serde(default)]
-    quantized_at_load: Option<usize>,
-    /// [`examples_sha256`] of the training examples (absent in older checkpoints).
+    pub quantized_at_load: Option<usize>,
+    /// The SHA-256 of the tokenised training examples (absent in older checkpoints).
     #[serde(default)]
-    records_sha256: Option<String>,
+    pub records_sha256: Option<String>,
     /// The base model's content hash, when the caller named it.
     #[serde(default)]
-    base_sha256: Option<String>,
+    pub base_sha256: Option<String>,
+}
+
+impl RunState {
+    /// The name of the file in a checkpoint directory.
+    pub const FILE: &str = "trainer_state.json";
+
+    /// Reads `checkpoint/trainer_state.json`.
+    pub fn read(checkpoint: &Path) -> Result<RunState> {
+        let path = checkpoint.join(Self::FILE);
+        let text = std::fs::read_to_string(&path).map_err(|e| VlmError::io(&path, e))?;
+        serde_json::from_str(&text).map_err(|e| VlmError::bad_config(&path, e.to_string()))
+    }
 }
 
 /// SHA-256 (hex) of what the run trains on: each example's token ids and labelled range, in order.
