@@ -35,12 +35,14 @@ pub mod checks;
 pub mod codes;
 pub mod convert;
 pub mod diagnostic;
+pub mod findings;
 pub mod render;
 pub mod script;
 pub mod suggest;
 
 pub use codes::{Code, Severity, Verdict};
 pub use diagnostic::Diagnostic;
+pub use findings::{Findings, MAX_PER_CODE};
 
 use bt_core::tree::Document;
 use bt_core::{Registry, line_column, line_columns};
@@ -179,7 +181,7 @@ impl Validator {
 
     /// Validates one XML text and hands back its document (`None` when it does not parse).
     fn validate_parsed(&self, text: &str) -> (Report, Option<Document>) {
-        let mut diagnostics = Vec::new();
+        let mut diagnostics = Findings::default();
         let parsed = bt_core::xml::parse(text);
         let strict = checks::strict::check(text, parsed.as_ref().ok());
         let xml_valid = strict.is_none();
@@ -215,7 +217,7 @@ impl Validator {
         let btcpp_valid = doc.is_some() && !failed(Verdict::Btcpp);
         let unknown_nodes = diagnostics.iter().any(|d| d.code == Code::UnknownNode);
         let conformant = doc.is_some() && !failed(Verdict::Conformance) && !unknown_nodes;
-        cap(&mut diagnostics);
+        let mut diagnostics = diagnostics.into_diagnostics();
         locate(text, &mut diagnostics);
         (Report { xml_valid, btcpp_valid, conformant, diagnostics }, doc)
     }
@@ -248,36 +250,3 @@ fn locate(text: &str, diagnostics: &mut [Diagnostic]) {
         d.column = at.column;
     }
 }
-
-/// Keeps the first [`MAX_PER_CODE`] findings of each code and counts the rest in a closing note,
-/// so that a 100 MB tree of one repeated mistake still yields a readable report.
-fn cap(diagnostics: &mut Vec<Diagnostic>) {
-    if diagnostics.len() <= MAX_PER_CODE {
-        return;
-    }
-    let mut seen: std::collections::HashMap<Code, usize> = std::collections::HashMap::new();
-    let mut dropped: Vec<(Code, usize)> = Vec::new();
-    diagnostics.retain(|d| {
-        let count = seen.entry(d.code).or_default();
-        *count += 1;
-        *count <= MAX_PER_CODE
-    });
-    for (code, count) in seen {
-        if count > MAX_PER_CODE {
-            dropped.push((code, count - MAX_PER_CODE));
-        }
-    }
-    dropped.sort_by_key(|&(code, _)| code.as_str());
-    for (code, more) in dropped {
-        let mut note = Diagnostic::new(
-            code,
-            bt_core::Span::point(0),
-            format!("{more} more {} ({}) findings not shown", code.as_str(), code.name()),
-        );
-        note.severity = Severity::Info;
-        diagnostics.push(note);
-    }
-}
-
-/// Findings of one code kept in a report; verdicts count them all.
-pub const MAX_PER_CODE: usize = 200;

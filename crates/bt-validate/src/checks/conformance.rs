@@ -6,13 +6,14 @@
 use crate::Options;
 use crate::codes::Code;
 use crate::diagnostic::Diagnostic;
+use crate::findings::Findings;
 use crate::suggest;
 use bt_core::manifest::Requirement;
 use bt_core::tree::{Document, Node, NodeForm};
 use bt_core::{NodeKind, PortType, Registry};
 
 /// Checks every node of every tree.
-pub fn check(doc: &Document, registry: &Registry, options: &Options, out: &mut Vec<Diagnostic>) {
+pub fn check(doc: &Document, registry: &Registry, options: &Options, out: &mut Findings) {
     for tree in doc.trees() {
         for node in tree.walk() {
             check_node(node, registry, options, out);
@@ -20,7 +21,7 @@ pub fn check(doc: &Document, registry: &Registry, options: &Options, out: &mut V
     }
 }
 
-fn check_node(node: &Node, registry: &Registry, options: &Options, out: &mut Vec<Diagnostic>) {
+fn check_node(node: &Node, registry: &Registry, options: &Options, out: &mut Findings) {
     let Some(kind) = node.kind else { return };
     if let NodeForm::Explicit(written) = node.form
         && written != kind

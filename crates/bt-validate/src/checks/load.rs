@@ -9,6 +9,7 @@ use super::tick;
 use crate::codes::Code;
 use crate::convert;
 use crate::diagnostic::Diagnostic;
+use crate::findings::Findings;
 use crate::script;
 use crate::suggest;
 use bt_core::builtins::SCRIPT_HOOKS;
@@ -26,7 +27,7 @@ use std::collections::HashSet;
 const EXTRA_NODE_BUDGET: usize = 1_000_000;
 
 /// Runs stage 8 on the main tree. Errors and warnings go to `out`.
-pub fn check(doc: &Document, registry: &Registry, registered: &Registered, out: &mut Vec<Diagnostic>) {
+pub fn check(doc: &Document, registry: &Registry, registered: &Registered, out: &mut Findings) {
     let trees = Trees::new(doc);
     let (main_name, main) = match trees.main(doc) {
         Ok(main) => main,
@@ -56,7 +57,7 @@ pub fn check(doc: &Document, registry: &Registry, registered: &Registered, out: 
             continue;
         }
         for node in tree.walk() {
-            let mut problems = Vec::new();
+            let mut problems = Findings::default();
             node_checks(node, manifest_of(node, registry), &mut problems);
             loader.out.extend(problems.into_iter().filter(Diagnostic::is_error).map(|d| {
                 let message = format!("in unused tree '{name}' (not checked by BT.CPP): {}", d.message);
@@ -105,7 +106,7 @@ struct Loader<'a, 'd> {
     registry: &'a Registry,
     registered: &'a Registered,
     trees: &'a Trees<'d>,
-    out: &'a mut Vec<Diagnostic>,
+    out: &'a mut Findings,
     /// One scope per tree instance; an entry is the type of the port that created it.
     blackboards: Blackboards<'d, PortType>,
     /// Nodes left to instantiate; set when the first SubTree is expanded (before that, every node
@@ -241,7 +242,7 @@ fn manifest_of<'r>(node: &Node, registry: &'r Registry) -> Option<&'r NodeManife
 /// order: an `ID` on a compact node, each attribute in source order (undeclared port, value
 /// conversion), constructor-required ports, then script syntax. Returns `false` after the first
 /// error, as BT.CPP throws there.
-pub fn node_checks(node: &Node, manifest: Option<&NodeManifest>, out: &mut Vec<Diagnostic>) -> bool {
+pub fn node_checks(node: &Node, manifest: Option<&NodeManifest>, out: &mut Findings) -> bool {
     if node.form == NodeForm::Compact {
         if node.id == "BehaviorTree" {
             out.push(

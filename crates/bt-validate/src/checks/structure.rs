@@ -6,6 +6,7 @@
 
 use crate::codes::Code;
 use crate::diagnostic::Diagnostic;
+use crate::findings::Findings;
 use crate::suggest;
 use bt_core::instantiate::tree_name;
 use bt_core::tree::{BehaviorTree, Document, Node, NodeForm, RootItem};
@@ -32,7 +33,7 @@ pub struct Registered {
 
 /// Runs stages 2–7 on `doc`, which must have been built with `registry`. Errors go to `out`;
 /// `None` means the load stopped here.
-pub fn check(doc: &Document, registry: &Registry, out: &mut Vec<Diagnostic>) -> Option<Registered> {
+pub fn check(doc: &Document, registry: &Registry, out: &mut Findings) -> Option<Registered> {
     if doc.root_attribute("BTCPP_format").is_none() {
         out.push(
             Diagnostic::new(
@@ -43,7 +44,7 @@ pub fn check(doc: &Document, registry: &Registry, out: &mut Vec<Diagnostic>) -> 
             .with_help("add BTCPP_format=\"4\" to <root>; BT.CPP 4 loads the file anyway"),
         );
     }
-    let errors_before = out.len();
+    let errors_before = out.errors();
     let other = |name: &'static str| {
         doc.items.iter().filter_map(move |item| match item {
             RootItem::Other(e) if e.name == name => Some(e),
@@ -130,8 +131,8 @@ pub fn check(doc: &Document, registry: &Registry, out: &mut Vec<Diagnostic>) -> 
     Some(registered)
 }
 
-fn stopped(out: &[Diagnostic], errors_before: usize) -> bool {
-    out[errors_before..].iter().any(Diagnostic::is_error)
+fn stopped(out: &Findings, errors_before: usize) -> bool {
+    out.errors() > errors_before
 }
 
 struct Walker<'r> {
@@ -140,7 +141,7 @@ struct Walker<'r> {
 }
 
 impl Walker<'_> {
-    fn tree(&self, tree: &BehaviorTree, out: &mut Vec<Diagnostic>) {
+    fn tree(&self, tree: &BehaviorTree, out: &mut Findings) {
         let id = tree.id.as_deref().unwrap_or("");
         self.behavior_tree_rules(id, tree.span, tree.nodes().count(), out);
         for node in tree.nodes() {
@@ -148,7 +149,7 @@ impl Walker<'_> {
         }
     }
 
-    fn behavior_tree_rules(&self, id: &str, span: Span, children: usize, out: &mut Vec<Diagnostic>) {
+    fn behavior_tree_rules(&self, id: &str, span: Span, children: usize, out: &mut Findings) {
         if id.is_empty() && self.root_children > 1 {
             out.push(
                 Diagnostic::new(Code::MissingId, span, "The tag <BehaviorTree> must have the attribute [ID]")
@@ -173,7 +174,7 @@ impl Walker<'_> {
     }
 
     /// Checks `node` and its descendants; the depth is bounded by the XML parser's depth limit.
-    fn node(&self, node: &Node, out: &mut Vec<Diagnostic>) {
+    fn node(&self, node: &Node, out: &mut Findings) {
         let children = node.nodes().count();
         match node.form {
             NodeForm::Explicit(kind) if node.id.is_empty() => {
@@ -212,7 +213,7 @@ impl Walker<'_> {
         }
     }
 
-    fn registered_node(&self, node: &Node, children: usize, out: &mut Vec<Diagnostic>) {
+    fn registered_node(&self, node: &Node, children: usize, out: &mut Findings) {
         // The model resolved the node type against this registry when it was built.
         let Some(kind) = node.kind else {
             out.push(
@@ -247,7 +248,7 @@ impl Walker<'_> {
 }
 
 /// Stage 6: the SubTree entries of `<TreeNodesModel>` and their ports.
-fn subtree_models(model: &XmlElement, out: &mut Vec<Diagnostic>) -> HashMap<String, Vec<ModelPort>> {
+fn subtree_models(model: &XmlElement, out: &mut Findings) -> HashMap<String, Vec<ModelPort>> {
     let mut models = HashMap::new();
     for entry in model.child_elements().filter(|e| e.name == "SubTree") {
         let Some(id) = entry.attribute("ID") else {

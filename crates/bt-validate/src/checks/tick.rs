@@ -4,12 +4,13 @@
 use crate::codes::Code;
 use crate::convert;
 use crate::diagnostic::Diagnostic;
+use crate::findings::Findings;
 use bt_core::PortType;
 use bt_core::manifest::{NodeManifest, Requirement};
 use bt_core::tree::Node;
 
 /// Tick-time warnings for one instantiated node.
-pub fn node_warnings(node: &Node, manifest: &NodeManifest, out: &mut Vec<Diagnostic>) {
+pub fn node_warnings(node: &Node, manifest: &NodeManifest, out: &mut Findings) {
     // Library primitives' required parameters are a conformance matter (reported there).
     if manifest.builtin {
         for port in manifest.ports.iter().filter(|p| p.required == Requirement::AtTick) {
