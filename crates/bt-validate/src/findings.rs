@@ -95,7 +95,10 @@ mod tests {
         }
         findings.push(Diagnostic::new(Code::MissingFormat, bt_core::Span::point(0), "no format"));
         assert_eq!(findings.iter().count(), MAX_PER_CODE + 1);
-        assert_eq!(findings.errors(), MAX_PER_CODE + 5 + usize::from(Code::MissingFormat.severity() == Severity::Error));
+        assert_eq!(
+            findings.errors(),
+            MAX_PER_CODE + 5 + usize::from(Code::MissingFormat.severity() == Severity::Error)
+        );
         let all = findings.into_diagnostics();
         let note = all.last().unwrap();
         assert_eq!((note.code, note.severity), (Code::UnknownNode, Severity::Info));
