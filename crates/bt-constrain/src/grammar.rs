@@ -3,11 +3,13 @@
 //! `bt_core`, not from tables here.
 //!
 //! Design: every repetition and every free-text field is bounded (children per control, nesting
-//! depth, decorators per node, characters per string, whitespace runs, comments per gap), so
+//! depth, decorators per node, characters per string, whitespace runs, one comment per node), so
 //! each accepted output is finite and a sampler that keeps to the mask always ends, even one
 //! that never chooses the end-of-sequence token on its own. Whitespace between elements is
 //! explicit (newlines and indentation as the dataset writes them, no more than 48 characters
-//! in a run), and comments may stand wherever whitespace may.
+//! in a run). A comment may stand only right before a node, one per node, as every answer of
+//! the dataset writes them (`<!-- Grasp cup -->` above `<Action ID="GRASP" …/>`): a model
+//! cannot fill its budget with comments, because each one costs a node and nodes are bounded.
 
 use crate::error::Result;
 use crate::spec::{ConstraintSpec, ObjectList, TreeFormat};
@@ -97,13 +99,15 @@ fn root_opens(format: TreeFormat) -> Vec<String> {
 fn tree(g: &mut String, spec: &ConstraintSpec, registry: &Registry) {
     let opens: Vec<String> = root_opens(spec.tree_format).iter().map(|o| quote(o)).collect();
     let subtrees = &spec.structure.subtrees;
-    let definitions: String = (0..subtrees.len()).map(|i| format!(" gap? subtree_{i}")).collect();
-    writeln!(g, "tree: ROOT_OPEN gap? main_tree{definitions} gap? ROOT_CLOSE").unwrap();
+    let definitions: String = (0..subtrees.len()).map(|i| format!(" lead? subtree_{i}")).collect();
+    writeln!(g, "tree: ROOT_OPEN lead? main_tree{definitions} gap? ROOT_CLOSE").unwrap();
     writeln!(g, "ROOT_OPEN: {}", opens.join(" | ")).unwrap();
     g.push_str("ROOT_CLOSE: /<\\/root>\\n?/\n");
     let main = quote(&format!("<BehaviorTree ID=\"{MAIN_TREE}\">"));
-    writeln!(g, "main_tree: {main} gap? control_1 gap? \"</BehaviorTree>\"").unwrap();
-    g.push_str("gap: WS | WS? COMMENT WS? | WS? COMMENT WS? COMMENT WS?\n");
+    writeln!(g, "main_tree: {main} lead? control_1 gap? \"</BehaviorTree>\"").unwrap();
+    // `lead` stands before a node and may hold its comment; `gap` is whitespace only.
+    g.push_str("lead: WS | WS? COMMENT WS?\n");
+    g.push_str("gap: WS\n");
     g.push_str("WS: /[ \\t\\r\\n]{1,48}/\n");
     writeln!(g, "COMMENT: /<!--(?:{COMMENT_CHAR}|-{COMMENT_CHAR}){{0,{MAX_COMMENT}}}-->/").unwrap();
     if subtrees.is_empty() {
@@ -117,7 +121,7 @@ fn tree(g: &mut String, spec: &ConstraintSpec, registry: &Registry) {
         writeln!(g, "SUBTREE: ({}) SELF_CLOSE", refs.join(" | ")).unwrap();
         for (i, id) in subtrees.iter().enumerate() {
             let open = quote(&format!("<BehaviorTree ID=\"{id}\">"));
-            writeln!(g, "subtree_{i}: {open} gap? control_1_def gap? \"</BehaviorTree>\"").unwrap();
+            writeln!(g, "subtree_{i}: {open} lead? control_1_def gap? \"</BehaviorTree>\"").unwrap();
         }
     }
     decorator_terminals(g, spec, registry);
@@ -139,7 +143,7 @@ fn nodes(g: &mut String, spec: &ConstraintSpec, family: &str, leaf: &str) {
         writeln!(g, "control_{c}{family}: {}", tags.join(" | ")).unwrap();
         let max = if c == 1 { structure.max_children } else { structure.max_nested_children };
         writeln!(g, "children_{c}{family}: child_{c}{family}{{1,{max}}} gap?").unwrap();
-        writeln!(g, "child_{c}{family}: gap? node_{}{family}", c + 1).unwrap();
+        writeln!(g, "child_{c}{family}: lead? node_{}{family}", c + 1).unwrap();
     }
     for l in 2..=depth + 1 {
         let item = if l <= depth { format!("{leaf} | control_{l}{family}") } else { leaf.to_owned() };
@@ -156,7 +160,7 @@ fn nodes(g: &mut String, spec: &ConstraintSpec, family: &str, leaf: &str) {
                 format!("item_{l}{family}")
             };
             let wraps: Vec<String> = (0..structure.decorators.len())
-                .map(|i| format!("DECORATOR_{i}_OPEN gap? {inner} gap? DECORATOR_{i}_CLOSE"))
+                .map(|i| format!("DECORATOR_{i}_OPEN lead? {inner} gap? DECORATOR_{i}_CLOSE"))
                 .collect();
             writeln!(g, "deco_{l}_{k}{family}: {}", wraps.join(" | ")).unwrap();
         }

@@ -69,6 +69,8 @@ fn tokens_that_leave_the_format_are_refused_and_change_nothing() {
         "<Condition ID=\"IS_OPEN\"",
         "<Timeout msec=\"-1\"",
         "<!-- a -- b -->",
+        "<!-- a -->\n      <!-- b -->",
+        "<Action ID=\"RELEASE\" />\n      <!-- done -->\n    </Sequence>",
         "</Sequence>",
     ] {
         let mut probe = factory().compile(&spec()).unwrap().start();
