@@ -54,25 +54,25 @@ impl AttentionMask {
     }
 }
 
-/// Repeats `[b, kv_heads, s, d]` to `[b, kv_heads·groups, s, d]` (head `h` uses kv head `h / groups`).
-pub fn repeat_kv(x: Tensor<4>, groups: usize) -> Tensor<4> {
-    if groups == 1 {
-        return x;
-    }
-    let [b, kv, s, d] = x.dims();
-    x.unsqueeze_dim::<5>(2).expand([b, kv, groups, s, d]).reshape([b, kv * groups, s, d])
-}
-
 /// `softmax(q kᵀ · scale + mask) v` for `q [b, heads, len_q, d]`, `k, v [b, kv_heads, len_k, d]`.
+///
+/// Grouped heads share their keys without copies: the queries of the `heads / kv_heads` heads
+/// that use one key/value head are stacked along the sequence (`[b, kv_heads, groups·len_q, d]`,
+/// head `h` using kv head `h / groups`), so the cached keys and values are read as they are
+/// instead of being repeated per query head on every step.
 pub fn attend(q: Tensor<4>, k: Tensor<4>, v: Tensor<4>, mask: &AttentionMask, scale: f64) -> Tensor<4> {
-    let [_, heads, len_q, _] = q.dims();
+    let [batch, heads, len_q, head_dim] = q.dims();
     let [_, kv_heads, len_k, _] = k.dims();
+    let val_dim = v.dims()[3];
     let groups = heads / kv_heads;
     let offset = len_k - len_q;
+    let rows = groups * len_q;
     let mask = mask.tensor(offset, len_q, len_k, &q.device()).map(|m| {
-        let [_, _, a, b] = m.dims();
-        m.expand([q.dims()[0], heads, a, b])
+        // Row `g·len_q + i` is query `i` of the `g`-th head in its group.
+        let m = if groups == 1 { m } else { m.repeat_dim(2, groups) };
+        m.expand([batch, kv_heads, rows, len_k])
     });
+    let q = q.reshape([batch, kv_heads, rows, head_dim]);
     let options = AttentionModuleOptions { scale: Some(scale), softcap: None, is_causal: false };
-    attention(q, repeat_kv(k, groups), repeat_kv(v, groups), mask, None, options)
+    attention(q, k, v, mask, None, options).reshape([batch, heads, len_q, val_dim])
 }
