@@ -182,18 +182,6 @@ pub struct SimOptions {
     pub difficulty: ClassesArg,
 }
 
-impl SimOptions {
-    /// The rule set chosen.
-    pub fn rules(&self) -> bddl_sim::benchmark::RuleSet {
-        self.rules.rule_set()
-    }
-
-    /// The tick semantics chosen.
-    pub fn mode(&self) -> bddl_sim::episode::ExecMode {
-        self.mode.exec_mode()
-    }
-}
-
 /// Difficulty classes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum ClassesArg {

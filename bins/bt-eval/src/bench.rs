@@ -170,7 +170,7 @@ fn select_tasks<'a>(suite: &'a Suite, names: &[String]) -> Result<Vec<&'a Task>>
 /// `bt-eval bench`.
 pub fn run(args: &BenchArgs) -> Result<Exit> {
     let suite = Suite::behavior1k().context("loading the embedded BEHAVIOR-1K suite")?;
-    let runner = Runner::new(crate::offline::validator(None)?, args.sim.rules(), args.sim.mode());
+    let runner = Runner::new(crate::offline::validator(None)?, args.sim.rules.rule_set(), args.sim.mode.exec_mode());
     let tasks = select_tasks(&suite, &args.tasks)?;
     let vlm = match args.planner {
         PlannerArg::Vlm => Some(VlmPlanner::open(&args.vlm, args.attempts)?),

@@ -58,10 +58,10 @@ pub fn run(args: &GenerateArgs) -> Result<Exit> {
     let outcome = planner.plan(&request, &verifier, &mut on_event)?;
     spinner.finish_and_clear();
     if let Some(path) = &args.groot {
-        write_groot(outcome.chosen().xml.as_deref(), path)?;
+        write_groot(outcome.chosen().xml(), path)?;
     }
     print(args, model_path, &outcome, load_time, verifier.scene().map(|s| s.name.as_str()))?;
-    Ok(if outcome.chosen().passes { Exit::Success } else { Exit::Failure })
+    Ok(if outcome.chosen().passes() { Exit::Success } else { Exit::Failure })
 }
 
 /// The prompt and, when the symbolic state is known, the scene.

@@ -18,7 +18,6 @@ use bt_core::Registry;
 use bt_core::extract::{SceneAnalysis, extract_scene_analysis};
 use bt_judge::{ChoiceReason, PromptSpec, Score, Verdict, Verifier, choose};
 use image::RgbImage;
-use serde::Serialize;
 use vlm_burn::chat_model::{ChatModel, ChatRequest};
 use vlm_burn::generate::{LogitsFilter, SampleParams, Sampling, StopReason};
 use vlm_burn::processing::{ChatMessage, ContentPart};
@@ -165,7 +164,7 @@ pub enum Event<'a> {
 }
 
 /// One generated and verified answer.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone)]
 pub struct Candidate {
     /// Its position in draw order, from 0.
     pub index: usize,
@@ -181,14 +180,8 @@ pub struct Candidate {
     pub raw: String,
     /// The extracted scene analysis.
     pub scene_analysis: Option<SceneAnalysis>,
-    /// The extracted tree.
-    pub xml: Option<String>,
-    /// What verification found.
+    /// What verification found (the extracted tree included).
     pub verdict: Verdict,
-    /// Whether it passes.
-    pub passes: bool,
-    /// Its score.
-    pub score: Score,
     /// Generated token ids (grammar completion included).
     pub token_ids: Vec<u32>,
     /// Prompt tokens.
@@ -202,6 +195,21 @@ pub struct Candidate {
 }
 
 impl Candidate {
+    /// The tree that was judged, when one was found.
+    pub fn xml(&self) -> Option<&str> {
+        self.verdict.xml.as_deref()
+    }
+
+    /// Whether it passes verification.
+    pub fn passes(&self) -> bool {
+        self.verdict.passes()
+    }
+
+    /// Its score.
+    pub fn score(&self) -> Score {
+        self.verdict.score()
+    }
+
     /// Decoded tokens per second (the first comes from the prefill).
     pub fn decode_tokens_per_s(&self) -> f64 {
         self.token_ids.len().saturating_sub(1) as f64 / self.decode_s.max(1e-9)
@@ -215,11 +223,11 @@ impl Candidate {
             "seed": self.seed,
             "temperature": self.temperature,
             "constrained": self.constrained,
-            "passes": self.passes,
+            "passes": self.passes(),
             "summary": self.verdict.summary(),
-            "score": self.score,
+            "score": self.score(),
             "verdict": self.verdict,
-            "xml": self.xml,
+            "xml": self.xml(),
             "tokens": self.token_ids.len(),
             "stop_reason": self.stop_reason,
             "prefill_s": self.prefill_s,
@@ -229,7 +237,7 @@ impl Candidate {
 }
 
 /// What [`Planner::plan`] produced: every candidate and the chosen one.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone)]
 pub struct PlanOutcome {
     /// All candidates in draw order.
     pub candidates: Vec<Candidate>,
@@ -253,7 +261,7 @@ impl PlanOutcome {
         let chosen = self.chosen();
         serde_json::json!({
             "scene_analysis": chosen.scene_analysis,
-            "xml": chosen.xml,
+            "xml": chosen.xml(),
             "raw": chosen.raw,
             "token_ids": chosen.token_ids,
             "prompt_tokens": chosen.prompt_tokens,
@@ -269,7 +277,7 @@ impl PlanOutcome {
             "unlisted_objects": chosen.verdict.unlisted_objects,
             "verification": {
                 "scene": scene,
-                "passes": chosen.passes,
+                "passes": chosen.passes(),
                 "chosen": self.chosen,
                 "reason": self.reason,
                 "explanation": self.explanation(),
@@ -360,13 +368,13 @@ impl Planner {
         let mut candidates: Vec<Candidate> = Vec::new();
         for index in 0..settings.samples {
             let candidate = self.candidate(request, verifier, first_turn.clone(), index, None, on_event)?;
-            let passes = candidate.passes;
+            let passes = candidate.passes();
             candidates.push(candidate);
             if passes {
                 break;
             }
         }
-        if settings.repair && !request.prompt.is_raw() && !candidates.iter().any(|c| c.passes) {
+        if settings.repair && !request.prompt.is_raw() && !candidates.iter().any(Candidate::passes) {
             let verdicts: Vec<&Verdict> = candidates.iter().map(|c| &c.verdict).collect();
             if let Some((best, _)) = choose(&verdicts) {
                 let mut messages = first_turn;
@@ -449,9 +457,6 @@ impl Planner {
             temperature,
             constrained: constraint.is_some(),
             scene_analysis: extract_scene_analysis(&raw).ok(),
-            xml: verdict.xml.clone(),
-            passes: verdict.passes(),
-            score: verdict.score(),
             verdict,
             raw,
             token_ids: generation.tokens,
