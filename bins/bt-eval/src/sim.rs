@@ -88,7 +88,11 @@ fn parse_line<'a>(suite: &'a Suite, r: &Map<String, Value>, prefer: PreferArg) -
 /// `bt-eval sim`.
 pub fn run(args: &SimArgs) -> Result<Exit> {
     let suite = Suite::behavior1k().context("loading the embedded BEHAVIOR-1K suite")?;
-    let runner = Runner::new(crate::offline::validator(args.library.as_deref())?, args.sim.rules.rule_set(), args.sim.mode.exec_mode());
+    let runner = Runner::new(
+        crate::offline::validator(args.library.as_deref())?,
+        args.sim.rules.rule_set(),
+        args.sim.mode.exec_mode(),
+    );
     let file = display_name(&args.pred);
     let text = read_text(&args.pred)?;
     let mut issues = Issues::new(args.output.quiet);
