@@ -1,5 +1,6 @@
 //! Scaled dot-product attention with grouped key/value heads and the masks the families need.
 
+use burn::tensor::activation::softmax;
 use burn::tensor::module::attention;
 use burn::tensor::ops::AttentionModuleOptions;
 use burn::tensor::{Bool, Device, Tensor, TensorData};
@@ -59,7 +60,9 @@ impl AttentionMask {
 /// Grouped heads share their keys without copies: the queries of the `heads / kv_heads` heads
 /// that use one key/value head are stacked along the sequence (`[b, kv_heads, groups·len_q, d]`,
 /// head `h` using kv head `h / groups`), so the cached keys and values are read as they are
-/// instead of being repeated per query head on every step.
+/// instead of being repeated per query head on every step. A single query (a decode step) is
+/// answered with two matmuls over the keys and values as given, which read strided views (the
+/// cache's filled prefix) without copying them; longer queries go to burn's fused attention.
 pub fn attend(q: Tensor<4>, k: Tensor<4>, v: Tensor<4>, mask: &AttentionMask, scale: f64) -> Tensor<4> {
     let [batch, heads, len_q, head_dim] = q.dims();
     let [_, kv_heads, len_k, _] = k.dims();
@@ -73,6 +76,19 @@ pub fn attend(q: Tensor<4>, k: Tensor<4>, v: Tensor<4>, mask: &AttentionMask, sc
         m.expand([batch, kv_heads, rows, len_k])
     });
     let q = q.reshape([batch, kv_heads, rows, head_dim]);
+    if len_q == 1 {
+        return attend_one(q, k, v, mask, scale).reshape([batch, heads, 1, val_dim]);
+    }
     let options = AttentionModuleOptions { scale: Some(scale), softcap: None, is_causal: false };
     attention(q, k, v, mask, None, options).reshape([batch, heads, len_q, val_dim])
+}
+
+/// `softmax(q kᵀ · scale + mask) v` as matmuls, for grouped queries `[b, kv_heads, groups, d]`.
+fn attend_one(q: Tensor<4>, k: Tensor<4>, v: Tensor<4>, mask: Option<Tensor<4, Bool>>, scale: f64) -> Tensor<4> {
+    let scores = q.matmul(k.swap_dims(2, 3)) * scale;
+    let scores = match mask {
+        Some(hidden) => scores.mask_fill(hidden, f32::NEG_INFINITY),
+        None => scores,
+    };
+    softmax(scores, 3).matmul(v)
 }
