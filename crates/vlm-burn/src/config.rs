@@ -287,9 +287,14 @@ pub struct JsonFile {
 impl JsonFile {
     /// Reads and parses `path`.
     pub fn read(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| VlmError::io(path, e))?;
+        let bytes = std::fs::read(path).map_err(|e| VlmError::io(path, e))?;
+        Self::parse(path, &bytes)
+    }
+
+    /// Parses `bytes`, the contents of `path` (which names the file in errors).
+    pub fn parse(path: &Path, bytes: &[u8]) -> Result<Self> {
         let value =
-            serde_json::from_str(&text).map_err(|e| VlmError::bad_config(path, format!("invalid JSON: {e}")))?;
+            serde_json::from_slice(bytes).map_err(|e| VlmError::bad_config(path, format!("invalid JSON: {e}")))?;
         Ok(JsonFile { path: path.to_path_buf(), value })
     }
 

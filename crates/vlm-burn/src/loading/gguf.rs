@@ -4,12 +4,9 @@
 //! loads from safetensors and GGUF.
 
 use std::collections::HashMap;
-use std::fs::File;
 use std::path::{Path, PathBuf};
 
-use memmap2::Mmap;
-
-use super::{RawTensor, WeightSource};
+use super::{FileBytes, RawTensor, WeightSource};
 use crate::error::{Result, VlmError};
 
 /// One metadata value.
@@ -118,10 +115,10 @@ pub struct GgufTensorInfo {
     pub len: usize,
 }
 
-/// A parsed, memory-mapped GGUF file.
+/// A parsed GGUF file, memory-mapped or in memory.
 pub struct GgufFile {
     path: PathBuf,
-    map: Mmap,
+    bytes: FileBytes,
     /// Metadata key → value.
     pub metadata: HashMap<String, GgufValue>,
     /// Tensor name → table entry.
@@ -231,12 +228,17 @@ impl<'a> Cursor<'a> {
 impl GgufFile {
     /// Opens and parses `path` (the tensor data stays mapped, decoded on demand).
     pub fn open(path: &Path) -> Result<Self> {
-        let file = File::open(path).map_err(|e| VlmError::io(path, e))?;
-        // SAFETY: read-only map of a file we do not modify while it is open (see safetensors.rs).
-        #[allow(unsafe_code)]
-        let map = unsafe { Mmap::map(&file) }.map_err(|e| VlmError::io(path, e))?;
-        let (metadata, tensors) = parse(&map, path)?;
-        Ok(GgufFile { path: path.to_path_buf(), map, metadata, tensors })
+        Self::parse(path.to_path_buf(), FileBytes::map(path)?)
+    }
+
+    /// Parses the contents of a GGUF file already in memory; `path` names it in errors.
+    pub fn from_bytes(path: impl Into<PathBuf>, bytes: Vec<u8>) -> Result<Self> {
+        Self::parse(path.into(), FileBytes::Owned(bytes))
+    }
+
+    fn parse(path: PathBuf, bytes: FileBytes) -> Result<Self> {
+        let (metadata, tensors) = parse(&bytes, &path)?;
+        Ok(GgufFile { path, bytes, metadata, tensors })
     }
 
     /// The file's path.
@@ -275,26 +277,10 @@ impl GgufFile {
             .tensors
             .get(name)
             .ok_or_else(|| VlmError::MissingTensor { name: name.into(), path: self.path.clone() })?;
-        let values = dequantize(&self.map[info.offset..info.offset + info.len], info.ggml_type);
-        self.release(info.offset, info.len);
+        let values = dequantize(&self.bytes[info.offset..info.offset + info.len], info.ggml_type);
+        self.bytes.release(info.offset, info.len);
         Ok(values)
     }
-
-    /// Drops the mapped pages of a decoded tensor, so that the file does not stay resident
-    /// beside the model built from it (peak memory); a later read faults them in again.
-    #[cfg(unix)]
-    fn release(&self, offset: usize, len: usize) {
-        // SAFETY: `map` is a read-only file mapping and no slice into it outlives `decode`.
-        // MADV_DONTNEED on such a mapping only discards page-cache references: the next access
-        // re-reads the same bytes from the file, so no data visible to Rust changes.
-        #[allow(unsafe_code)]
-        let released = unsafe { self.map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, offset, len) };
-        // Failing to release only costs memory.
-        drop(released);
-    }
-
-    #[cfg(not(unix))]
-    fn release(&self, _offset: usize, _len: usize) {}
 }
 
 fn parse(bytes: &[u8], path: &Path) -> Result<(HashMap<String, GgufValue>, HashMap<String, GgufTensorInfo>)> {
@@ -350,12 +336,11 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(HashMap<String, GgufValue>, HashM
     let data_start = c.pos.div_ceil(alignment) * alignment;
     let mut tensors = HashMap::with_capacity(table.len());
     for (name, ne, ggml_type, offset) in table {
-        let count = ne.iter().try_fold(1usize, |acc, &d| acc.checked_mul(d));
-        let (per_block, block_bytes) = ggml_type.block();
-        let len = count.filter(|n| n % per_block == 0).map(|n| n / per_block * block_bytes);
+        let len = byte_len(&ne, ggml_type)
+            .map_err(|what| VlmError::bad_weights(path, format!("tensor `{name}` ({ne:?}, {ggml_type:?}) {what}")))?;
         let start = data_start.checked_add(offset);
-        match (len, start) {
-            (Some(len), Some(start)) if start.checked_add(len).is_some_and(|end| end <= bytes.len()) => {
+        match start {
+            Some(start) if start.checked_add(len).is_some_and(|end| end <= bytes.len()) => {
                 tensors.insert(name, GgufTensorInfo { ne, ggml_type, offset: start, len });
             }
             _ => {
@@ -367,6 +352,20 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(HashMap<String, GgufValue>, HashM
         }
     }
     Ok((metadata, tensors))
+}
+
+/// The bytes a tensor of dimensions `ne` and type `kind` takes, or what is wrong with its size:
+/// an element count that overflows or does not fill whole blocks, or a byte length that overflows.
+fn byte_len(ne: &[usize], kind: GgmlType) -> std::result::Result<usize, String> {
+    let count =
+        ne.iter().try_fold(1usize, |acc, &d| acc.checked_mul(d)).ok_or("has an element count that overflows")?;
+    let (per_block, block_bytes) = kind.block();
+    if !count.is_multiple_of(per_block) {
+        return Err(format!("has {count} elements, not a whole number of blocks of {per_block}"));
+    }
+    (count / per_block)
+        .checked_mul(block_bytes)
+        .ok_or_else(|| format!("has {count} elements, whose byte size overflows"))
 }
 
 fn f16_at(b: &[u8], i: usize) -> f32 {
@@ -464,10 +463,14 @@ fn hf_name(gguf: &str) -> Option<String> {
     })
 }
 
-/// Undoes llama.cpp's q/k row order: GGUF row `2j + k` of a head is HF row `k·d/2 + j`.
-fn unpermute_rows(data: &[f32], heads: usize, row_len: usize) -> Vec<f32> {
-    let rows = data.len() / row_len;
-    let d = rows / heads;
+/// Undoes llama.cpp's q/k row order: GGUF row `2j + k` of a head is HF row `k·d/2 + j`. The
+/// `rows` of equal length in `data` must split into `heads` heads of an even number `d` of rows.
+fn unpermute_rows(data: &[f32], heads: usize, rows: usize) -> std::result::Result<Vec<f32>, String> {
+    let row_len = data.len().checked_div(rows).unwrap_or_default();
+    let d = rows.checked_div(heads).unwrap_or_default();
+    if heads == 0 || d * heads != rows || !d.is_multiple_of(2) {
+        return Err(format!("its {rows} rows do not split into {heads} heads of an even number of rows"));
+    }
     let mut out = vec![0f32; data.len()];
     for h in 0..heads {
         for j in 0..d / 2 {
@@ -478,7 +481,7 @@ fn unpermute_rows(data: &[f32], heads: usize, row_len: usize) -> Vec<f32> {
             }
         }
     }
-    out
+    Ok(out)
 }
 
 impl WeightSource for GgufSource {
@@ -498,11 +501,18 @@ impl WeightSource for GgufSource {
             .ok_or_else(|| VlmError::MissingTensor { name: name.into(), path: self.file.path().to_path_buf() })?;
         let shape = self.shape(name).expect("name is mapped");
         let mut data = self.file.decode(gguf)?;
-        let row_len = *shape.last().unwrap_or(&1);
-        if name.ends_with("q_proj.weight") {
-            data = unpermute_rows(&data, self.heads, row_len);
+        let rows = shape.split_last().map_or(1, |(_, outer)| outer.iter().product());
+        let heads = if name.ends_with("q_proj.weight") {
+            Some(self.heads)
         } else if name.ends_with("k_proj.weight") {
-            data = unpermute_rows(&data, self.kv_heads, row_len);
+            Some(self.kv_heads)
+        } else {
+            None
+        };
+        if let Some(heads) = heads {
+            data = unpermute_rows(&data, heads, rows).map_err(|what| {
+                VlmError::bad_weights(self.file.path(), format!("tensor `{gguf}` (`{name}`, shape {shape:?}): {what}"))
+            })?;
         }
         Ok(RawTensor { shape, data })
     }
@@ -547,7 +557,66 @@ mod tests {
     fn unpermute_restores_half_split_order() {
         // One head of dim 4, rows of length 1: GGUF order [a0, b0, a1, b1] → HF [a0, a1, b0, b1].
         let gguf = [0.0, 10.0, 1.0, 11.0];
-        assert_eq!(unpermute_rows(&gguf, 1, 1), vec![0.0, 1.0, 10.0, 11.0]);
+        assert_eq!(unpermute_rows(&gguf, 1, 4).unwrap(), vec![0.0, 1.0, 10.0, 11.0]);
+    }
+
+    /// A GGUF file with `general.architecture = llama` and the given tensor-table entries
+    /// (name, GGUF dimensions, ggml type id, offset), followed by `data_len` zero bytes of data.
+    fn llama_gguf(tensors: &[(&str, &[u64], u32, u64)], data_len: usize) -> Vec<u8> {
+        fn string(out: &mut Vec<u8>, s: &str) {
+            out.extend((s.len() as u64).to_le_bytes());
+            out.extend(s.as_bytes());
+        }
+        let mut out = b"GGUF".to_vec();
+        out.extend(3u32.to_le_bytes());
+        out.extend((tensors.len() as u64).to_le_bytes());
+        out.extend(1u64.to_le_bytes());
+        string(&mut out, "general.architecture");
+        out.extend(8u32.to_le_bytes());
+        string(&mut out, "llama");
+        for &(name, ne, type_id, offset) in tensors {
+            string(&mut out, name);
+            out.extend((ne.len() as u32).to_le_bytes());
+            ne.iter().for_each(|d| out.extend(d.to_le_bytes()));
+            out.extend(type_id.to_le_bytes());
+            out.extend(offset.to_le_bytes());
+        }
+        out.resize(out.len().div_ceil(32) * 32 + data_len, 0);
+        out
+    }
+
+    #[test]
+    fn a_tensor_whose_byte_size_overflows_is_refused() {
+        // 2^62 F32 values are 2^64 bytes: the length used to wrap to 0 (or panic with overflow
+        // checks), so the tensor was listed with an empty extent.
+        let bytes = llama_gguf(&[("big", &[1 << 62], 0, 0)], 0);
+        let err = GgufFile::from_bytes("big.gguf", bytes).err().expect("must fail").to_string();
+        assert!(
+            err.contains("big.gguf") && err.contains("tensor `big`") && err.contains("byte size overflows"),
+            "{err}"
+        );
+        let bytes = llama_gguf(&[("odd", &[33], 2, 0)], 64);
+        let err = GgufFile::from_bytes("odd.gguf", bytes).err().expect("must fail").to_string();
+        assert!(err.contains("has 33 elements, not a whole number of blocks of 32"), "{err}");
+    }
+
+    #[test]
+    fn q_and_k_rows_that_do_not_split_into_heads_are_refused() {
+        // Three rows for two heads, or one row per head, came back as zeros.
+        for ne in [[1u64, 3], [1, 2]] {
+            let bytes = llama_gguf(&[("blk.0.attn_q.weight", &ne, 0, 0)], 16);
+            let source = GgufSource::new(GgufFile::from_bytes("q.gguf", bytes).unwrap(), 2, 1).unwrap();
+            let err = source.read("model.layers.0.self_attn.q_proj.weight").expect_err("must fail").to_string();
+            assert!(err.contains("q.gguf") && err.contains("do not split into 2 heads"), "{ne:?}: {err}");
+        }
+        // Rows of zero length used to divide by zero: four empty rows are two heads of two.
+        let bytes = llama_gguf(&[("blk.0.attn_k.weight", &[0, 4], 0, 0)], 0);
+        let source = GgufSource::new(GgufFile::from_bytes("k.gguf", bytes).unwrap(), 2, 2).unwrap();
+        let empty = source.read("model.layers.0.self_attn.k_proj.weight").unwrap();
+        assert_eq!((empty.shape, empty.data.len()), (vec![4, 0], 0));
+        let bytes = llama_gguf(&[("blk.0.attn_k.weight", &[1, 4], 0, 0)], 16);
+        let source = GgufSource::new(GgufFile::from_bytes("k.gguf", bytes).unwrap(), 2, 2).unwrap();
+        assert_eq!(source.read("model.layers.0.self_attn.k_proj.weight").unwrap().data.len(), 4);
     }
 
     #[test]

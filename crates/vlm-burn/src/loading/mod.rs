@@ -12,6 +12,7 @@ pub mod safetensors;
 use std::path::Path;
 
 use burn::tensor::{Device, Tensor, TensorData};
+use memmap2::Mmap;
 
 use crate::error::{Result, VlmError};
 use crate::lora::{LayerLora, LoraInjector, LoraPlan, LoraSet};
@@ -173,6 +174,56 @@ impl Weights {
 
     fn missing(&self, name: &str) -> VlmError {
         VlmError::MissingTensor { name: name.to_string(), path: self.source.origin().to_path_buf() }
+    }
+}
+
+/// The bytes of a weights file: memory-mapped from disk, or handed over already in memory.
+pub(crate) enum FileBytes {
+    /// A read-only map of the file.
+    Mapped(Mmap),
+    /// Bytes read elsewhere.
+    Owned(Vec<u8>),
+}
+
+impl FileBytes {
+    /// Maps `path` read-only.
+    pub(crate) fn map(path: &Path) -> Result<Self> {
+        let file = std::fs::File::open(path).map_err(|e| VlmError::io(path, e))?;
+        // SAFETY: the map is read-only and the file is not modified while the model is loaded; a
+        // concurrent writer could change the bytes we decode, never memory safety of our own data.
+        #[allow(unsafe_code)]
+        let map = unsafe { Mmap::map(&file) }.map_err(|e| VlmError::io(path, e))?;
+        Ok(FileBytes::Mapped(map))
+    }
+
+    /// Drops the mapped pages of `len` bytes at `offset` once they are decoded, so that the file
+    /// does not stay resident beside the model built from it (peak memory); a later read faults
+    /// them in again. Bytes in memory stay as they are.
+    pub(crate) fn release(&self, offset: usize, len: usize) {
+        #[cfg(unix)]
+        if let FileBytes::Mapped(map) = self {
+            // SAFETY: `map` is a read-only file mapping and no slice into it outlives the decode
+            // that calls this. MADV_DONTNEED on such a mapping only discards page-cache
+            // references: the next access re-reads the same bytes from the file, so no data
+            // visible to Rust changes.
+            #[allow(unsafe_code)]
+            let released = unsafe { map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, offset, len) };
+            // Failing to release only costs memory.
+            drop(released);
+        }
+        #[cfg(not(unix))]
+        let _ = (offset, len);
+    }
+}
+
+impl std::ops::Deref for FileBytes {
+    type Target = [u8];
+
+    fn deref(&self) -> &[u8] {
+        match self {
+            FileBytes::Mapped(map) => map,
+            FileBytes::Owned(bytes) => bytes,
+        }
     }
 }
 

@@ -2,25 +2,23 @@
 //! `model.safetensors.index.json`; f32, f16 and bf16 tensors decode to f32.
 
 use std::collections::HashMap;
-use std::fs::File;
 use std::path::{Path, PathBuf};
 
-use memmap2::Mmap;
 use safetensors::SafeTensors;
 use safetensors::tensor::{Dtype, TensorInfo};
 
-use super::{RawTensor, WeightSource};
+use super::{FileBytes, RawTensor, WeightSource};
 use crate::error::{Result, VlmError};
 
 struct Shard {
     path: PathBuf,
-    map: Mmap,
+    bytes: FileBytes,
     /// Offset of the data section in the file.
     data_start: usize,
     tensors: HashMap<String, TensorInfo>,
 }
 
-/// The tensors of a checkpoint directory or file, memory-mapped.
+/// The tensors of a checkpoint directory or file, memory-mapped (or one file in memory).
 pub struct SafetensorsSource {
     origin: PathBuf,
     shards: Vec<Shard>,
@@ -43,6 +41,14 @@ impl SafetensorsSource {
             shards.push(shard);
         }
         Ok(SafetensorsSource { origin: path.to_path_buf(), shards, index })
+    }
+
+    /// The tensors of one safetensors file already in memory; `path` names it in errors.
+    pub fn from_bytes(path: impl Into<PathBuf>, bytes: Vec<u8>) -> Result<Self> {
+        let path = path.into();
+        let shard = parse_shard(path.clone(), FileBytes::Owned(bytes))?;
+        let index = shard.tensors.keys().map(|name| (name.clone(), 0)).collect();
+        Ok(SafetensorsSource { origin: path, shards: vec![shard], index })
     }
 
     fn info(&self, name: &str) -> Option<(&Shard, &TensorInfo)> {
@@ -73,28 +79,33 @@ fn shard_files(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 fn open_shard(path: PathBuf) -> Result<Shard> {
-    let file = File::open(&path).map_err(|e| VlmError::io(&path, e))?;
-    // SAFETY: the map is read-only and the file is not modified while the model is loaded; a
-    // concurrent writer could change the bytes we decode, never memory safety of our own data.
-    #[allow(unsafe_code)]
-    let map = unsafe { Mmap::map(&file) }.map_err(|e| VlmError::io(&path, e))?;
-    let (header_len, metadata) = SafeTensors::read_metadata(&map).map_err(|e| {
-        let detail = header_problem(&map).unwrap_or_else(|| e.to_string());
-        VlmError::bad_weights(&path, format!("not a valid safetensors file: {detail}"))
-    })?;
-    let tensors = metadata.tensors().into_iter().map(|(k, v)| (k, v.clone())).collect();
-    Ok(Shard { path, map, data_start: 8 + header_len, tensors })
+    let bytes = FileBytes::map(&path)?;
+    parse_shard(path, bytes)
 }
 
-/// What is wrong with a header the safetensors crate refused, in more detail than its error:
-/// a claimed header length beyond the file, or the first tensor whose shape overflows or does
-/// not match its byte range. `None` when it is something else (the crate's message is used).
+fn parse_shard(path: PathBuf, bytes: FileBytes) -> Result<Shard> {
+    let refuse = |detail: String| VlmError::bad_weights(&path, format!("not a valid safetensors file: {detail}"));
+    // Checked before the crate reads the header: it adds the claimed data length to the header's
+    // without an overflow check, which panics where overflow checks are on.
+    if let Some(problem) = header_problem(&bytes) {
+        return Err(refuse(problem));
+    }
+    let (header_len, metadata) = SafeTensors::read_metadata(&bytes).map_err(|e| refuse(e.to_string()))?;
+    let tensors = metadata.tensors().into_iter().map(|(k, v)| (k, v.clone())).collect();
+    Ok(Shard { path, bytes, data_start: 8 + header_len, tensors })
+}
+
+/// What is wrong with a header, in more detail than the safetensors crate's errors: a claimed
+/// header length beyond the file, or the first tensor whose shape overflows, does not match its
+/// byte range or ends past the file. `None` when the header passes these checks, or fails in
+/// another way (then the crate's message is used).
 fn header_problem(bytes: &[u8]) -> Option<String> {
     let claimed = u64::from_le_bytes(bytes.get(..8)?.try_into().ok()?);
     let left = bytes.len() - 8;
     if claimed > left as u64 {
         return Some(format!("the header claims {claimed} bytes but only {left} follow its length"));
     }
+    let data_len = (left - claimed as usize) as u64;
     let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + claimed as usize]).ok()?;
     for (name, info) in header.as_object()?.iter().filter(|(name, _)| *name != "__metadata__") {
         let dtype: Dtype = serde_json::from_value(info.get("dtype")?.clone()).ok()?;
@@ -109,6 +120,11 @@ fn header_problem(bytes: &[u8]) -> Option<String> {
                     "tensor `{name}` ({dtype:?}, shape {shape:?}) needs {} bytes but its offsets [{start}, {end}] hold {}",
                     bits.div_ceil(8),
                     end.saturating_sub(start)
+                ));
+            }
+            Some(_) if end > data_len => {
+                return Some(format!(
+                    "tensor `{name}` ends at byte {end} of the data, past the {data_len} bytes that follow the header"
                 ));
             }
             Some(_) => {}
@@ -130,7 +146,7 @@ impl WeightSource for SafetensorsSource {
         let (shard, info) =
             self.info(name).ok_or_else(|| VlmError::MissingTensor { name: name.into(), path: self.origin.clone() })?;
         let (start, end) = info.data_offsets;
-        let bytes = &shard.map[shard.data_start + start..shard.data_start + end];
+        let bytes = &shard.bytes[shard.data_start + start..shard.data_start + end];
         let data = decode_floats(bytes, info.dtype).ok_or_else(|| VlmError::UnsupportedDtype {
             name: name.into(),
             path: shard.path.clone(),
@@ -199,6 +215,34 @@ impl SafetensorsSource {
     pub fn bytes(&self, name: &str) -> Option<(Dtype, &[u8])> {
         let (shard, info) = self.info(name)?;
         let (start, end) = info.data_offsets;
-        Some((info.dtype, &shard.map[shard.data_start + start..shard.data_start + end]))
+        Some((info.dtype, &shard.bytes[shard.data_start + start..shard.data_start + end]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn offsets_that_add_up_past_the_address_space_are_refused() {
+        // Nine U8 tensors whose sizes sum to usize::MAX: each one's shape matches its offsets,
+        // and the safetensors crate's sum of the data and header lengths overflowed (a panic
+        // where overflow checks are on).
+        let big = (1u64 << 61) - 1;
+        let mut start = 0;
+        let entries: Vec<String> = (0..9)
+            .map(|i| {
+                let size = if i < 8 { big } else { 7 };
+                let entry =
+                    format!(r#""t{i}":{{"dtype":"U8","shape":[{size}],"data_offsets":[{start},{}]}}"#, start + size);
+                start += size;
+                entry
+            })
+            .collect();
+        let header = format!("{{{}}}", entries.join(","));
+        let mut bytes = (header.len() as u64).to_le_bytes().to_vec();
+        bytes.extend(header.as_bytes());
+        let err = SafetensorsSource::from_bytes("huge.safetensors", bytes).err().expect("must fail").to_string();
+        assert!(err.contains("huge.safetensors") && err.contains("past the 0 bytes that follow the header"), "{err}");
     }
 }

@@ -22,7 +22,7 @@ impl MropeSection {
     /// Builds the split; the section sizes must add up to the number of frequencies
     /// (`head_dim / 2`).
     pub fn new(section: &[usize], frequencies: usize) -> Result<Self> {
-        if section.len() != 3 || section.iter().sum::<usize>() != frequencies {
+        if section.len() != 3 || section.iter().try_fold(0usize, |sum, &n| sum.checked_add(n)) != Some(frequencies) {
             return Err(VlmError::Unsupported(format!(
                 "mrope_section {section:?} must have three parts adding up to head_dim/2 = {frequencies}"
             )));
@@ -56,6 +56,8 @@ mod tests {
         assert!(MropeSection::new(&[2, 3, 3], 8).is_ok());
         assert!(MropeSection::new(&[2, 3, 2], 8).is_err());
         assert!(MropeSection::new(&[4, 4], 8).is_err());
+        // Sections whose sum wraps around to the right count are refused, not allocated.
+        assert!(MropeSection::new(&[1 << 63, 1 << 63, 8], 8).is_err());
     }
 
     #[test]

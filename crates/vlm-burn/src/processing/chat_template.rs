@@ -6,6 +6,7 @@ use std::path::Path;
 use minijinja::{Environment, Error, ErrorKind, Value, context};
 use serde::Serialize;
 
+use crate::config::JsonFile;
 use crate::error::{Result, VlmError};
 
 /// One part of a message.
@@ -56,6 +57,47 @@ struct PartView {
 /// fraction of a second.
 pub const TEMPLATE_FUEL: u64 = 2_000_000;
 
+/// The most bytes one render may write: far more than the context of any supported model holds.
+/// The fuel alone does not bound the output, since one instruction can write a string of 100 MB
+/// (minijinja's limit for `string * n`), so a template that writes such a string in a loop would
+/// otherwise exhaust memory.
+pub const MAX_RENDERED_BYTES: usize = 16 << 20;
+
+/// A render's output, refused once it would pass [`MAX_RENDERED_BYTES`].
+#[derive(Default)]
+struct CappedOutput {
+    bytes: Vec<u8>,
+    /// Whether a write was refused for the cap.
+    overflowed: bool,
+}
+
+impl std::io::Write for CappedOutput {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.bytes.len() + buf.len() > MAX_RENDERED_BYTES {
+            self.overflowed = true;
+            return Err(std::io::Error::other(format!("the rendered text passes {MAX_RENDERED_BYTES} bytes")));
+        }
+        self.bytes.extend_from_slice(buf);
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// The files of a model directory that may hold its chat template, already read: each `None`
+/// when the directory does not have it.
+#[derive(Debug, Clone, Default)]
+pub struct TemplateFiles {
+    /// The text of `chat_template.jinja`.
+    pub jinja: Option<String>,
+    /// `chat_template.json`, parsed.
+    pub template_json: Option<serde_json::Value>,
+    /// `tokenizer_config.json`, parsed.
+    pub tokenizer_config: Option<serde_json::Value>,
+}
+
 /// A loaded chat template.
 #[derive(Debug, Clone)]
 pub struct ChatTemplate {
@@ -84,24 +126,32 @@ impl ChatTemplate {
     /// the `chat_template` field of `tokenizer_config.json` (a string or a list of named ones,
     /// of which `default` is taken). Special tokens come from `tokenizer_config.json`.
     pub fn from_model_dir(dir: &Path) -> Result<Self> {
-        let config_path = dir.join("tokenizer_config.json");
-        let config = read_json(&config_path)?;
+        let jinja = std::fs::read_to_string(dir.join("chat_template.jinja")).ok();
+        // chat_template.json is only read when there is no chat_template.jinja, which wins.
+        let template_json = if jinja.is_none() { read_json(&dir.join("chat_template.json"))? } else { None };
+        let tokenizer_config = read_json(&dir.join("tokenizer_config.json"))?;
+        Self::from_files(dir, &TemplateFiles { jinja, template_json, tokenizer_config })
+    }
+
+    /// [`ChatTemplate::from_model_dir`] on the files of `dir` already read: the template of the
+    /// first of `files` that has one, special tokens from `tokenizer_config.json`.
+    pub fn from_files(dir: &Path, files: &TemplateFiles) -> Result<Self> {
+        let config = files.tokenizer_config.as_ref();
         let token = |key: &str| {
-            config.as_ref().and_then(|c| c.get(key)).and_then(|v| {
+            config.and_then(|c| c.get(key)).and_then(|v| {
                 v.as_str().map(str::to_string).or_else(|| v.get("content").and_then(|c| c.as_str()).map(str::to_string))
             })
         };
-        let jinja_path = dir.join("chat_template.jinja");
-        let json_path = dir.join("chat_template.json");
-        let mut found = std::fs::read_to_string(&jinja_path).ok().map(|s| (s, jinja_path));
+        let mut found = files.jinja.clone().map(|s| (s, dir.join("chat_template.jinja")));
         if found.is_none() {
-            found = read_json(&json_path)?
+            found = files
+                .template_json
+                .as_ref()
                 .and_then(|v| v.get("chat_template").and_then(|t| t.as_str()).map(str::to_string))
-                .map(|s| (s, json_path));
+                .map(|s| (s, dir.join("chat_template.json")));
         }
         if found.is_none() {
             found = config
-                .as_ref()
                 .and_then(|c| c.get("chat_template"))
                 .and_then(|t| match t {
                     serde_json::Value::String(s) => Some(s.clone()),
@@ -111,7 +161,7 @@ impl ChatTemplate {
                         .and_then(|e| e.get("template")?.as_str().map(str::to_string)),
                     _ => None,
                 })
-                .map(|s| (s, config_path.clone()));
+                .map(|s| (s, dir.join("tokenizer_config.json")));
         }
         let (source, path) = found.ok_or_else(|| {
             VlmError::Template(format!(
@@ -144,19 +194,26 @@ impl ChatTemplate {
     ) -> Result<(String, u64)> {
         let env = self.environment()?;
         let messages: Vec<Value> = messages.iter().map(|m| message_value(m, style)).collect();
-        let rendered = env
-            .get_template("chat")
-            .and_then(|t| {
-                t.render_captured(context! {
-                    messages => messages,
-                    add_generation_prompt => add_generation_prompt,
-                    bos_token => self.bos_token.clone().unwrap_or_default(),
-                    eos_token => self.eos_token.clone().unwrap_or_default(),
-                })
-            })
-            .map_err(|e| self.render_error(&e))?;
+        let mut output = CappedOutput::default();
+        let rendered = env.get_template("chat").and_then(|t| {
+            let context = context! {
+                messages => messages,
+                add_generation_prompt => add_generation_prompt,
+                bos_token => self.bos_token.clone().unwrap_or_default(),
+                eos_token => self.eos_token.clone().unwrap_or_default(),
+            };
+            t.render_captured_to(context, &mut output)
+        });
+        let rendered = match rendered {
+            Ok(rendered) => rendered,
+            Err(_) if output.overflowed => {
+                return Err(self.error(&format!("rendered more than {MAX_RENDERED_BYTES} bytes")));
+            }
+            Err(e) => return Err(self.render_error(&e)),
+        };
         let used = rendered.state().fuel_levels().map_or(0, |(used, _)| used);
-        Ok((rendered.into_output(), used))
+        let text = String::from_utf8(output.bytes).map_err(|_| self.error("rendered text that is not UTF-8"))?;
+        Ok((text, used))
     }
 
     /// The environment with this template compiled as `chat`, Python-compatible methods,
@@ -207,11 +264,10 @@ fn message_value(m: &ChatMessage, style: ContentStyle) -> Value {
     context! { role => m.role.clone(), content => Value::from_serialize(&parts) }
 }
 
+/// `path` parsed, or `None` when it cannot be read (the directory does not have it).
 fn read_json(path: &Path) -> Result<Option<serde_json::Value>> {
-    match std::fs::read_to_string(path) {
-        Ok(text) => {
-            serde_json::from_str(&text).map(Some).map_err(|e| VlmError::bad_config(path, format!("invalid JSON: {e}")))
-        }
+    match std::fs::read(path) {
+        Ok(bytes) => JsonFile::parse(path, &bytes).map(|file| Some(file.value)),
         Err(_) => Ok(None),
     }
 }
@@ -278,6 +334,17 @@ mod tests {
         assert_eq!(err, "chat template: x/chat_template.jinja: is empty");
         let err = ChatTemplate::new("{% for %}", "y.gguf").unwrap_err().to_string();
         assert!(err.starts_with("chat template: y.gguf: syntax error"), "{err}");
+    }
+
+    #[test]
+    fn a_template_writing_a_long_string_in_a_loop_stops_at_the_output_cap() {
+        // A hundred writes of a 10 MB string take a few hundred instructions of fuel, and the
+        // render used to build all 1 GB of output (with 100 MB strings it ran out of memory).
+        let template =
+            ChatTemplate::new("{% set s = 'a' * 10000000 %}{% for i in range(100) %}{{ s }}{% endfor %}", "big")
+                .unwrap();
+        let err = template.render(&[], false, ContentStyle::String).unwrap_err().to_string();
+        assert_eq!(err, format!("chat template: big: rendered more than {MAX_RENDERED_BYTES} bytes"));
     }
 
     #[test]

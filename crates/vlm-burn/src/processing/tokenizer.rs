@@ -55,7 +55,14 @@ impl TextTokenizer {
                     .ok_or_else(|| err(format!("bad merge `{m}`")))
             })
             .collect::<Result<_>>()?;
-        let vocab: Vocab = tokens.iter().enumerate().map(|(i, t)| (t.to_string(), i as u32)).collect();
+        // A token listed twice keeps one id only: the vocabulary would count fewer tokens than
+        // the ids it produces, and the size check against the model's embedding would pass wrongly.
+        let mut vocab = Vocab::with_capacity(tokens.len());
+        for (id, token) in tokens.iter().enumerate() {
+            if let Some(first) = vocab.insert(token.to_string(), id as u32) {
+                return Err(err(format!("token `{token}` is listed twice (ids {first} and {id})")));
+            }
+        }
         let bpe = BPE::builder().vocab_and_merges(vocab, merges).build().map_err(|e| err(e.to_string()))?;
         let mut inner = Tokenizer::new(bpe);
         inner.with_pre_tokenizer(Some(ByteLevel::new(false, true, true)));

@@ -374,6 +374,18 @@ fn a_gguf_with_an_empty_chat_template_is_refused() {
 }
 
 #[test]
+fn a_gguf_vocabulary_listing_a_token_twice_is_refused() {
+    // The tokenizer kept one id of the two, so it reported fewer tokens than the ids it could
+    // produce (found by the gguf_header fuzz target).
+    let mut entries = llama_metadata(4);
+    entries.retain(|(k, _)| *k != "tokenizer.ggml.tokens");
+    entries.push(("tokenizer.ggml.tokens", Meta::Strs(vec!["a", "b", "ab", "b"])));
+    let path = write_gguf("dup", &gguf_file(0, entries.len() as u64, &entries));
+    let err = open_err(&path);
+    assert!(err.contains("crafted.gguf") && err.contains("token `b` is listed twice (ids 1 and 3)"), "{err}");
+}
+
+#[test]
 fn gguf_headers_claiming_huge_counts_are_refused() {
     let entries = llama_metadata(4);
     let n = entries.len() as u64;
