@@ -54,20 +54,9 @@ fuzz_target!(|data: &[u8]| {
     {
         read_config(&file);
     }
-    // As `ChatTemplate::from_model_dir`: a JSON file that does not parse fails the load, and a
-    // chat_template.jinja that is not UTF-8 counts as absent.
-    let json = |part: Option<&[u8]>, name: &str| match part {
-        None => Ok(None),
-        Some(bytes) => JsonFile::parse(Path::new(name), bytes).map(|file| Some(file.value)),
-    };
-    let jinja = jinja.and_then(|bytes| std::str::from_utf8(bytes).ok()).map(str::to_string);
-    let template_json = if jinja.is_none() { json(template_json, "chat_template.json") } else { Ok(None) };
-    let (Ok(tokenizer_config), Ok(template_json)) = (json(tokenizer_config, "tokenizer_config.json"), template_json)
-    else {
-        return;
-    };
-    let files = TemplateFiles { jinja, template_json, tokenizer_config };
-    if let Ok(template) = ChatTemplate::from_files(Path::new("."), &files) {
+    if let Ok(files) = TemplateFiles::parse(Path::new("."), jinja, template_json, tokenizer_config)
+        && let Ok(template) = ChatTemplate::from_files(Path::new("."), &files)
+    {
         render_conversation(&template);
     }
 });

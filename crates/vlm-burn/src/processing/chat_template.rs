@@ -98,6 +98,27 @@ pub struct TemplateFiles {
     pub tokenizer_config: Option<serde_json::Value>,
 }
 
+impl TemplateFiles {
+    /// The files of `dir` from their bytes, each `None` when the directory does not have it: a
+    /// `chat_template.jinja` that is not UTF-8 counts as absent, `chat_template.json` is only
+    /// parsed when there is no `chat_template.jinja` (which wins), and a JSON file that does not
+    /// parse is an error naming it.
+    pub fn parse(
+        dir: &Path,
+        jinja: Option<&[u8]>,
+        template_json: Option<&[u8]>,
+        tokenizer_config: Option<&[u8]>,
+    ) -> Result<Self> {
+        let json = |bytes: Option<&[u8]>, name: &str| {
+            bytes.map(|b| JsonFile::parse(&dir.join(name), b).map(|file| file.value)).transpose()
+        };
+        let jinja = jinja.and_then(|b| std::str::from_utf8(b).ok()).map(str::to_string);
+        let template_json = if jinja.is_none() { json(template_json, "chat_template.json")? } else { None };
+        let tokenizer_config = json(tokenizer_config, "tokenizer_config.json")?;
+        Ok(TemplateFiles { jinja, template_json, tokenizer_config })
+    }
+}
+
 /// A loaded chat template.
 #[derive(Debug, Clone)]
 pub struct ChatTemplate {
@@ -126,11 +147,12 @@ impl ChatTemplate {
     /// the `chat_template` field of `tokenizer_config.json` (a string or a list of named ones,
     /// of which `default` is taken). Special tokens come from `tokenizer_config.json`.
     pub fn from_model_dir(dir: &Path) -> Result<Self> {
-        let jinja = std::fs::read_to_string(dir.join("chat_template.jinja")).ok();
-        // chat_template.json is only read when there is no chat_template.jinja, which wins.
-        let template_json = if jinja.is_none() { read_json(&dir.join("chat_template.json"))? } else { None };
-        let tokenizer_config = read_json(&dir.join("tokenizer_config.json"))?;
-        Self::from_files(dir, &TemplateFiles { jinja, template_json, tokenizer_config })
+        // A file that cannot be read is one the directory does not have.
+        let read = |name: &str| std::fs::read(dir.join(name)).ok();
+        let (jinja, template_json) = (read("chat_template.jinja"), read("chat_template.json"));
+        let tokenizer_config = read("tokenizer_config.json");
+        let files = TemplateFiles::parse(dir, jinja.as_deref(), template_json.as_deref(), tokenizer_config.as_deref())?;
+        Self::from_files(dir, &files)
     }
 
     /// [`ChatTemplate::from_model_dir`] on the files of `dir` already read: the template of the
@@ -262,14 +284,6 @@ fn message_value(m: &ChatMessage, style: ContentStyle) -> Value {
         })
         .collect();
     context! { role => m.role.clone(), content => Value::from_serialize(&parts) }
-}
-
-/// `path` parsed, or `None` when it cannot be read (the directory does not have it).
-fn read_json(path: &Path) -> Result<Option<serde_json::Value>> {
-    match std::fs::read(path) {
-        Ok(bytes) => JsonFile::parse(path, &bytes).map(|file| Some(file.value)),
-        Err(_) => Ok(None),
-    }
 }
 
 #[cfg(test)]
