@@ -231,9 +231,9 @@ fn batch_mode_answers_every_line_once_in_order_and_resumes() {
         assert!(a["output"].is_string() && a["seconds"].as_f64().unwrap() > 0.0, "{a}");
         assert!(a["candidate"]["tokens"].as_u64().unwrap() > 0, "{a}");
     }
-    // Listed library primitives are constrained; a synonym list is answered unconstrained.
+    // Every list is constrained: library primitives, and a synonym list by its own signatures.
     let constrained: Vec<bool> = answers.iter().map(|a| a["candidate"]["constrained"].as_bool().unwrap()).collect();
-    assert_eq!(constrained, [true, true, false, true]);
+    assert_eq!(constrained, [true, true, true, true]);
 
     // A run killed while writing leaves half a line: it is dropped and that request redone;
     // complete lines are kept byte for byte and not redone.

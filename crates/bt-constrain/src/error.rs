@@ -30,6 +30,14 @@ pub enum ConstrainError {
         /// What is wrong with it.
         reason: &'static str,
     },
+    /// A declared action signature cannot be written as a tree node.
+    #[error("action signature '{signature}' cannot be written as a node: {reason}")]
+    InvalidSignature {
+        /// The signature as declared.
+        signature: String,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
     /// A structural limit is zero.
     #[error("structure limit '{0}' must be at least 1")]
     ZeroLimit(&'static str),

@@ -15,6 +15,7 @@ use crate::error::Result;
 use crate::spec::{ConstraintSpec, ObjectList, TreeFormat};
 use bt_core::extract::SCENE_FIELDS;
 use bt_core::manifest::{NodeManifest, Requirement};
+use bt_core::prompt::Signature;
 use bt_core::{PortType, Registry};
 use std::fmt::Write;
 
@@ -56,8 +57,10 @@ pub fn closing_texts(spec: &ConstraintSpec, registry: &Registry) -> Vec<String> 
     let mut texts: Vec<String> = ["\"", "]", "-->", "/>", ">", "</"].map(String::from).into();
     texts.extend(root_opens(spec.tree_format));
     texts.push(format!("<BehaviorTree ID=\"{MAIN_TREE}\">"));
-    let fewest_params =
-        spec.allowed_actions.iter().min_by_key(|id| registry.get(id).map_or(0, |m| required_ports(m).count()));
+    let fewest_params = spec.allowed_actions.iter().min_by_key(|id| match spec.declaration(id) {
+        Some(signature) => signature.param_names().len(),
+        None => registry.get(id).map_or(0, |m| required_ports(m).count()),
+    });
     texts.extend(fewest_params.map(|id| format!("<Action ID=\"{id}\"")));
     texts.push(format!("<{}>", spec.structure.controls[0]));
     texts.push(match &spec.objects {
@@ -193,8 +196,11 @@ fn leaves(g: &mut String, spec: &ConstraintSpec, registry: &Registry) {
         let elements: Vec<String> = ids
             .iter()
             .map(|id| {
-                let manifest = registry.get(id).expect("checked: the primitive is registered");
-                format!("{} {}SELF_CLOSE", quote(&format!("<{tag} ID=\"{id}\"")), attributes(manifest))
+                let attributes = match spec.declaration(id).filter(|_| *tag == "Action") {
+                    Some(signature) => declared_attributes(signature),
+                    None => attributes(registry.get(id).expect("checked: the primitive is registered")),
+                };
+                format!("{} {attributes}SELF_CLOSE", quote(&format!("<{tag} ID=\"{id}\"")))
             })
             .collect();
         writeln!(g, "{name}: {}", elements.join(" | ")).unwrap();
@@ -212,6 +218,11 @@ fn attributes(manifest: &NodeManifest) -> String {
     required_ports(manifest)
         .map(|port| format!("{} {} \"\\\"\" ", quote(&format!(" {}=\"", port.name)), value_terminal(port.ty)))
         .collect()
+}
+
+/// ` param="OBJECT"` for every parameter of a declared signature, in order.
+fn declared_attributes(signature: &Signature) -> String {
+    signature.param_names().iter().map(|p| format!("{} OBJECT \"\\\"\" ", quote(&format!(" {p}=\"")))).collect()
 }
 
 /// Well-typed values. Integers are positive (BehaviorTree.CPP reads `num_attempts="-1"` as

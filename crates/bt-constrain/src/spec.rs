@@ -4,13 +4,20 @@
 use crate::error::{ConstrainError, Result};
 use bt_core::allowed::{check_object_name, check_primitive};
 use bt_core::manifest::Requirement;
+use bt_core::prompt::Signature;
 use bt_core::{NodeKind, PortType, Registry};
 
 /// The required format of one generation.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ConstraintSpec {
-    /// The prompt's "Allowed Actions" (library primitive IDs); must not be empty.
+    /// The prompt's "Allowed Actions" (library primitive IDs, or IDs of `declared`); must not
+    /// be empty.
     pub allowed_actions: Vec<String>,
+    /// Action signatures the prompt declares itself (the lexical synonyms `GRAB(obj)` and
+    /// two-parameter forms `PLACE_ON_TOP(obj, surface)` of augmented records): an allowed action
+    /// declared here is written with exactly these parameters, each naming an object, in place
+    /// of the library's entry; it need not be in the library.
+    pub declared: Vec<Signature>,
     /// The prompt's "Allowed Conditions"; empty: no `<Condition>` nodes.
     pub allowed_conditions: Vec<String>,
     /// The prompt's "Available Objects"; `None`: any snake_case name.
@@ -96,6 +103,7 @@ impl ConstraintSpec {
     pub fn new<S: Into<String>>(allowed_actions: impl IntoIterator<Item = S>) -> Self {
         Self {
             allowed_actions: allowed_actions.into_iter().map(Into::into).collect(),
+            declared: Vec::new(),
             allowed_conditions: Vec::new(),
             objects: None,
             require_scene_analysis: true,
@@ -110,8 +118,15 @@ impl ConstraintSpec {
         if self.allowed_actions.is_empty() {
             return Err(ConstrainError::NoActions);
         }
+        for signature in &self.declared {
+            signature
+                .check()
+                .map_err(|reason| ConstrainError::InvalidSignature { signature: signature.to_string(), reason })?;
+        }
         for name in &self.allowed_actions {
-            check_primitive(registry, name, NodeKind::Action)?;
+            if self.declaration(name).is_none() {
+                check_primitive(registry, name, NodeKind::Action)?;
+            }
         }
         for name in &self.allowed_conditions {
             check_primitive(registry, name, NodeKind::Condition)?;
@@ -120,6 +135,11 @@ impl ConstraintSpec {
             objects.check()?;
         }
         self.structure.check(registry)
+    }
+
+    /// The declared signature of action `id`, if the prompt declares one.
+    pub fn declaration(&self, id: &str) -> Option<&Signature> {
+        self.declared.iter().find(|s| s.id == id)
     }
 }
 
@@ -228,6 +248,16 @@ mod tests {
         let mut spec = ConstraintSpec::new(["GRASP"]);
         spec.allowed_conditions = vec!["GRASP".into()];
         assert!(err(&spec).contains("condition 'GRASP'"), "{}", err(&spec));
+    }
+
+    #[test]
+    fn declared_signatures_stand_in_for_the_library() {
+        let mut spec = ConstraintSpec::new(["GRAB", "PLACE_ON_TOP"]);
+        assert!(err(&spec).contains("'GRAB' is not in the primitive library"));
+        spec.declared = Signature::parse_list("GRAB(obj), PLACE_ON_TOP(obj, surface)");
+        assert!(spec.check(&Registry::pal_v1()).is_ok());
+        spec.declared.push(Signature::parse("GO_TO(Obj)"));
+        assert!(err(&spec).contains("signature 'GO_TO(Obj)' cannot be written as a node"), "{}", err(&spec));
     }
 
     #[test]

@@ -74,3 +74,69 @@ fn teacher_answers_are_accepted_under_the_tiny_smolvlm2_tokenizer() {
     let Some(tokenizer) = common::fixture_tokenizer() else { return };
     check_corpus(&records, &tokenizer, 5);
 }
+
+/// Whether the answer writes every declared action with exactly its declared parameters, and a
+/// scene analysis the grammar's YAML can hold (a few answers quote a whole list: `"["a", "b"]"`).
+fn keeps_to_its_prompt(record: &serde_json::Value, spec: &ConstraintSpec) -> bool {
+    let xml = record["xml"].as_str().unwrap();
+    let Ok(doc) = bt_core::parse(xml, &Registry::pal_v1()) else { return false };
+    let declared_as_written = doc.trees().flat_map(|t| t.walk()).all(|node| match spec.declaration(&node.id) {
+        Some(signature) => {
+            node.attributes.iter().map(|a| a.name.as_str()).eq(signature.param_names().iter().map(String::as_str))
+        }
+        None => true,
+    });
+    declared_as_written && !record["scene_analysis"].as_str().unwrap().contains(": \"[")
+}
+
+#[test]
+fn answers_to_prompts_that_declare_their_own_signatures_are_accepted() {
+    // Lexical augmentation lists synonyms (`GO_TO(obj)`) and two-parameter forms
+    // (`PLACE_INSIDE(obj, container)`); the grammar writes them as declared. Left out: answers
+    // that use a condition or subtree the prompt does not list, or break their own prompt's
+    // signatures (23 of the 201 two-parameter actions omit the second), which the grammar refuses
+    // by design; and the few prompts the teacher garbled (a tree line inside the list), which no
+    // grammar can be built for.
+    let records = common::reference_records("paper_splits.jsonl");
+    let texts: Vec<String> = records.iter().step_by(10).map(common::paper_answer).collect();
+    let tokenizer = common::byte_level_tokenizer(&texts, 2000);
+    let declaring: Vec<serde_json::Value> = records
+        .into_iter()
+        .filter(|r| {
+            let spec = ConstraintSpec::from_prompt(r["student_prompt"].as_str().unwrap()).unwrap();
+            !spec.declared.is_empty()
+                && spec.check(&Registry::pal_v1()).is_ok()
+                && !["<Condition", "<SubTree"].iter().any(|tag| r["xml"].as_str().unwrap().contains(tag))
+                && keeps_to_its_prompt(r, &spec)
+        })
+        .collect();
+    let two_parameters = declaring
+        .iter()
+        .filter(|r| {
+            ConstraintSpec::from_prompt(r["student_prompt"].as_str().unwrap())
+                .unwrap()
+                .declared
+                .iter()
+                .any(|s| s.param_names().len() == 2)
+        })
+        .count();
+    assert!(two_parameters > 50, "only {two_parameters} two-parameter prompts");
+    let factory = factory(&tokenizer);
+    let mut failures = Vec::new();
+    for record in &declaring {
+        let spec = ConstraintSpec::from_prompt(record["student_prompt"].as_str().unwrap()).unwrap();
+        let mut constraint = factory.constraint(&spec).expect("a valid spec");
+        if let Err(e) = accept(&mut constraint, factory.vocabulary(), &common::paper_answer(record)) {
+            failures.push(format!("{} {}: {e}", record["dataset"], record["episode"]));
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} of {} refused:\n{}",
+        failures.len(),
+        declaring.len(),
+        failures[..failures.len().min(5)].join("\n")
+    );
+    println!("{} answers to declaring prompts accepted, {two_parameters} with two-parameter actions", declaring.len());
+    assert!(declaring.len() > 700, "only {} answers checked", declaring.len());
+}

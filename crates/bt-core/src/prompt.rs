@@ -26,6 +26,100 @@ pub fn signature(library: &PrimitiveLibrary, id: &str) -> String {
     format!("{id}({params})")
 }
 
+/// One entry of a prompt's `Allowed Actions: [...]` or `Allowed Conditions: [...]` list, as
+/// written: `PLACE_ON_TOP(obj, surface)`, `RELEASE()`, or a bare `IS_VISIBLE`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Signature {
+    /// The node ID.
+    pub id: String,
+    /// The parameter names in order; `None` for a bare ID written without parentheses.
+    pub params: Option<Vec<String>>,
+}
+
+impl Signature {
+    /// The entries of a list's inner text (`A(obj), B(obj, surface), C`), split at the commas
+    /// outside parentheses; empty entries are dropped.
+    pub fn parse_list(list: &str) -> Vec<Self> {
+        let (mut items, mut depth, mut start) = (Vec::new(), 0usize, 0);
+        for (i, c) in list.char_indices() {
+            match c {
+                '(' => depth += 1,
+                ')' => depth = depth.saturating_sub(1),
+                ',' if depth == 0 => {
+                    items.push(&list[start..i]);
+                    start = i + 1;
+                }
+                _ => {}
+            }
+        }
+        items.push(&list[start..]);
+        items.into_iter().map(str::trim).filter(|s| !s.is_empty()).map(Self::parse).collect()
+    }
+
+    /// One entry: `ID(a, b)`, `ID()` or `ID` (text after the closing parenthesis is ignored).
+    pub fn parse(text: &str) -> Self {
+        let text = text.trim();
+        match text.split_once('(') {
+            None => Self { id: text.to_owned(), params: None },
+            Some((id, rest)) => {
+                let inner = rest.split(')').next().unwrap_or(rest);
+                let params = inner.split(',').map(str::trim).filter(|p| !p.is_empty()).map(str::to_owned).collect();
+                Self { id: id.trim().to_owned(), params: Some(params) }
+            }
+        }
+    }
+
+    /// Whether this names a library action with the library's number of parameters: then a tree
+    /// writes the library's parameter names, whatever the prompt calls them (the benchmark
+    /// prompts write `PLACE_INSIDE(destination)`, their trees `obj`; and `FOLD()` is written
+    /// without its `obj`, see [`PARAMETERLESS_IN_PROMPTS`]). A synonym or another number of
+    /// parameters is the prompt's own declaration.
+    pub fn is_library_action(&self, library: &PrimitiveLibrary) -> bool {
+        library.primitives.get(&self.id).is_some_and(|spec| {
+            PARAMETERLESS_IN_PROMPTS.contains(&self.id.as_str()) || spec.params.len() == self.param_names().len()
+        })
+    }
+
+    /// The parameter names, none for a bare ID.
+    pub fn param_names(&self) -> &[String] {
+        self.params.as_deref().unwrap_or_default()
+    }
+
+    /// Whether a tree node can be written from this signature: the ID is a letter followed by
+    /// letters, digits and `_`; every parameter is a lowercase attribute name other than `name`
+    /// (BT.CPP's own attribute), none twice. The error says what is wrong.
+    pub fn check(&self) -> Result<(), &'static str> {
+        let identifier = |s: &str, first: fn(&char) -> bool, rest: fn(&char) -> bool| {
+            s.chars().next().is_some_and(|c| first(&c)) && s.chars().all(|c| rest(&c) || c == '_')
+        };
+        if !identifier(&self.id, char::is_ascii_alphabetic, char::is_ascii_alphanumeric) {
+            return Err("an ID is a letter followed by letters, digits and '_'");
+        }
+        let params = self.param_names();
+        for (i, p) in params.iter().enumerate() {
+            let lower = |c: &char| c.is_ascii_lowercase() || c.is_ascii_digit();
+            if !identifier(p, char::is_ascii_lowercase, lower) || p == "name" {
+                return Err(
+                    "a parameter is a lowercase letter followed by lowercase letters, digits and '_', not 'name'",
+                );
+            }
+            if params[..i].contains(p) {
+                return Err("a parameter is named twice");
+            }
+        }
+        Ok(())
+    }
+}
+
+impl std::fmt::Display for Signature {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.params {
+            None => f.write_str(&self.id),
+            Some(params) => write!(f, "{}({})", self.id, params.join(", ")),
+        }
+    }
+}
+
 /// The per-episode prompt: `Instruction:` and `Allowed Actions:` lines (plus
 /// `Allowed Conditions:` when some are given), each newline-terminated, in the order given.
 /// Actions are written as signatures (`GRASP(obj)`), conditions as bare IDs (`IS_VISIBLE`):
@@ -58,6 +152,35 @@ mod tests {
         );
         let path = dir.join(name);
         std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    }
+
+    #[test]
+    fn signatures_parse_and_print_as_written() {
+        let list = Signature::parse_list(" PLACE_ON_TOP(obj, surface), RELEASE(),IS_VISIBLE , ");
+        let written: Vec<String> = list.iter().map(ToString::to_string).collect();
+        assert_eq!(written, ["PLACE_ON_TOP(obj, surface)", "RELEASE()", "IS_VISIBLE"]);
+        assert_eq!(list[0].param_names(), ["obj", "surface"]);
+        assert_eq!(list[2].params, None);
+        assert!(list.iter().all(|s| s.check().is_ok()));
+        let library = PrimitiveLibrary::pal_v1();
+        let library_form: Vec<bool> = Signature::parse_list(
+            "GRASP(obj), GRAB(obj), PLACE_ON_TOP(obj, surface), FOLD(), RELEASE(), PLACE_INSIDE(destination)",
+        )
+        .iter()
+        .map(|s| s.is_library_action(&library))
+        .collect();
+        assert_eq!(library_form, [true, false, false, true, true, true]);
+        for (bad, reason) in [
+            ("9LIVES(obj)", "an ID is"),
+            ("GRAB(Obj)", "lowercase"),
+            ("GRAB(name)", "not 'name'"),
+            ("GRAB(obj, obj)", "twice"),
+            ("GR AB(obj)", "an ID is"),
+            ("GRAB(obj=\"x\")", "lowercase"),
+        ] {
+            let err = Signature::parse(bad).check().unwrap_err();
+            assert!(err.contains(reason), "{bad}: {err}");
+        }
     }
 
     #[test]

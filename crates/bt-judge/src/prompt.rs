@@ -6,7 +6,7 @@
 use bddl_sim::benchmark::{Suite, Task};
 use bt_core::allowed::{check_object_name, check_primitive};
 use bt_core::library::PrimitiveLibrary;
-use bt_core::prompt::{episode_prompt, signature, student_user_text};
+use bt_core::prompt::{Signature, episode_prompt, student_user_text};
 use bt_core::{NodeKind, Registry};
 use bt_validate::{Options, Validator};
 
@@ -27,10 +27,13 @@ pub struct PromptSpec {
     /// Whether `name_N` counts as listed for a listed `name` (the benchmark prompts ask for
     /// numbered suffixes).
     pub numbered_instances: bool,
-    /// Whether every listed action and condition is a library primitive with the library's
-    /// parameters, so the answer can be grammar-constrained (the grammar is built from the
-    /// library). Episode prompts from lexical augmentation list synonyms (`GRAB(obj)`) and
-    /// two-parameter forms (`PLACE_ON_TOP(obj, surface)`) that it does not have.
+    /// Actions the prompt writes with a signature the library lacks, as written: the synonyms
+    /// (`GRAB(obj)`) and two-parameter forms (`PLACE_ON_TOP(obj, surface)`) of lexical
+    /// augmentation. A constrained answer writes them with exactly these parameters.
+    pub declared: Vec<Signature>,
+    /// Whether the answer can be grammar-constrained: every condition is a library primitive
+    /// written as the library writes it, and every action is one too or a well-formed
+    /// [`PromptSpec::declared`] signature.
     pub constrainable: bool,
 }
 
@@ -50,8 +53,15 @@ impl PromptSpec {
         let action_ids: Vec<&str> = actions.iter().map(String::as_str).collect();
         let condition_ids: Vec<&str> = conditions.iter().map(String::as_str).collect();
         let user_text = student_user_text(&episode_prompt(&library, instruction.trim(), &action_ids, &condition_ids));
-        let spec =
-            PromptSpec { user_text, actions, conditions, objects, numbered_instances: false, constrainable: true };
+        let spec = PromptSpec {
+            user_text,
+            actions,
+            conditions,
+            objects,
+            numbered_instances: false,
+            declared: Vec::new(),
+            constrainable: true,
+        };
         spec.check()?;
         Ok(spec)
     }
@@ -59,14 +69,14 @@ impl PromptSpec {
     /// An episode prompt as the paper's records write it (`Instruction:`, `Allowed Actions:
     /// [ID(params), …]`, optional `Allowed Conditions: […]` and `* Constraints:` lines), sent
     /// verbatim after the student system prompt, exactly as in training. The allowed lists are
-    /// read from the text. A prompt whose lists leave the library (see
-    /// [`PromptSpec::constrainable`]) is still answered and checked against its own lists, but
-    /// not grammar-constrained.
+    /// read from the text; an action written other than as the library writes it is
+    /// [`PromptSpec::declared`]. A prompt that cannot be constrained (see
+    /// [`PromptSpec::constrainable`]) is still answered and checked against its own lists.
     pub fn episode(text: &str, objects: &[String]) -> Result<Self> {
-        let list = |prefix: &str| -> Vec<String> {
+        let list = |prefix: &str| -> Vec<Signature> {
             text.lines()
                 .find_map(|line| line.trim_end().strip_prefix(prefix)?.strip_suffix(']'))
-                .map(split_signatures)
+                .map(Signature::parse_list)
                 .unwrap_or_default()
         };
         let (actions, conditions) = (list("Allowed Actions: ["), list("Allowed Conditions: ["));
@@ -74,27 +84,21 @@ impl PromptSpec {
             return Err(JudgeError::BadRequest("the episode prompt has no `Allowed Actions: [...]` line".into()));
         }
         let library = PrimitiveLibrary::pal_v1();
-        let written_as_library = |signatures: &[String], is_condition: bool| {
-            signatures.iter().all(|s| {
-                let id = signature_id(s);
-                if is_condition {
-                    library.conditions.contains_key(id) && s == id
-                } else {
-                    library.primitives.contains_key(id) && signature(&library, id) == *s
-                }
-            })
-        };
-        let constrainable = written_as_library(&actions, false) && written_as_library(&conditions, true);
-        let ids = |signatures: Vec<String>| signatures.iter().map(|s| signature_id(s).to_owned()).collect();
+        let declared: Vec<Signature> = actions.iter().filter(|s| !s.is_library_action(&library)).cloned().collect();
+        let library_conditions =
+            conditions.iter().all(|s| library.conditions.contains_key(&s.id) && s.params.is_none());
+        let constrainable = library_conditions && declared.iter().all(|s| s.check().is_ok());
+        let ids = |signatures: Vec<Signature>| signatures.into_iter().map(|s| s.id).collect();
         let spec = PromptSpec {
             user_text: student_user_text(text),
             actions: ids(actions),
             conditions: ids(conditions),
             objects: objects.iter().map(|s| s.trim().to_owned()).filter(|s| !s.is_empty()).collect(),
             numbered_instances: false,
+            declared,
             constrainable,
         };
-        if constrainable {
+        if constrainable && spec.declared.is_empty() {
             spec.check()?;
         }
         Ok(spec)
@@ -113,6 +117,7 @@ impl PromptSpec {
             conditions: Vec::new(),
             objects: info.available_objects.clone(),
             numbered_instances: text.contains("numbered suffixes"),
+            declared: Vec::new(),
             constrainable: true,
         };
         spec.check()?;
@@ -127,6 +132,7 @@ impl PromptSpec {
             conditions: Vec::new(),
             objects: Vec::new(),
             numbered_instances: false,
+            declared: Vec::new(),
             constrainable: false,
         }
     }
@@ -181,30 +187,6 @@ impl PromptSpec {
     }
 }
 
-/// Splits `A(obj), B(obj, surface), C()` at the commas outside parentheses.
-fn split_signatures(list: &str) -> Vec<String> {
-    let (mut items, mut depth, mut start) = (Vec::new(), 0usize, 0);
-    for (i, c) in list.char_indices() {
-        match c {
-            '(' => depth += 1,
-            ')' => depth = depth.saturating_sub(1),
-            ',' if depth == 0 => {
-                items.push(list[start..i].trim().to_owned());
-                start = i + 1;
-            }
-            _ => {}
-        }
-    }
-    items.push(list[start..].trim().to_owned());
-    items.retain(|s| !s.is_empty());
-    items
-}
-
-/// `GRASP` of `GRASP(obj)`.
-fn signature_id(signature: &str) -> &str {
-    signature.split('(').next().unwrap_or(signature).trim()
-}
-
 /// The suite task named `name` (id, activity or number); an unknown name is an error listing every
 /// known task.
 pub fn find_task<'a>(suite: &'a Suite, name: &str) -> Result<&'a Task> {
@@ -251,16 +233,22 @@ mod tests {
             (spec.actions.clone(), spec.conditions.clone()),
             (strings(&["NAVIGATE_TO", "GRASP"]), strings(&["IS_VISIBLE"]))
         );
-        assert!(spec.constrainable);
+        assert!(spec.constrainable && spec.declared.is_empty());
         // Lexical augmentation: a synonym and a two-parameter placement.
         let lexical = "Instruction: put the cup on the table\nAllowed Actions: [GRAB(obj), PLACE_ON_TOP(obj, surface), RELEASE()]\n";
         let spec = PromptSpec::episode(lexical, &[]).unwrap();
         assert_eq!(spec.actions, strings(&["GRAB", "PLACE_ON_TOP", "RELEASE"]));
-        assert!(!spec.constrainable);
-        // A synonym written with the library's one-parameter form is no library action either.
+        let declared: Vec<String> = spec.declared.iter().map(ToString::to_string).collect();
+        assert_eq!(declared, ["GRAB(obj)", "PLACE_ON_TOP(obj, surface)"]);
+        assert!(spec.constrainable);
+        // A synonym written with the library's one-parameter form is declared too.
         let synonym = "Instruction: insert the peg\nAllowed Actions: [GO_TO(obj), INSERT_INTO(obj)]\n";
         let spec = PromptSpec::episode(synonym, &[]).unwrap();
-        assert!(!spec.constrainable);
+        assert_eq!(spec.declared.len(), 2);
+        assert!(spec.constrainable);
+        // A declared signature no tree can be written from is answered unconstrained.
+        let garbled = "Instruction: x\nAllowed Actions: [GRASP(obj), <Action ID=\"GRASP\" obj=\"cup\"/>]\n";
+        assert!(!PromptSpec::episode(garbled, &[]).unwrap().constrainable);
         // A condition written with a parameter is not the training form.
         let odd = "Instruction: x\nAllowed Actions: [GRASP(obj)]\nAllowed Conditions: [IS_VISIBLE(obj)]\n";
         assert!(!PromptSpec::episode(odd, &[]).unwrap().constrainable);

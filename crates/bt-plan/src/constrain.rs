@@ -12,6 +12,7 @@ pub fn constraint_spec(prompt: &PromptSpec) -> Option<ConstraintSpec> {
         return None;
     }
     let mut spec = ConstraintSpec::new(prompt.actions.iter().cloned());
+    spec.declared = prompt.declared.clone();
     spec.allowed_conditions = prompt.conditions.clone();
     if !prompt.objects.is_empty() {
         spec.objects = Some(ObjectList::new(prompt.objects.iter().cloned(), prompt.numbered_instances));

@@ -34,6 +34,13 @@ pub fn assistant_text(record: &Value) -> String {
     format!("{analysis}\nPlan:\n{xml}")
 }
 
+/// A paper-split record's answer: scene analysis, `Plan:`, tree, as its training text joins them.
+pub fn paper_answer(record: &Value) -> String {
+    let analysis = record["scene_analysis"].as_str().expect("scene_analysis").trim();
+    let xml = record["xml"].as_str().expect("xml").trim();
+    format!("{analysis}\nPlan:\n{xml}")
+}
+
 /// Texts in the output format naming every PAL v1 primitive, to train test tokenizers on.
 pub fn sample_texts() -> Vec<String> {
     let pal = PrimitiveLibrary::pal_v1();
