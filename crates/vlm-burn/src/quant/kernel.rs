@@ -2,9 +2,13 @@
 //!
 //! * [`nf4_matmul`]: `out[m×rows] = x[m×cols] · Wᵀ`. For `m < 8` (decode) a GEMV walks each weight
 //!   row once, decoding 8 codes at a time and feeding up to 4 rows of `x`; block scales are applied
-//!   once per block. For larger `m` a GEMM dequantises 4 weight rows at a time into a small buffer
-//!   and reuses it for every row of `x` (4 weight rows × 2 rows of `x` per register tile).
-//! * [`nf4_matmul_grad_input`]: `out[m×cols] = g[m×rows] · W`, the input gradient of a frozen layer.
+//!   once per block. For `8 ≤ m <` [`PANEL_MIN_M`] a GEMM dequantises 4 weight rows at a time into a
+//!   small buffer and reuses it for every row of `x` (4 weight rows × 2 rows of `x` per register
+//!   tile). From [`PANEL_MIN_M`] rows on (prefill, training) each task dequantises a panel of
+//!   [`PANEL_ROWS`] weight rows into f32 and hands it to the `gemm` crate's f32 kernel (the one
+//!   burn's flex backend runs), so the product runs at f32 GEMM speed plus one decode of `W`.
+//! * [`nf4_matmul_grad_input`]: `out[m×cols] = g[m×rows] · W`, the input gradient of a frozen layer,
+//!   by the same panels from [`PANEL_MIN_M`] rows on (accumulated panel by panel).
 //!
 //! Both split the work over rayon's pool. The AVX2+FMA path (chosen at run time with
 //! `is_x86_feature_detected!`) takes the fast route when every row holds whole blocks
@@ -105,6 +109,115 @@ fn decode_range(w: &Nf4View, start: usize, out: &mut [f32]) {
     }
 }
 
+/// Rows of `x` (or of the output gradient) from which the kernels dequantise panels of `W` and run
+/// an f32 GEMM on them: below it the weight is decoded in registers as it streams.
+pub const PANEL_MIN_M: usize = 16;
+/// Weight rows dequantised into one f32 panel (64 × 576 columns: 147 KB, inside L2).
+pub const PANEL_ROWS: usize = 64;
+/// Weight rows per panel of the input-gradient product, which accumulates into the whole output
+/// once per panel, so its panels are larger.
+const GRAD_PANEL_ROWS: usize = 256;
+
+/// Dequantises weight rows `r0..r1` into `out` (`(r1 - r0) × cols`, row-major).
+fn dequant_rows(w: &Nf4View, r0: usize, r1: usize, out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        avx2::dequant_rows(w, r0, r1, out);
+        return;
+    }
+    decode_range(w, r0 * w.cols, out);
+}
+
+/// A pointer that tasks writing disjoint parts of one buffer share.
+#[derive(Clone, Copy)]
+struct SharedOut(*mut f32);
+// SAFETY: every user writes a part of the buffer no other task touches (see the call sites).
+#[allow(unsafe_code)]
+unsafe impl Send for SharedOut {}
+#[allow(unsafe_code)]
+unsafe impl Sync for SharedOut {}
+
+/// `out[m×rows] = x[m×cols] · Wᵀ` by f32 panels: each rayon task dequantises [`PANEL_ROWS`] rows
+/// of `W` and runs `gemm` for those columns of `out`.
+#[allow(unsafe_code)]
+fn panel_matmul(w: &Nf4View, x: &[f32], m: usize, out: &mut [f32]) {
+    let (rows, cols) = (w.rows, w.cols);
+    let shared = SharedOut(out.as_mut_ptr());
+    (0..rows.div_ceil(PANEL_ROWS)).into_par_iter().for_each_init(
+        || vec![0.0f32; PANEL_ROWS * cols],
+        |buf, p| {
+            let (r0, r1) = (p * PANEL_ROWS, ((p + 1) * PANEL_ROWS).min(rows));
+            let panel = &mut buf[..(r1 - r0) * cols];
+            dequant_rows(w, r0, r1, panel);
+            let out = shared;
+            // SAFETY: `out` is `m × rows` (checked by the caller) and this task writes only its
+            // columns `r0..r1` of every row, which no other task writes; `x` is `m × cols` and the
+            // panel `(r1 - r0) × cols`, read through strides within those bounds.
+            unsafe {
+                gemm::gemm(
+                    m,
+                    r1 - r0,
+                    cols,
+                    out.0.add(r0),
+                    1,
+                    rows as isize,
+                    false,
+                    x.as_ptr(),
+                    1,
+                    cols as isize,
+                    panel.as_ptr(),
+                    cols as isize,
+                    1,
+                    0.0,
+                    1.0,
+                    false,
+                    false,
+                    false,
+                    gemm::Parallelism::None,
+                );
+            }
+        },
+    );
+}
+
+/// `out[m×cols] = g[m×rows] · W` by f32 panels of [`GRAD_PANEL_ROWS`] rows, each dequantised once
+/// and accumulated into `out` by `gemm` on rayon's pool.
+#[allow(unsafe_code)]
+fn panel_matmul_grad_input(w: &Nf4View, g: &[f32], m: usize, out: &mut [f32]) {
+    let (rows, cols) = (w.rows, w.cols);
+    let mut panel = vec![0.0f32; GRAD_PANEL_ROWS.min(rows) * cols];
+    for r0 in (0..rows).step_by(GRAD_PANEL_ROWS) {
+        let r1 = (r0 + GRAD_PANEL_ROWS).min(rows);
+        let panel = &mut panel[..(r1 - r0) * cols];
+        dequant_rows(w, r0, r1, panel);
+        // SAFETY: `out` is `m × cols` and `g` is `m × rows` (checked by the caller); the lhs is
+        // `g`'s columns `r0..r1` and the rhs the panel, `(r1 - r0) × cols`, all within bounds.
+        unsafe {
+            gemm::gemm(
+                m,
+                cols,
+                r1 - r0,
+                out.as_mut_ptr(),
+                1,
+                cols as isize,
+                r0 > 0,
+                g.as_ptr().add(r0),
+                1,
+                rows as isize,
+                panel.as_ptr(),
+                1,
+                cols as isize,
+                1.0,
+                1.0,
+                false,
+                false,
+                false,
+                gemm::Parallelism::Rayon(0),
+            );
+        }
+    }
+}
+
 /// Rows of weight per rayon task: enough tasks to balance, a multiple of the 4-row tile.
 fn rows_per_task(rows: usize) -> usize {
     let tasks = 8 * rayon::current_num_threads().max(1);
@@ -184,7 +297,9 @@ pub fn nf4_matmul(w: Nf4View, x: &[f32], m: usize, out: &mut [f32]) {
         if m == 0 || w.rows == 0 {
             return;
         }
-        if m < 8 && w.rows_are_blocks() {
+        if m >= PANEL_MIN_M {
+            panel_matmul(&w, x, m, out);
+        } else if m < 8 && w.rows_are_blocks() {
             let xp = avx2::permute_x(x);
             drive_rows(w.rows, m, out, |r0, r1, tile| avx2::gemv_rows(&w, &xp, m, r0, r1, tile));
         } else {
@@ -203,6 +318,14 @@ pub fn nf4_matmul(w: Nf4View, x: &[f32], m: usize, out: &mut [f32]) {
 pub fn nf4_matmul_grad_input(w: Nf4View, g: &[f32], m: usize, out: &mut [f32]) {
     check_args(&w, g, w.rows, m, out, w.cols);
     if m == 0 || w.cols == 0 {
+        return;
+    }
+    if w.rows == 0 {
+        out.fill(0.0);
+        return;
+    }
+    if m >= PANEL_MIN_M {
+        panel_matmul_grad_input(&w, g, m, out);
         return;
     }
     let tasks = 4 * rayon::current_num_threads().max(1);
@@ -237,10 +360,21 @@ pub fn nf4_matmul_grad_input(w: Nf4View, g: &[f32], m: usize, out: &mut [f32]) {
     }
 }
 
-/// Same contract as [`nf4_matmul_grad_input`]; kept beside [`nf4_matmul_portable`] so callers can
-/// pin the portable code (the gradient has no intrinsics to begin with).
+/// Same contract as [`nf4_matmul_grad_input`] in plain Rust, one weight row at a time: the
+/// reference the tests hold the panel path to.
 pub fn nf4_matmul_grad_input_portable(w: Nf4View, g: &[f32], m: usize, out: &mut [f32]) {
-    nf4_matmul_grad_input(w, g, m, out);
+    check_args(&w, g, w.rows, m, out, w.cols);
+    out.fill(0.0);
+    let mut row = vec![0.0f32; w.cols];
+    for r in 0..w.rows {
+        decode_range(&w, r * w.cols, &mut row);
+        for j in 0..m {
+            let s = g[j * w.rows + r];
+            for (o, &v) in out[j * w.cols..(j + 1) * w.cols].iter_mut().zip(&row) {
+                *o += s * v;
+            }
+        }
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -429,6 +563,21 @@ mod avx2 {
         unsafe { gemm_rows_impl(w, x, m, r0, r1, tile) }
     }
 
+    /// Dequantises weight rows `r0..r1` into `out` (`(r1 - r0) × cols`).
+    pub(super) fn dequant_rows(w: &Nf4View, r0: usize, r1: usize, out: &mut [f32]) {
+        if !w.rows_are_blocks() {
+            decode_range(w, r0 * w.cols, out);
+            return;
+        }
+        // SAFETY: the caller checked AVX2+FMA (`has_avx2`); slices are checked inside.
+        unsafe {
+            let dec = Decoder::new();
+            for (i, row) in out.chunks_exact_mut(w.cols).enumerate().take(r1 - r0) {
+                dequant_row(w, &dec, r0 + i, row);
+            }
+        }
+    }
+
     #[target_feature(enable = "avx2,fma")]
     fn dequant_row(w: &Nf4View, dec: &Decoder, r: usize, out: &mut [f32]) {
         let cols = w.cols;
@@ -518,6 +667,41 @@ mod tests {
         decode_range(&w, 5, &mut row);
         let expect: Vec<f32> = (5..10).map(|i| NF4_CODEBOOK[i] * absmax[i / 4]).collect();
         assert_eq!(row.to_vec(), expect);
+    }
+
+    /// A deterministic `rows × cols` NF4 matrix (blocks of 64) and its view's parts.
+    fn matrix(rows: usize, cols: usize) -> (Vec<u8>, Vec<f32>) {
+        let packed = (0..(rows * cols).div_ceil(2)).map(|i| (i * 37 % 251) as u8).collect();
+        let absmax = (0..(rows * cols).div_ceil(64)).map(|b| 0.5 + (b % 7) as f32 * 0.25).collect();
+        (packed, absmax)
+    }
+
+    fn assert_close(got: &[f32], want: &[f32]) {
+        let scale = want.iter().fold(0.0f32, |a, v| a.max(v.abs())).max(1.0);
+        let worst = got.iter().zip(want).fold(0.0f32, |a, (g, w)| a.max((g - w).abs()));
+        assert!(worst <= 1e-5 * scale, "max |Δ| {worst} at scale {scale}");
+    }
+
+    #[test]
+    fn panel_gemm_and_its_input_gradient_equal_the_portable_kernels() {
+        // Whole-block rows (the AVX2 decoder) and rows that straddle blocks; panels with a short
+        // last one; m just at and past the panel threshold.
+        for (rows, cols) in [(150, 128), (70, 100), (300, 64)] {
+            let (packed, absmax) = matrix(rows, cols);
+            let w = Nf4View::new(&packed, &absmax, rows, cols, 64).unwrap();
+            for m in [PANEL_MIN_M, 37] {
+                let x: Vec<f32> = (0..m * cols).map(|i| ((i * 13 % 17) as f32 - 8.0) / 8.0).collect();
+                let (mut got, mut want) = (vec![0.0; m * rows], vec![0.0; m * rows]);
+                nf4_matmul(w, &x, m, &mut got);
+                nf4_matmul_portable(w, &x, m, &mut want);
+                assert_close(&got, &want);
+                let g: Vec<f32> = (0..m * rows).map(|i| ((i * 7 % 11) as f32 - 5.0) / 5.0).collect();
+                let (mut got, mut want) = (vec![f32::NAN; m * cols], vec![0.0; m * cols]);
+                nf4_matmul_grad_input(w, &g, m, &mut got);
+                nf4_matmul_grad_input_portable(w, &g, m, &mut want);
+                assert_close(&got, &want);
+            }
+        }
     }
 
     #[test]
