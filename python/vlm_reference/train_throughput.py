@@ -1,11 +1,15 @@
 #!/usr/bin/env python3
-"""Training throughput of torch + PEFT on a SmolVLM2 checkpoint, to set beside `bt-train --json`.
+"""Training throughput of torch + PEFT on a SmolVLM2 checkpoint or a text-only GGUF (SmolLM2), to set
+beside `bt-train --json`.
 
 Usage:
     python train_throughput.py MODEL_DIR RECORDS.jsonl [--steps N] [--batch-size B] [--rank R] [--alpha A]
                                [--threads T] [--per-example]
+    python train_throughput.py --gguf FILE.gguf RECORDS.jsonl ...   (text records, e.g. bt-data paper-splits')
 
-The records are bt-train's (one two-turn conversation per line, image paths relative to the file). A fresh LoRA
+The records are bt-train's (one two-turn conversation per line, image paths relative to the file). With
+--gguf the model and tokenizer are read from the GGUF (transformers dequantises it to float32) and the labels
+are the answer tokens through <|im_end|>. A fresh LoRA
 (all-linear, dropout 0) is trained with torch.optim.AdamW on the answer tokens only (the labels rule of
 lora_train_step.py), in float32 on the CPU. The batch is the next B records in file order (wrapping), padded on the
 right and run at once, or with --per-example one record at a time with the gradients accumulated, as bt-train does.
@@ -18,7 +22,6 @@ import os
 import time
 
 import torch
-from PIL import Image
 
 
 def load_records(path):
@@ -36,6 +39,8 @@ def load_records(path):
                 if p["type"] == "text":
                     content.append({"type": "text", "text": p["text"]})
                 else:
+                    from PIL import Image  # only image records need Pillow
+
                     content.append({"type": "image"})
                     image = Image.open(os.path.join(base, p["image"])).convert("RGB")
             records.append((content, image, answer))
@@ -70,10 +75,31 @@ def encode(proc, records):
     return batch, labels
 
 
+def encode_text(tok, records):
+    """The text-only batch for a GGUF chat model: answer tokens through <|im_end|> are the labels."""
+    end = tok.convert_tokens_to_ids("<|im_end|>")
+    texts, prompts = [], []
+    for content, _, answer in records:
+        user = {"role": "user", "content": "".join(p["text"] for p in content)}
+        asst = {"role": "assistant", "content": answer}
+        texts.append(tok.apply_chat_template([user, asst], tokenize=False))
+        prompts.append(tok.apply_chat_template([user], add_generation_prompt=True, tokenize=False))
+    batch = tok(text=texts, return_tensors="pt", padding=True, add_special_tokens=False)
+    labels = torch.full_like(batch["input_ids"], -100)
+    for i in range(len(records)):
+        p_len = len(tok(prompts[i], add_special_tokens=False)["input_ids"])
+        ids = batch["input_ids"][i]
+        n_real = int(batch["attention_mask"][i].sum())
+        stop = ids[p_len:n_real].tolist().index(end) + 1
+        labels[i, p_len:p_len + stop] = ids[p_len:p_len + stop]
+    return batch, labels
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("model")
+    ap.add_argument("model", nargs="?")
     ap.add_argument("records")
+    ap.add_argument("--gguf", help="a text-only GGUF chat model instead of a SmolVLM2 directory")
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--batch-size", type=int, default=6)
     ap.add_argument("--rank", type=int, default=16)
@@ -85,11 +111,26 @@ def main():
     torch.manual_seed(0)
 
     from peft import LoraConfig, get_peft_model
-    from transformers import AutoProcessor, SmolVLMForConditionalGeneration
 
-    proc = AutoProcessor.from_pretrained(args.model)
-    proc.tokenizer.padding_side = "right"
-    base = SmolVLMForConditionalGeneration.from_pretrained(args.model, dtype=torch.float32, attn_implementation="eager")
+    if args.gguf:
+        from transformers import AutoModelForCausalLM, AutoTokenizer
+
+        where, name = os.path.dirname(os.path.abspath(args.gguf)), os.path.basename(args.gguf)
+        proc = AutoTokenizer.from_pretrained(where, gguf_file=name)
+        proc.padding_side = "right"
+        if proc.pad_token is None:  # padding positions are masked out of attention and labels
+            proc.pad_token = proc.eos_token
+        base = AutoModelForCausalLM.from_pretrained(where, gguf_file=name, torch_dtype=torch.float32,
+                                                    attn_implementation="eager")
+        encode_batch = encode_text
+    else:
+        from transformers import AutoProcessor, SmolVLMForConditionalGeneration
+
+        proc = AutoProcessor.from_pretrained(args.model)
+        proc.tokenizer.padding_side = "right"
+        base = SmolVLMForConditionalGeneration.from_pretrained(args.model, dtype=torch.float32,
+                                                               attn_implementation="eager")
+        encode_batch = encode
     model = get_peft_model(base, LoraConfig(r=args.rank, lora_alpha=args.alpha, lora_dropout=0.0,
                                             target_modules="all-linear", task_type="CAUSAL_LM"))
     model.eval()
@@ -100,7 +141,7 @@ def main():
     def batches(index):
         chosen = [records[(index * args.batch_size + j) % len(records)] for j in range(args.batch_size)]
         groups = [[r] for r in chosen] if args.per_example else [chosen]
-        return [encode(proc, g) for g in groups]
+        return [encode_batch(proc, g) for g in groups]
 
     # Tokenised and preprocessed before timing, as bt-train does before its first step.
     prepared = [batches(i) for i in range(args.steps + 1)]
