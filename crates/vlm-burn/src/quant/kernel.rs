@@ -285,21 +285,28 @@ pub fn nf4_matmul_portable(w: Nf4View, x: &[f32], m: usize, out: &mut [f32]) {
     });
 }
 
-/// `out[m×rows] = x[m×cols] · Wᵀ`: GEMV path for `m < 8`, row-blocked GEMM otherwise, rayon
-/// over output rows in both; AVX2+FMA where the CPU has it, [`nf4_matmul_portable`] elsewhere.
+/// `out[m×rows] = x[m×cols] · Wᵀ`: f32 panels and `gemm` from [`PANEL_MIN_M`] rows on (on every
+/// CPU, as the input gradient); below it the GEMV path for `m < 8` and the row-blocked GEMM
+/// otherwise, rayon over output rows in both, AVX2+FMA where the CPU has it and
+/// [`nf4_matmul_portable`] elsewhere.
 ///
 /// # Panics
 /// If the view is inconsistent or `x`/`out` are not `[m, cols]`/`[m, rows]`.
 pub fn nf4_matmul(w: Nf4View, x: &[f32], m: usize, out: &mut [f32]) {
+    if m >= PANEL_MIN_M {
+        check_args(&w, x, w.cols, m, out, w.rows);
+        if w.rows > 0 {
+            panel_matmul(&w, x, m, out);
+        }
+        return;
+    }
     #[cfg(target_arch = "x86_64")]
     if has_avx2() {
         check_args(&w, x, w.cols, m, out, w.rows);
         if m == 0 || w.rows == 0 {
             return;
         }
-        if m >= PANEL_MIN_M {
-            panel_matmul(&w, x, m, out);
-        } else if m < 8 && w.rows_are_blocks() {
+        if m < 8 && w.rows_are_blocks() {
             let xp = avx2::permute_x(x);
             drive_rows(w.rows, m, out, |r0, r1, tile| avx2::gemv_rows(&w, &xp, m, r0, r1, tile));
         } else {
