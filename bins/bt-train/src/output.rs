@@ -126,8 +126,7 @@ pub fn write_adapter(out: &Path, trainer: &Trainer, dtype: AdapterDtype) -> Resu
     if tmp.exists() {
         std::fs::remove_dir_all(&tmp).with_context(|| format!("cannot remove {}", tmp.display()))?;
     }
-    let set = trainer.model().lora.as_ref().context("the trained model has no adapters")?;
-    set.to_adapter()?.write_as(&tmp, dtype)?;
+    trainer.model().adapter()?.write_as(&tmp, dtype)?;
     if dir.exists() {
         std::fs::remove_dir_all(&dir).with_context(|| format!("cannot replace {}", dir.display()))?;
     }

@@ -77,10 +77,14 @@ impl ModelArgs {
         }
     }
 
-    /// Loads the model these flags name.
+    /// Loads the model these flags name; the loader's warnings go to stderr.
     pub fn open(&self) -> Result<vlm_burn::chat_model::ChatModel, CliError> {
         let path = self.path()?;
-        vlm_burn::chat_model::ChatModel::open_with(path, self.device()?, &self.load_options())
-            .map_err(|source| CliError::Load { path: path.to_owned(), source })
+        let model = vlm_burn::chat_model::ChatModel::open_with(path, self.device()?, &self.load_options())
+            .map_err(|source| CliError::Load { path: path.to_owned(), source })?;
+        for warning in &model.warnings {
+            eprintln!("warning: {warning}");
+        }
+        Ok(model)
     }
 }

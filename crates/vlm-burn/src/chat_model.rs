@@ -14,7 +14,7 @@ use crate::generate::{CausalModel, Generation, GenerationConfig, LogitsFilter, S
 use crate::loading::Weights;
 use crate::loading::gguf::{GgufFile, GgufSource};
 use crate::loading::safetensors::SafetensorsSource;
-use crate::lora::{LoraAdapter, LoraConfig, LoraPlan, LoraSet, LoraSource, PeftRoots};
+use crate::lora::{BasePrecision, LoraAdapter, LoraConfig, LoraPlan, LoraSet, LoraSource, PeftRoots};
 use crate::models::VlmInput;
 use crate::models::gemma3::{Gemma3, Gemma3Config};
 use crate::models::llama::{Llama, LlamaConfig};
@@ -77,6 +77,11 @@ pub struct ChatModel {
     pub lora: Option<LoraSet>,
     /// The linear layers quantised to NF4 while loading (their checkpoint prefixes).
     pub quantized: Vec<String>,
+    /// The precision of the frozen base weights.
+    pub base: BasePrecision,
+    /// What the caller should tell the user about this load (an adapter applied to another
+    /// base than it was trained beside).
+    pub warnings: Vec<String>,
 }
 
 /// How [`ChatModel::open_with`] loads the weights.
@@ -101,6 +106,30 @@ impl LoadOptions {
         };
         Ok(Some(LoraPlan { source, merge: self.merge_adapter, roots: PeftRoots::for_model_type(model_type) }))
     }
+}
+
+/// The base precision an adapter directory records, if the plan reads one.
+fn trained_base(plan: &Option<LoraPlan>) -> Option<BasePrecision> {
+    match plan {
+        Some(LoraPlan { source: LoraSource::Adapter(adapter), .. }) => adapter.trained_base,
+        _ => None,
+    }
+}
+
+/// The warning for an adapter applied beside another base than it was trained with: it learnt
+/// to correct those weights, and a 4-bit requantisation moves them further than it can absorb.
+fn base_mismatch(trained: Option<BasePrecision>, loaded: BasePrecision) -> Option<String> {
+    let trained = trained.filter(|&t| t != loaded)?;
+    let name = |p: BasePrecision| match p {
+        BasePrecision::Float => "the float base",
+        BasePrecision::Nf4 => "an NF4 base",
+    };
+    Some(format!(
+        "the adapter was trained beside {} but is applied to {}; its answers will be worse than the ones it was \
+         scored with (load the base as it was trained)",
+        name(trained),
+        name(loaded)
+    ))
 }
 
 /// Model types a `config.json` may name.
@@ -139,6 +168,13 @@ impl ChatModel {
         Self::open_with(path, device, &LoadOptions::default())
     }
 
+    /// The applied adapters copied to the host as a PEFT adapter, marked with this model's base
+    /// precision so that a later load can tell when it is applied to another base.
+    pub fn adapter(&self) -> Result<LoraAdapter> {
+        let set = self.lora.as_ref().ok_or_else(|| VlmError::Unsupported("the model has no LoRA adapters".into()))?;
+        set.to_adapter(self.base)
+    }
+
     /// [`ChatModel::open`] with adapters (and, later, quantisation) as `options` say.
     pub fn open_with(path: &Path, device: Device, options: &LoadOptions) -> Result<Self> {
         if path.is_file() {
@@ -150,7 +186,9 @@ impl ChatModel {
         let tokenizer = TextTokenizer::from_file(&path.join("tokenizer.json"))?;
         let template = ChatTemplate::from_model_dir(path)?;
         let mut weights = Weights::new(Box::new(SafetensorsSource::open(path)?), device);
-        if let Some(plan) = options.lora_plan(&model_type)? {
+        let plan = options.lora_plan(&model_type)?;
+        let adapter_base = trained_base(&plan);
+        if let Some(plan) = plan {
             weights = weights.with_lora(plan);
         }
         if let Some(params) = options.quantize {
@@ -193,7 +231,9 @@ impl ChatModel {
         check_vocab(&network, &tokenizer)?;
         let lora = weights.finish_lora()?;
         let quantized = weights.quantized_linears();
-        Ok(ChatModel { network, tokenizer, template, stop_tokens, kind: model_type, lora, quantized })
+        let base = weights.base_precision();
+        let warnings = base_mismatch(adapter_base, base).into_iter().collect();
+        Ok(ChatModel { network, tokenizer, template, stop_tokens, kind: model_type, lora, quantized, base, warnings })
     }
 
     fn open_gguf(path: &Path, device: Device, options: &LoadOptions) -> Result<Self> {
@@ -209,7 +249,9 @@ impl ChatModel {
         let config = LlamaConfig::from_gguf(&file)?;
         let source = GgufSource::new(file, config.num_heads, config.num_kv_heads)?;
         let mut weights = Weights::new(Box::new(source), device);
-        if let Some(plan) = options.lora_plan("llama")? {
+        let plan = options.lora_plan("llama")?;
+        let adapter_base = trained_base(&plan);
+        if let Some(plan) = plan {
             weights = weights.with_lora(plan);
         }
         if let Some(params) = options.quantize {
@@ -219,6 +261,8 @@ impl ChatModel {
         check_vocab(&network, &tokenizer)?;
         let lora = weights.finish_lora()?;
         let quantized = weights.quantized_linears();
+        let base = weights.base_precision();
+        let warnings = base_mismatch(adapter_base, base).into_iter().collect();
         Ok(ChatModel {
             network,
             tokenizer,
@@ -227,6 +271,8 @@ impl ChatModel {
             kind: "llama (GGUF)".into(),
             lora,
             quantized,
+            base,
+            warnings,
         })
     }
 

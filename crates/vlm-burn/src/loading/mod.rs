@@ -52,12 +52,20 @@ pub struct Weights {
     lora: Option<LoraInjector>,
     quantize: Option<Nf4Params>,
     quantized: std::sync::Mutex<Vec<String>>,
+    stored_nf4: std::sync::atomic::AtomicBool,
 }
 
 impl Weights {
     /// Wraps a source; tensors are created on `device`.
     pub fn new(source: Box<dyn WeightSource>, device: Device) -> Self {
-        Weights { source, device, lora: None, quantize: None, quantized: Default::default() }
+        Weights {
+            source,
+            device,
+            lora: None,
+            quantize: None,
+            quantized: Default::default(),
+            stored_nf4: Default::default(),
+        }
     }
 
     /// Quantises the linear layers loaded from here to NF4 (checkpoints already in NF4 load as
@@ -70,6 +78,21 @@ impl Weights {
     /// Records that the linear layer stored as `prefix` was quantised at load.
     pub(crate) fn note_quantized(&self, prefix: &str) {
         self.quantized.lock().expect("not poisoned").push(prefix.to_string());
+    }
+
+    /// Records that a linear layer was loaded as the checkpoint stores it in NF4.
+    pub(crate) fn note_stored_nf4(&self) {
+        self.stored_nf4.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// NF4 when any linear layer loaded so far is (stored so or quantised at load), float otherwise.
+    pub fn base_precision(&self) -> crate::lora::BasePrecision {
+        let stored = self.stored_nf4.load(std::sync::atomic::Ordering::Relaxed);
+        if stored || !self.quantized.lock().expect("not poisoned").is_empty() {
+            crate::lora::BasePrecision::Nf4
+        } else {
+            crate::lora::BasePrecision::Float
+        }
     }
 
     /// The linear layers quantised at load so far (their `{prefix}`es), in load order.

@@ -36,6 +36,35 @@ pub struct LoraAdapter {
     pub config: LoraConfig,
     /// The adapted modules, by their naming-independent path.
     pub modules: BTreeMap<ModulePath, AdapterModule>,
+    /// The base it was trained beside, when the file records it (bt-train does).
+    pub trained_base: Option<BasePrecision>,
+}
+
+/// The safetensors metadata key under which an adapter records the base it was trained beside
+/// (PEFT ignores metadata it does not know).
+pub const TRAINED_BASE_KEY: &str = "mmbt.trained_base";
+
+/// The precision of a model's frozen base weights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BasePrecision {
+    /// The checkpoint's float weights (LoRA).
+    Float,
+    /// 4-bit NF4, stored so or quantised at load (QLoRA).
+    Nf4,
+}
+
+impl BasePrecision {
+    /// The metadata value (`float`, `nf4`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Float => "float",
+            Self::Nf4 => "nf4",
+        }
+    }
+
+    fn parse(value: &str) -> Option<Self> {
+        [Self::Float, Self::Nf4].into_iter().find(|p| p.as_str() == value)
+    }
 }
 
 /// One stored matrix of a module (its A or B): shape and values.
@@ -51,6 +80,12 @@ impl LoraAdapter {
             return Err(VlmError::MissingTensor { name: "adapter_model.safetensors".into(), path: dir.to_path_buf() });
         }
         let source = SafetensorsSource::open(&file)?;
+        let trained_base = match source.metadata(TRAINED_BASE_KEY) {
+            None => None,
+            Some(value) => Some(BasePrecision::parse(value).ok_or_else(|| {
+                VlmError::bad_weights(&file, format!("`{TRAINED_BASE_KEY}` is `{value}`, expected `float` or `nf4`"))
+            })?),
+        };
         let mut halves: BTreeMap<String, [Option<Half>; 2]> = BTreeMap::new();
         for name in source.names() {
             let (path, half) = split_key(&name).ok_or_else(|| {
@@ -92,7 +127,7 @@ impl LoraAdapter {
         if modules.is_empty() {
             return Err(VlmError::bad_weights(&file, "the adapter holds no LoRA weights"));
         }
-        Ok(LoraAdapter { config, modules })
+        Ok(LoraAdapter { config, modules, trained_base })
     }
 
     /// Writes `adapter_config.json` and `adapter_model.safetensors` (f32) into `dir` (created
@@ -116,7 +151,10 @@ impl LoraAdapter {
             entries.push(float_entry(b, dtype, vec![m.d_out, m.rank], &m.b));
         }
         entries.sort_by(|x, y| x.0.cmp(&y.0));
-        let metadata = [("format".to_string(), "pt".to_string())].into_iter().collect();
+        let mut metadata: std::collections::HashMap<_, _> = [("format".to_string(), "pt".to_string())].into();
+        if let Some(base) = self.trained_base {
+            metadata.insert(TRAINED_BASE_KEY.to_string(), base.as_str().to_string());
+        }
         write_file(&dir.join("adapter_model.safetensors"), &entries, Some(metadata))?;
         crate::loading::write_atomically(&dir.join("adapter_config.json"), self.config.to_json().as_bytes())
     }
@@ -176,6 +214,7 @@ mod tests {
         let adapter = LoraAdapter {
             config: LoraConfig::new(2, 2.0, TargetModules::all_linear()),
             modules: [(ModulePath::of(&module.peft_path), module)].into_iter().collect(),
+            trained_base: Some(BasePrecision::Float),
         };
         let dir = tempfile::tempdir().unwrap();
         for (dtype, round) in [
@@ -190,6 +229,7 @@ mod tests {
             let m = back.modules.values().next().unwrap();
             let expected: Vec<f32> = values.iter().map(|&v| round(v)).collect();
             assert_eq!([m.a.clone(), m.b.clone()].concat(), expected, "{dtype:?}");
+            assert_eq!(back.trained_base, Some(BasePrecision::Float), "{dtype:?}");
             assert!(size < 400, "{dtype:?}: {size} bytes");
         }
     }

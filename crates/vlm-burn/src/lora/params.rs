@@ -8,7 +8,7 @@ use burn::tensor::{Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::adapter::{AdapterModule, LoraAdapter};
+use super::adapter::{AdapterModule, BasePrecision, LoraAdapter};
 use super::config::LoraConfig;
 use super::module_path::ModulePath;
 use crate::error::Result;
@@ -161,8 +161,8 @@ impl LoraSet {
         self.modules.iter().map(|m| m.rank * (m.d_in + m.d_out)).sum()
     }
 
-    /// Copies the matrices to the host as a PEFT adapter.
-    pub fn to_adapter(&self) -> Result<LoraAdapter> {
+    /// Copies the matrices to the host as a PEFT adapter trained beside a base of `trained_base`.
+    pub fn to_adapter(&self, trained_base: BasePrecision) -> Result<LoraAdapter> {
         let mut modules = BTreeMap::new();
         for (info, pair) in self.modules.iter().zip(self.params()) {
             let module = AdapterModule {
@@ -175,7 +175,7 @@ impl LoraSet {
             };
             modules.insert(info.path.clone(), module);
         }
-        Ok(LoraAdapter { config: self.config.clone(), modules })
+        Ok(LoraAdapter { config: self.config.clone(), modules, trained_base: Some(trained_base) })
     }
 }
 

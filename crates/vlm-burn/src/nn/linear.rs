@@ -46,7 +46,10 @@ impl Linear {
         // As bitsandbytes does, the output head stays float (a tied head follows its embedding).
         let quantize = w.quantization().filter(|_| prefix != "lm_head");
         let weight = match (stored, merge, quantize) {
-            (Some(nf4), None, _) => Weight::Nf4(Nf4Tensor::new(&nf4, w.device())),
+            (Some(nf4), None, _) => {
+                w.note_stored_nf4();
+                Weight::Nf4(Nf4Tensor::new(&nf4, w.device()))
+            }
             (stored, merge, quantize) => {
                 let mut values = match stored {
                     Some(nf4) => nf4.dequantize(),

@@ -365,7 +365,7 @@ impl Trainer {
         if tmp.exists() {
             std::fs::remove_dir_all(&tmp).map_err(|e| VlmError::io(&tmp, e))?;
         }
-        lora(&self.replicas[0])?.to_adapter()?.write(&tmp)?;
+        self.replicas[0].adapter()?.write(&tmp)?;
         let mut entries = Vec::new();
         for (i, (m, v)) in self.optim.m.iter().zip(&self.optim.v).enumerate() {
             entries.push(f32_entry(format!("m.{i}"), m.dims().to_vec(), &to_vec(m.clone())?));

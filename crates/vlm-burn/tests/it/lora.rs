@@ -7,8 +7,9 @@ use crate::common;
 use burn::tensor::Device;
 use common::{assert_close, goldens, manifest, max_abs_diff, tiny_dir};
 use vlm_burn::chat_model::{ChatModel, LoadOptions};
-use vlm_burn::lora::{LoraAdapter, LoraConfig, TargetModules};
+use vlm_burn::lora::{BasePrecision, LoraAdapter, LoraConfig, TargetModules};
 use vlm_burn::processing::image::load_image;
+use vlm_burn::quant::Nf4Params;
 
 const MODELS: [&str; 3] = ["smolvlm2_tiny", "gemma3_tiny", "qwen2_5_vl_tiny"];
 
@@ -81,11 +82,45 @@ fn saved_adapters_read_back_equal() {
         "smolvlm2_tiny",
         &LoadOptions { adapter: Some(tiny_dir("smolvlm2_tiny").join("lora")), ..Default::default() },
     );
-    let adapter = model.lora.as_ref().unwrap().to_adapter().unwrap();
+    let adapter = model.adapter().unwrap();
     adapter.write(dir.path()).unwrap();
     let back = LoraAdapter::read(dir.path()).unwrap();
     assert_eq!(back, adapter);
-    assert_eq!(back, LoraAdapter::read(&tiny_dir("smolvlm2_tiny").join("lora")).unwrap());
+    assert_eq!(back.trained_base, Some(BasePrecision::Float), "saved with the base it adapts");
+    let peft = LoraAdapter::read(&tiny_dir("smolvlm2_tiny").join("lora")).unwrap();
+    assert_eq!((back.config, back.modules), (peft.config, peft.modules));
+    assert_eq!(peft.trained_base, None, "PEFT's files do not record it");
+}
+
+#[test]
+fn an_adapter_applied_to_another_base_than_it_was_trained_beside_warns() {
+    let dir = tempfile::tempdir().unwrap();
+    let name = "smolvlm2_tiny";
+    let fixture = Some(tiny_dir(name).join("lora"));
+    // An adapter of unknown origin (PEFT's file) warns on no base.
+    let quantize = Some(Nf4Params::default());
+    assert!(open(name, &LoadOptions { adapter: fixture.clone(), quantize, ..Default::default() }).warnings.is_empty());
+    let float = open(name, &LoadOptions { adapter: fixture, ..Default::default() });
+    assert_eq!(float.base, BasePrecision::Float);
+    float.adapter().unwrap().write(dir.path()).unwrap();
+    let adapter = Some(dir.path().to_path_buf());
+    assert!(open(name, &LoadOptions { adapter: adapter.clone(), ..Default::default() }).warnings.is_empty());
+    let nf4 = open(name, &LoadOptions { adapter, quantize, ..Default::default() });
+    assert_eq!(nf4.base, BasePrecision::Nf4);
+    assert_eq!(nf4.warnings.len(), 1, "{:?}", nf4.warnings);
+    assert!(
+        nf4.warnings[0].contains("trained beside the float base but is applied to an NF4 base"),
+        "{:?}",
+        nf4.warnings
+    );
+    // Saved from the NF4 model, the adapter says so, and warns on the float base.
+    nf4.adapter().unwrap().write(dir.path()).unwrap();
+    let back = open(name, &LoadOptions { adapter: Some(dir.path().to_path_buf()), ..Default::default() });
+    assert!(
+        back.warnings[0].contains("trained beside an NF4 base but is applied to the float base"),
+        "{:?}",
+        back.warnings
+    );
 }
 
 #[test]

@@ -193,7 +193,7 @@ fn resume_continues_bit_exactly_and_the_base_stays_frozen() {
         for _ in 0..4 {
             t.train_step().unwrap();
         }
-        (t.model().lora.as_ref().unwrap().to_adapter().unwrap(), t.history().to_vec())
+        (t.model().adapter().unwrap(), t.history().to_vec())
     };
     let dir = tempfile::tempdir().unwrap();
     {
@@ -211,7 +211,7 @@ fn resume_continues_bit_exactly_and_the_base_stays_frozen() {
     assert_eq!(t.step(), 2);
     t.train_step().unwrap();
     t.train_step().unwrap();
-    let resumed = t.model().lora.as_ref().unwrap().to_adapter().unwrap();
+    let resumed = t.model().adapter().unwrap();
     assert_eq!(resumed, straight.0, "adapters after 2 + 2 steps equal 4 straight steps, bit for bit");
     let losses = |h: &[vlm_burn::train::StepReport]| h.iter().map(|r| r.loss).collect::<Vec<_>>();
     assert_eq!(losses(t.history()), losses(&straight.1));
