@@ -16,8 +16,6 @@ struct Shard {
     /// Offset of the data section in the file.
     data_start: usize,
     tensors: HashMap<String, TensorInfo>,
-    /// The header's `__metadata__` strings.
-    metadata: HashMap<String, String>,
 }
 
 /// The tensors of a checkpoint directory or file, memory-mapped (or one file in memory).
@@ -51,11 +49,6 @@ impl SafetensorsSource {
         let shard = parse_shard(path.clone(), FileBytes::Owned(bytes))?;
         let index = shard.tensors.keys().map(|name| (name.clone(), 0)).collect();
         Ok(SafetensorsSource { origin: path, shards: vec![shard], index })
-    }
-
-    /// The `__metadata__` value of `key` in the first file, if any.
-    pub fn metadata(&self, key: &str) -> Option<&str> {
-        self.shards.first()?.metadata.get(key).map(String::as_str)
     }
 
     fn info(&self, name: &str) -> Option<(&Shard, &TensorInfo)> {
@@ -99,8 +92,7 @@ fn parse_shard(path: PathBuf, bytes: FileBytes) -> Result<Shard> {
     }
     let (header_len, metadata) = SafeTensors::read_metadata(&bytes).map_err(|e| refuse(e.to_string()))?;
     let tensors = metadata.tensors().into_iter().map(|(k, v)| (k, v.clone())).collect();
-    let strings = metadata.metadata().clone().unwrap_or_default();
-    Ok(Shard { path, bytes, data_start: 8 + header_len, tensors, metadata: strings })
+    Ok(Shard { path, bytes, data_start: 8 + header_len, tensors })
 }
 
 /// What is wrong with a header, in more detail than the safetensors crate's errors: a claimed

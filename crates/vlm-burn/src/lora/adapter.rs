@@ -40,9 +40,10 @@ pub struct LoraAdapter {
     pub trained_base: Option<BasePrecision>,
 }
 
-/// The safetensors metadata key under which an adapter records the base it was trained beside
-/// (PEFT ignores metadata it does not know).
-pub const TRAINED_BASE_KEY: &str = "mmbt.trained_base";
+/// The file beside the PEFT pair in which an adapter records the base it was trained beside
+/// (PEFT refuses unknown keys in `adapter_config.json`, and a second safetensors metadata key
+/// would be written in hash order, so the adapter would not be byte-reproducible).
+pub const TRAINED_BASE_FILE: &str = "mmbt_adapter.json";
 
 /// The precision of a model's frozen base weights.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -80,12 +81,7 @@ impl LoraAdapter {
             return Err(VlmError::MissingTensor { name: "adapter_model.safetensors".into(), path: dir.to_path_buf() });
         }
         let source = SafetensorsSource::open(&file)?;
-        let trained_base = match source.metadata(TRAINED_BASE_KEY) {
-            None => None,
-            Some(value) => Some(BasePrecision::parse(value).ok_or_else(|| {
-                VlmError::bad_weights(&file, format!("`{TRAINED_BASE_KEY}` is `{value}`, expected `float` or `nf4`"))
-            })?),
-        };
+        let trained_base = read_trained_base(&dir.join(TRAINED_BASE_FILE))?;
         let mut halves: BTreeMap<String, [Option<Half>; 2]> = BTreeMap::new();
         for name in source.names() {
             let (path, half) = split_key(&name).ok_or_else(|| {
@@ -151,12 +147,18 @@ impl LoraAdapter {
             entries.push(float_entry(b, dtype, vec![m.d_out, m.rank], &m.b));
         }
         entries.sort_by(|x, y| x.0.cmp(&y.0));
-        let mut metadata: std::collections::HashMap<_, _> = [("format".to_string(), "pt".to_string())].into();
-        if let Some(base) = self.trained_base {
-            metadata.insert(TRAINED_BASE_KEY.to_string(), base.as_str().to_string());
-        }
+        let metadata = [("format".to_string(), "pt".to_string())].into_iter().collect();
         write_file(&dir.join("adapter_model.safetensors"), &entries, Some(metadata))?;
-        crate::loading::write_atomically(&dir.join("adapter_config.json"), self.config.to_json().as_bytes())
+        crate::loading::write_atomically(&dir.join("adapter_config.json"), self.config.to_json().as_bytes())?;
+        let marker = dir.join(TRAINED_BASE_FILE);
+        match self.trained_base {
+            Some(base) => {
+                let json = format!("{{\n  \"trained_base\": \"{}\"\n}}\n", base.as_str());
+                crate::loading::write_atomically(&marker, json.as_bytes())
+            }
+            None if marker.exists() => std::fs::remove_file(&marker).map_err(|e| VlmError::io(&marker, e)),
+            None => Ok(()),
+        }
     }
 }
 
@@ -180,6 +182,18 @@ impl AdapterDtype {
             Self::Bf16 => safetensors::Dtype::BF16,
         }
     }
+}
+
+/// The `trained_base` that `path` records; `None` when there is no such file (PEFT's own
+/// directories).
+fn read_trained_base(path: &Path) -> Result<Option<BasePrecision>> {
+    let Ok(text) = std::fs::read_to_string(path) else { return Ok(None) };
+    let value: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| VlmError::bad_config(path, e.to_string()))?;
+    let field = value.get("trained_base").and_then(serde_json::Value::as_str);
+    field.and_then(BasePrecision::parse).map(Some).ok_or_else(|| {
+        VlmError::bad_config(path, format!("`trained_base` is {:?}, expected \"float\" or \"nf4\"", field))
+    })
 }
 
 /// `base_model.model.<path>.lora_A.weight` → (`<path>`, 0); `lora_B` → 1. PEFT's in-memory

@@ -8,7 +8,7 @@ mod inject;
 pub mod module_path;
 pub mod params;
 
-pub use adapter::{AdapterDtype, AdapterModule, BasePrecision, LoraAdapter, PEFT_PREFIX, TRAINED_BASE_KEY};
+pub use adapter::{AdapterDtype, AdapterModule, BasePrecision, LoraAdapter, PEFT_PREFIX, TRAINED_BASE_FILE};
 pub use config::{LoraConfig, TargetModules};
 pub(crate) use inject::{LayerLora, LoraInjector};
 pub use inject::{LoraPlan, LoraSource};
