@@ -55,7 +55,7 @@ pub enum BasePrecision {
 }
 
 impl BasePrecision {
-    /// The metadata value (`float`, `nf4`).
+    /// The value [`TRAINED_BASE_FILE`] records (`float`, `nf4`).
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Float => "float",
@@ -187,7 +187,20 @@ impl AdapterDtype {
 /// The `trained_base` that `path` records; `None` when there is no such file (PEFT's own
 /// directories).
 fn read_trained_base(path: &Path) -> Result<Option<BasePrecision>> {
-    let Ok(text) = std::fs::read_to_string(path) else { return Ok(None) };
+    /// Far above the few bytes bt-train writes; a larger file is not one.
+    const MAX_BYTES: u64 = 4096;
+    let size = match std::fs::metadata(path) {
+        Ok(meta) => meta.len(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(VlmError::io(path, e)),
+    };
+    if size > MAX_BYTES {
+        return Err(VlmError::bad_config(
+            path,
+            format!("{size} bytes, more than the {MAX_BYTES} such a file can need"),
+        ));
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| VlmError::io(path, e))?;
     let value: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| VlmError::bad_config(path, e.to_string()))?;
     let field = value.get("trained_base").and_then(serde_json::Value::as_str);
@@ -246,6 +259,15 @@ mod tests {
             assert_eq!(back.trained_base, Some(BasePrecision::Float), "{dtype:?}");
             assert!(size < 400, "{dtype:?}: {size} bytes");
         }
+        let dir = dir.path().join("F32");
+        for (garbled, cause) in [("{}", "`trained_base` is None"), ("{\"trained_base\": \"int8\"}", "\"int8\"")] {
+            std::fs::write(dir.join(TRAINED_BASE_FILE), garbled).unwrap();
+            let err = LoraAdapter::read(&dir).unwrap_err().to_string();
+            assert!(err.contains(TRAINED_BASE_FILE) && err.contains(cause), "{err}");
+        }
+        std::fs::write(dir.join(TRAINED_BASE_FILE), " ".repeat(5000)).unwrap();
+        let err = LoraAdapter::read(&dir).unwrap_err().to_string();
+        assert!(err.contains("5000 bytes"), "{err}");
     }
 
     #[test]
