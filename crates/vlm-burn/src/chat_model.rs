@@ -108,30 +108,6 @@ impl LoadOptions {
     }
 }
 
-/// The base precision an adapter directory records, if the plan reads one.
-fn trained_base(plan: &Option<LoraPlan>) -> Option<BasePrecision> {
-    match plan {
-        Some(LoraPlan { source: LoraSource::Adapter(adapter), .. }) => adapter.trained_base,
-        _ => None,
-    }
-}
-
-/// The warning for an adapter applied beside another base than it was trained with: it learnt
-/// to correct those weights, and a 4-bit requantisation moves them further than it can absorb.
-fn base_mismatch(trained: Option<BasePrecision>, loaded: BasePrecision) -> Option<String> {
-    let trained = trained.filter(|&t| t != loaded)?;
-    let name = |p: BasePrecision| match p {
-        BasePrecision::Float => "the float base",
-        BasePrecision::Nf4 => "an NF4 base",
-    };
-    Some(format!(
-        "the adapter was trained beside {} but is applied to {}; its answers will be worse than the ones it was \
-         scored with (load the base as it was trained)",
-        name(trained),
-        name(loaded)
-    ))
-}
-
 /// Model types a `config.json` may name.
 pub const SUPPORTED_MODEL_TYPES: [&str; 5] = ["smolvlm", "idefics3", "gemma3", "qwen2_5_vl", "llama"];
 
@@ -186,9 +162,7 @@ impl ChatModel {
         let tokenizer = TextTokenizer::from_file(&path.join("tokenizer.json"))?;
         let template = ChatTemplate::from_model_dir(path)?;
         let mut weights = Weights::new(Box::new(SafetensorsSource::open(path)?), device);
-        let plan = options.lora_plan(&model_type)?;
-        let adapter_base = trained_base(&plan);
-        if let Some(plan) = plan {
+        if let Some(plan) = options.lora_plan(&model_type)? {
             weights = weights.with_lora(plan);
         }
         if let Some(params) = options.quantize {
@@ -232,7 +206,7 @@ impl ChatModel {
         let lora = weights.finish_lora()?;
         let quantized = weights.quantized_linears();
         let base = weights.base_precision();
-        let warnings = base_mismatch(adapter_base, base).into_iter().collect();
+        let warnings = weights.warnings();
         Ok(ChatModel { network, tokenizer, template, stop_tokens, kind: model_type, lora, quantized, base, warnings })
     }
 
@@ -249,9 +223,7 @@ impl ChatModel {
         let config = LlamaConfig::from_gguf(&file)?;
         let source = GgufSource::new(file, config.num_heads, config.num_kv_heads)?;
         let mut weights = Weights::new(Box::new(source), device);
-        let plan = options.lora_plan("llama")?;
-        let adapter_base = trained_base(&plan);
-        if let Some(plan) = plan {
+        if let Some(plan) = options.lora_plan("llama")? {
             weights = weights.with_lora(plan);
         }
         if let Some(params) = options.quantize {
@@ -262,7 +234,7 @@ impl ChatModel {
         let lora = weights.finish_lora()?;
         let quantized = weights.quantized_linears();
         let base = weights.base_precision();
-        let warnings = base_mismatch(adapter_base, base).into_iter().collect();
+        let warnings = weights.warnings();
         Ok(ChatModel {
             network,
             tokenizer,

@@ -15,7 +15,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use memmap2::Mmap;
 
 use crate::error::{Result, VlmError};
-use crate::lora::{LayerLora, LoraInjector, LoraPlan, LoraSet};
+use crate::lora::{BasePrecision, LayerLora, LoraInjector, LoraPlan, LoraSet, LoraSource};
 use crate::quant::{Nf4Matrix, Nf4Params, bnb};
 
 /// A tensor decoded to f32, row-major.
@@ -53,6 +53,8 @@ pub struct Weights {
     quantize: Option<Nf4Params>,
     quantized: std::sync::Mutex<Vec<String>>,
     stored_nf4: std::sync::atomic::AtomicBool,
+    /// The base the applied adapter says it was trained beside, if it says.
+    adapter_base: Option<BasePrecision>,
 }
 
 impl Weights {
@@ -65,6 +67,7 @@ impl Weights {
             quantize: None,
             quantized: Default::default(),
             stored_nf4: Default::default(),
+            adapter_base: None,
         }
     }
 
@@ -86,13 +89,31 @@ impl Weights {
     }
 
     /// NF4 when any linear layer loaded so far is (stored so or quantised at load), float otherwise.
-    pub fn base_precision(&self) -> crate::lora::BasePrecision {
+    pub fn base_precision(&self) -> BasePrecision {
         let stored = self.stored_nf4.load(std::sync::atomic::Ordering::Relaxed);
         if stored || !self.quantized.lock().expect("not poisoned").is_empty() {
-            crate::lora::BasePrecision::Nf4
+            BasePrecision::Nf4
         } else {
-            crate::lora::BasePrecision::Float
+            BasePrecision::Float
         }
+    }
+
+    /// What the caller should tell the user about the weights loaded so far: an adapter applied
+    /// to another base than it was trained beside. It learnt to correct those weights, and a 4-bit
+    /// requantisation moves them further than it can absorb.
+    pub fn warnings(&self) -> Vec<String> {
+        let loaded = self.base_precision();
+        let Some(trained) = self.adapter_base.filter(|&t| t != loaded) else { return Vec::new() };
+        let name = |p: BasePrecision| match p {
+            BasePrecision::Float => "the float base",
+            BasePrecision::Nf4 => "an NF4 base",
+        };
+        vec![format!(
+            "the adapter was trained beside {} but is applied to {}; its answers will be worse than the ones it was \
+             scored with (load the base as it was trained)",
+            name(trained),
+            name(loaded)
+        )]
     }
 
     /// The linear layers quantised at load so far (their `{prefix}`es), in load order.
@@ -129,6 +150,10 @@ impl Weights {
 
     /// Gives the linear layers loaded from here their adapters as `plan` says.
     pub fn with_lora(mut self, plan: LoraPlan) -> Self {
+        self.adapter_base = match &plan.source {
+            LoraSource::Adapter(adapter) => adapter.trained_base,
+            LoraSource::Fresh { .. } => None,
+        };
         self.lora = Some(LoraInjector::new(plan, self.device.clone()));
         self
     }
