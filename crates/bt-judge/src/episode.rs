@@ -30,6 +30,9 @@ pub struct Run {
 pub enum Outcome {
     /// The task's goal held at the end.
     Success,
+    /// The scene is at fault, not the tree: its world could not be built or its goal not
+    /// evaluated (the message says why).
+    BadScene(String),
     /// The executor could not load the tree (the message says why).
     LoadFailed(String),
     /// The simulator aborted the episode (the reference's crash: an impossible physical state).
@@ -57,6 +60,9 @@ impl Outcome {
         if result.success {
             return Outcome::Success;
         }
+        if let Some(e) = &result.error {
+            return Outcome::BadScene(e.clone());
+        }
         if let Some(e) = &result.load_error {
             return Outcome::LoadFailed(e.clone());
         }
@@ -69,15 +75,24 @@ impl Outcome {
         }
     }
 
-    /// Whether the executor loaded the tree.
+    /// Whether the executor loaded the tree and the scene could judge it.
     pub fn loads(&self) -> bool {
-        !matches!(self, Outcome::LoadFailed(_))
+        self.load_error().is_none()
+    }
+
+    /// Why the tree was not judged: the executor refused it, or the scene is broken.
+    pub fn load_error(&self) -> Option<&str> {
+        match self {
+            Outcome::LoadFailed(e) | Outcome::BadScene(e) => Some(e),
+            _ => None,
+        }
     }
 
     /// Why the episode failed, in a few words; `None` for a success.
     pub fn failure_words(&self) -> Option<String> {
         match self {
             Outcome::Success => None,
+            Outcome::BadScene(e) => Some(format!("bad scene: {e}")),
             Outcome::LoadFailed(e) => Some(format!("does not load: {e}")),
             Outcome::Crashed => Some("simulator crash".into()),
             Outcome::ActionFailed { action, obj, reason } => {
@@ -152,5 +167,23 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn a_scene_that_cannot_be_built_is_its_own_outcome() {
+        let suite = Suite::behavior1k().unwrap();
+        let radio = suite.task("00_turning_on_radio").unwrap();
+        let ghost = vec![("ghost.n.01_1".to_string(), "ghost_0".to_string())];
+        let setup = EpisodeSetup { mapping: Some(ghost.clone()), ..task_setup(radio) };
+        let outcome = Outcome::of(&run_episode(&radio.problem, &tree(""), &setup));
+        assert!(matches!(&outcome, Outcome::BadScene(e) if e.starts_with("world: ")), "{outcome:?}");
+        assert!(!outcome.loads() && outcome.failure_words().unwrap().starts_with("bad scene: world: "));
+        assert!(
+            runner().run(radio, &tree(""), Some(ghost)).unwrap_err().starts_with("task 00_turning_on_radio: world: ")
+        );
+    }
+
+    fn task_setup(task: &Task) -> EpisodeSetup {
+        task.setup(task.rules_for(RuleSet::Omnigibson))
     }
 }

@@ -26,6 +26,7 @@ use bt_validate::render::json::JsonReport;
 use bt_validate::{Checked, Validator};
 use serde::Serialize;
 
+use crate::episode::Outcome;
 use crate::prompt::PromptSpec;
 use crate::scene::Scene;
 
@@ -243,6 +244,7 @@ pub fn dry_run_episode(scene: &Scene, xml: &str) -> EpisodeResult {
 
 fn dry_run(scene: &Scene, xml: &str) -> DryRun {
     let result = dry_run_episode(scene, xml);
+    let outcome = Outcome::of(&result);
     let failures: Vec<String> = result
         .trace
         .iter()
@@ -252,17 +254,16 @@ fn dry_run(scene: &Scene, xml: &str) -> DryRun {
             format!("{} {obj}: {}", s.action, s.reason.as_deref().unwrap_or("failed"))
         })
         .collect();
-    let load_error = result.error.clone().or(result.load_error.clone());
     DryRun {
         scene: scene.name.clone(),
         rules: "strict",
-        loads: load_error.is_none(),
-        load_error,
+        loads: outcome.loads(),
+        load_error: outcome.load_error().map(str::to_owned),
         completed: result.bt_success,
         steps: result.trace.len(),
         failed_steps: failures.len(),
         failures,
-        goal_reached: result.success,
+        goal_reached: outcome == Outcome::Success,
     }
 }
 
