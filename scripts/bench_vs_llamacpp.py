@@ -4,7 +4,8 @@
 Engines, each run once per round, the order rotated every round:
   llama.cpp   llama-bench -p P -n 0 (prefill) and -p 0 -n 64 -d P (64 tokens decoded after a
               P-token context), one repetition after llama-bench's own warm-up, per GGUF;
-  mmbt        bt-bench-decode --runs 1 (one warm-up generation, one timed), f32 and --nf4;
+  mmbt        bt-bench-decode --runs 1 (one warm-up generation, one timed), f32, --nf4 and
+              --blocks (the file's Q4_1/Q8_0 blocks multiplied as stored);
   transformers (with --hf-python) a worker in that python: the GGUF dequantised to fp32 through
               transformers' gguf_file= loader, one warm-up generation, one timed.
 P is the prompt's token count as bt-bench-decode reports it after the chat template, for the short
@@ -210,7 +211,7 @@ class Engines:
     def mmbt(self, weights, which):
         text = self.prompts[which][0]
         cmd = [self.a.bt_bench_decode, "--model", self.a.gguf_paths["Q4_1"], "--tokens", str(self.a.tokens),
-               "--runs", "1", "--prompt", text] + (["--nf4"] if weights == "nf4" else [])
+               "--runs", "1", "--prompt", text] + {"nf4": ["--nf4"], "blocks": ["--blocks"]}.get(weights, [])
         out, rss, wall, cpu = timed(cmd, self.env)
         j = last_json(out)
         return {
@@ -351,7 +352,8 @@ def main():
     formats = {fmt: weight_bytes(gguf_tensors(p)) for fmt, p in a.gguf_paths.items()}
     base = formats["Q4_1"]
     streamed = {f"llama.cpp {fmt}": w["file_bytes"] for fmt, w in formats.items()}
-    streamed.update({"mmbt f32": base["f32_bytes"], "mmbt NF4": base["nf4_bytes"]})
+    # mmbt's block kernels stream the file's blocks as llama.cpp does.
+    streamed.update({"mmbt f32": base["f32_bytes"], "mmbt NF4": base["nf4_bytes"], "mmbt Q4_1 blocks": base["file_bytes"]})
     if a.hf_python:
         streamed["transformers fp32"] = base["f32_bytes"]
 
@@ -377,6 +379,7 @@ def main():
         jobs.append((f"llama.cpp {fmt}", lambda which, fmt=fmt, path=path: eng.llama(fmt, path, which)))
     jobs.append(("mmbt f32", lambda which: eng.mmbt("f32", which)))
     jobs.append(("mmbt NF4", lambda which: eng.mmbt("nf4", which)))
+    jobs.append(("mmbt Q4_1 blocks", lambda which: eng.mmbt("blocks", which)))
     hf_skipped = None
     if a.hf_python:
         check = subprocess.run([a.hf_python, "-c", "import torch, transformers, gguf"], check=False,

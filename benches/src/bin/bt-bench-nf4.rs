@@ -1,6 +1,6 @@
-//! `bt-bench-nf4`: in one run, the machine's read bandwidth, the NF4 GEMV and burn flex's f32
-//! GEMV on one matrix (by default the 576-in × 49152-out SmolLM2 output head), each as weight
-//! bytes read per GEMV over the median time. Run in release on a quiet machine:
+//! `bt-bench-nf4`: in one run, the machine's read bandwidth, the NF4 GEMV, the GEMVs on GGUF's
+//! Q4_1 and Q8_0 blocks and burn flex's f32 GEMV on one matrix (by default the 576-in × 49152-out
+//! SmolLM2 output head), each as weight bytes read per GEMV over the median time. Run in release on a quiet machine:
 //! `cargo run --release -p mmbt-benches --bin bt-bench-nf4 -- --json`.
 
 use std::hint::black_box;
@@ -10,6 +10,7 @@ use anyhow::{Result, ensure};
 use burn::tensor::{Device, Tensor, TensorData};
 use clap::Parser;
 use mmbt_benches::{read_pass, values};
+use vlm_burn::quant::ggml::{BLOCK, BlockFormat, GgmlMatrix, ggml_matmul};
 use vlm_burn::quant::{Nf4Matrix, Nf4Params, Nf4View, kernel_name, nf4_matmul};
 
 /// Compare the NF4 GEMV with the f32 GEMV and the memory bandwidth.
@@ -56,6 +57,23 @@ fn time(runs: usize, mut f: impl FnMut()) -> Duration {
     )
 }
 
+/// A `rows × cols` matrix of `format` blocks with small scales and varied codes (the GEMV's speed
+/// does not depend on the values).
+fn blocks(format: BlockFormat, rows: usize, cols: usize) -> Result<GgmlMatrix> {
+    // f16 0.01 and −0.5, little endian.
+    let (d, min) = ([0x1F, 0x21], [0x00, 0xB8]);
+    let mut bytes = Vec::with_capacity(rows * cols / BLOCK * format.block_bytes());
+    for b in 0..rows * cols / BLOCK {
+        bytes.extend(d);
+        let header = if format == BlockFormat::Q4_1 { 4 } else { 2 };
+        if header == 4 {
+            bytes.extend(min);
+        }
+        bytes.extend((header..format.block_bytes()).map(|i| (b * 31 + i * 7) as u8));
+    }
+    Ok(GgmlMatrix::new(format, rows, cols, bytes)?)
+}
+
 /// Read bandwidth, bytes/s: every core sums its share of a large buffer.
 fn read_bandwidth(mib: usize, threads: usize, runs: usize) -> f64 {
     let buf = vec![1.0f32; mib * (1 << 20) / 4];
@@ -82,6 +100,17 @@ fn main() -> Result<()> {
         black_box(&out);
     });
 
+    let mut block_gemv = |format: BlockFormat| -> Result<(usize, Duration)> {
+        let m = blocks(format, rows, cols)?;
+        let t = time(args.runs, || {
+            ggml_matmul(m.view(), &x, 1, &mut out);
+            black_box(&out);
+        });
+        Ok((m.bytes.len(), t))
+    };
+    let (q4_1_bytes, q4_1) = block_gemv(BlockFormat::Q4_1)?;
+    let (q8_0_bytes, q8_0) = block_gemv(BlockFormat::Q8_0)?;
+
     let device = Device::flex();
     let w_t: Tensor<2> = Tensor::<2>::from_data(TensorData::new(w, [rows, cols]), &device).transpose();
     let xt: Tensor<2> = Tensor::from_data(TensorData::new(x, [1, cols]), &device);
@@ -101,6 +130,10 @@ fn main() -> Result<()> {
         "nf4_gemv_ms": nf4.as_secs_f64() * 1e3,
         "nf4_gemv_gbs": gbs(nf4_bytes, nf4),
         "nf4_vs_mem_bw": gbs(nf4_bytes, nf4) / (mem_bw / 1e9),
+        "q4_1_gemv_ms": q4_1.as_secs_f64() * 1e3,
+        "q4_1_vs_mem_bw": gbs(q4_1_bytes, q4_1) / (mem_bw / 1e9),
+        "q8_0_gemv_ms": q8_0.as_secs_f64() * 1e3,
+        "q8_0_vs_mem_bw": gbs(q8_0_bytes, q8_0) / (mem_bw / 1e9),
         "f32_gemv_ms": f32_time.as_secs_f64() * 1e3,
         "f32_gemv_gbs": gbs(f32_bytes, f32_time),
         "nf4_vs_f32": f32_time.as_secs_f64() / nf4.as_secs_f64(),
@@ -116,6 +149,14 @@ fn main() -> Result<()> {
             gbs(nf4_bytes, nf4),
             100.0 * gbs(nf4_bytes, nf4) / (mem_bw / 1e9)
         );
+        for (name, bytes, t) in [("q4_1", q4_1_bytes, q4_1), ("q8_0", q8_0_bytes, q8_0)] {
+            println!(
+                "  {name} GEMV  {:8.3} ms  {:8.2} GB/s ({:.0}% of bandwidth)",
+                t.as_secs_f64() * 1e3,
+                gbs(bytes, t),
+                100.0 * gbs(bytes, t) / (mem_bw / 1e9)
+            );
+        }
         println!("  f32 GEMV   {:8.3} ms  {:8.2} GB/s", f32_time.as_secs_f64() * 1e3, gbs(f32_bytes, f32_time));
         println!("  nf4 speed-up over f32: {:.2}x", f32_time.as_secs_f64() / nf4.as_secs_f64());
     }

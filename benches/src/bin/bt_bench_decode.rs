@@ -29,8 +29,12 @@ struct Args {
     #[arg(long, default_value = "What is the capital of France? Answer in one sentence.")]
     prompt: String,
     /// Quantise the weights to NF4 (block 64, double-quantised absmax) while loading.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "blocks")]
     nf4: bool,
+    /// Keep a GGUF file's Q4_0/Q4_1/Q8_0 weights in their blocks (as bt-gen does by default)
+    /// instead of decoding them to f32.
+    #[arg(long)]
+    blocks: bool,
 }
 
 fn peak_rss_mb() -> Option<f64> {
@@ -42,7 +46,8 @@ fn peak_rss_mb() -> Option<f64> {
 
 fn main() -> Result<()> {
     let args = Args::parse();
-    let options = LoadOptions { quantize: args.nf4.then(Nf4Params::default), ..Default::default() };
+    let options =
+        LoadOptions { quantize: args.nf4.then(Nf4Params::default), stored_blocks: args.blocks, ..Default::default() };
     let model = ChatModel::open_with(&args.model, Device::flex(), &options)
         .with_context(|| format!("loading {}", args.model.display()))?;
     let Network::Llama(llama) = &model.network else { anyhow::bail!("bt-bench-decode times text-only models") };
@@ -64,7 +69,7 @@ fn main() -> Result<()> {
     }
     let value = serde_json::json!({
         "model": args.model.display().to_string(),
-        "weights": if args.nf4 { "nf4" } else { "f32" },
+        "weights": if args.nf4 { "nf4" } else if args.blocks { "blocks" } else { "f32" },
         "prefill_tokens": ids.len(),
         "prefill_s": prefill,
         "prefill_tokens_per_s": prefill.iter().map(|s| ids.len() as f64 / s).collect::<Vec<_>>(),

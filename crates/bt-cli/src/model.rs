@@ -1,4 +1,4 @@
-//! `--model`, `--adapter`, `--merge-adapter`, `--nf4`, `--device`.
+//! `--model`, `--adapter`, `--merge-adapter`, `--nf4`, `--dense-gguf`, `--device`.
 
 use std::path::PathBuf;
 
@@ -21,6 +21,10 @@ pub struct ModelArgs {
     /// weight memory and faster decoding on CPU). Checkpoints already in NF4 load as they are.
     #[arg(long)]
     pub nf4: bool,
+    /// Decode a GGUF file's Q4_0, Q4_1 and Q8_0 weights to f32 at load instead of multiplying by
+    /// them as stored: the same weights in 4–7× the memory, decoded more slowly.
+    #[arg(long, conflicts_with = "nf4")]
+    pub dense_gguf: bool,
     /// Where the model runs: `cpu` (burn's flex backend) or `wgpu` (the GPU wgpu picks, or
     /// Mesa's llvmpipe; `CUBECL_WGPU_DEFAULT_DEVICE` chooses another). `wgpu` needs a build
     /// with `--features wgpu`.
@@ -73,6 +77,7 @@ impl ModelArgs {
             adapter: self.adapter.clone(),
             merge_adapter: self.merge_adapter,
             quantize: self.nf4.then(vlm_burn::quant::Nf4Params::default),
+            stored_blocks: !self.dense_gguf,
             ..Default::default()
         }
     }

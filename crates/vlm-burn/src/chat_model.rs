@@ -77,6 +77,8 @@ pub struct ChatModel {
     pub lora: Option<LoraSet>,
     /// The linear layers quantised to NF4 while loading (their checkpoint prefixes).
     pub quantized: Vec<String>,
+    /// The tensors kept in a GGUF file's blocks and multiplied as stored (their names).
+    pub stored_blocks: Vec<String>,
     /// The precision of the frozen base weights.
     pub base: BasePrecision,
     /// What the caller should tell the user about this load (an adapter applied to another
@@ -95,6 +97,9 @@ pub struct LoadOptions {
     pub new_adapter: Option<(LoraConfig, u64)>,
     /// Quantise every linear layer (and a tied output head) to NF4 while loading.
     pub quantize: Option<Nf4Params>,
+    /// Keep a GGUF file's Q4_0, Q4_1 and Q8_0 weights in their blocks and multiply by them as
+    /// stored (on the CPU; see [`Weights::with_stored_blocks`]) instead of decoding them to f32.
+    pub stored_blocks: bool,
 }
 
 impl LoadOptions {
@@ -207,7 +212,19 @@ impl ChatModel {
         let quantized = weights.quantized_linears();
         let base = weights.base_precision();
         let warnings = weights.warnings();
-        Ok(ChatModel { network, tokenizer, template, stop_tokens, kind: model_type, lora, quantized, base, warnings })
+        let stored_blocks = weights.stored_block_tensors();
+        Ok(ChatModel {
+            network,
+            tokenizer,
+            template,
+            stop_tokens,
+            kind: model_type,
+            lora,
+            quantized,
+            stored_blocks,
+            base,
+            warnings,
+        })
     }
 
     fn open_gguf(path: &Path, device: Device, options: &LoadOptions) -> Result<Self> {
@@ -229,10 +246,14 @@ impl ChatModel {
         if let Some(params) = options.quantize {
             weights = weights.with_quantization(params);
         }
+        if options.stored_blocks {
+            weights = weights.with_stored_blocks();
+        }
         let network = Network::Llama(Box::new(Llama::load(&weights, "model.", config)?));
         check_vocab(&network, &tokenizer)?;
         let lora = weights.finish_lora()?;
         let quantized = weights.quantized_linears();
+        let stored_blocks = weights.stored_block_tensors();
         let base = weights.base_precision();
         let warnings = weights.warnings();
         Ok(ChatModel {
@@ -243,6 +264,7 @@ impl ChatModel {
             kind: "llama (GGUF)".into(),
             lora,
             quantized,
+            stored_blocks,
             base,
             warnings,
         })

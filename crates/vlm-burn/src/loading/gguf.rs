@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use super::{FileBytes, RawTensor, WeightSource};
 use crate::error::{Result, VlmError};
+use crate::quant::ggml::{BLOCK, BlockFormat, GgmlMatrix};
 
 /// One metadata value.
 #[derive(Debug, Clone, PartialEq)]
@@ -92,12 +93,20 @@ impl GgmlType {
 
     /// (weights per block, bytes per block).
     fn block(self) -> (usize, usize) {
+        match (self, self.block_format()) {
+            (_, Some(format)) => (BLOCK, format.block_bytes()),
+            (GgmlType::F32, _) => (1, 4),
+            _ => (1, 2),
+        }
+    }
+
+    /// The quantised block format, for Q4_0, Q4_1 and Q8_0.
+    pub fn block_format(self) -> Option<BlockFormat> {
         match self {
-            GgmlType::F32 => (1, 4),
-            GgmlType::F16 | GgmlType::Bf16 => (1, 2),
-            GgmlType::Q4_0 => (32, 18),
-            GgmlType::Q4_1 => (32, 20),
-            GgmlType::Q8_0 => (32, 34),
+            GgmlType::Q4_0 => Some(BlockFormat::Q4_0),
+            GgmlType::Q4_1 => Some(BlockFormat::Q4_1),
+            GgmlType::Q8_0 => Some(BlockFormat::Q8_0),
+            GgmlType::F32 | GgmlType::F16 | GgmlType::Bf16 => None,
         }
     }
 }
@@ -368,38 +377,15 @@ fn byte_len(ne: &[usize], kind: GgmlType) -> std::result::Result<usize, String> 
         .ok_or_else(|| format!("has {count} elements, whose byte size overflows"))
 }
 
-fn f16_at(b: &[u8], i: usize) -> f32 {
-    half::f16::from_le_bytes([b[i], b[i + 1]]).to_f32()
-}
-
 /// Decodes `bytes` of `kind` to f32.
 pub fn dequantize(bytes: &[u8], kind: GgmlType) -> Vec<f32> {
     match kind {
         GgmlType::F32 => bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect(),
         GgmlType::F16 => bytes.chunks_exact(2).map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32()).collect(),
         GgmlType::Bf16 => bytes.chunks_exact(2).map(|c| half::bf16::from_le_bytes([c[0], c[1]]).to_f32()).collect(),
-        GgmlType::Q4_0 | GgmlType::Q4_1 => {
-            let (per_block, block_bytes) = kind.block();
-            let mut out = vec![0f32; bytes.len() / block_bytes * per_block];
-            for (block, dst) in bytes.chunks_exact(block_bytes).zip(out.chunks_exact_mut(32)) {
-                let d = f16_at(block, 0);
-                let (m, qs) =
-                    if kind == GgmlType::Q4_1 { (f16_at(block, 2), &block[4..]) } else { (-8.0 * d, &block[2..]) };
-                for (j, &q) in qs.iter().enumerate() {
-                    dst[j] = d * (q & 0x0F) as f32 + m;
-                    dst[j + 16] = d * (q >> 4) as f32 + m;
-                }
-            }
-            out
-        }
-        GgmlType::Q8_0 => {
-            let mut out = Vec::with_capacity(bytes.len() / 34 * 32);
-            for block in bytes.chunks_exact(34) {
-                let d = f16_at(block, 0);
-                out.extend(block[2..].iter().map(|&q| d * q as i8 as f32));
-            }
-            out
-        }
+        GgmlType::Q4_0 => BlockFormat::Q4_0.dequantize(bytes),
+        GgmlType::Q4_1 => BlockFormat::Q4_1.dequantize(bytes),
+        GgmlType::Q8_0 => BlockFormat::Q8_0.dequantize(bytes),
     }
 }
 
@@ -435,6 +421,32 @@ impl GgufSource {
     pub fn file(&self) -> &GgufFile {
         &self.file
     }
+
+    fn gguf_name(&self, name: &str) -> Result<&String> {
+        self.names
+            .get(name)
+            .ok_or_else(|| VlmError::MissingTensor { name: name.into(), path: self.file.path().to_path_buf() })
+    }
+
+    /// `data` (weights or whole-row blocks of HF tensor `name`, in file order) with the q and k
+    /// projections' rows put back in Hugging Face order.
+    fn in_hf_row_order<T: Copy + Default>(&self, name: &str, data: Vec<T>) -> Result<Vec<T>> {
+        let heads = if name.ends_with("q_proj.weight") {
+            self.heads
+        } else if name.ends_with("k_proj.weight") {
+            self.kv_heads
+        } else {
+            return Ok(data);
+        };
+        let shape = self.shape(name).unwrap_or_default();
+        let rows = shape.split_last().map_or(1, |(_, outer)| outer.iter().product());
+        unpermute_rows(&data, heads, rows).map_err(|what| {
+            VlmError::bad_weights(
+                self.file.path(),
+                format!("tensor `{}` (`{name}`, shape {shape:?}): {what}", self.names[name]),
+            )
+        })
+    }
 }
 
 /// llama.cpp tensor name → Hugging Face Llama name.
@@ -464,14 +476,15 @@ fn hf_name(gguf: &str) -> Option<String> {
 }
 
 /// Undoes llama.cpp's q/k row order: GGUF row `2j + k` of a head is HF row `k·d/2 + j`. The
-/// `rows` of equal length in `data` must split into `heads` heads of an even number `d` of rows.
-fn unpermute_rows(data: &[f32], heads: usize, rows: usize) -> std::result::Result<Vec<f32>, String> {
+/// `rows` of equal length in `data` (weights, or a row's blocks as bytes) must split into `heads`
+/// heads of an even number `d` of rows.
+fn unpermute_rows<T: Copy + Default>(data: &[T], heads: usize, rows: usize) -> std::result::Result<Vec<T>, String> {
     let row_len = data.len().checked_div(rows).unwrap_or_default();
     let d = rows.checked_div(heads).unwrap_or_default();
     if heads == 0 || d * heads != rows || !d.is_multiple_of(2) {
         return Err(format!("its {rows} rows do not split into {heads} heads of an even number of rows"));
     }
-    let mut out = vec![0f32; data.len()];
+    let mut out = vec![T::default(); data.len()];
     for h in 0..heads {
         for j in 0..d / 2 {
             for k in 0..2 {
@@ -495,26 +508,21 @@ impl WeightSource for GgufSource {
     }
 
     fn read(&self, name: &str) -> Result<RawTensor> {
-        let gguf = self
-            .names
-            .get(name)
-            .ok_or_else(|| VlmError::MissingTensor { name: name.into(), path: self.file.path().to_path_buf() })?;
+        let gguf = self.gguf_name(name)?;
         let shape = self.shape(name).expect("name is mapped");
-        let mut data = self.file.decode(gguf)?;
-        let rows = shape.split_last().map_or(1, |(_, outer)| outer.iter().product());
-        let heads = if name.ends_with("q_proj.weight") {
-            Some(self.heads)
-        } else if name.ends_with("k_proj.weight") {
-            Some(self.kv_heads)
-        } else {
-            None
-        };
-        if let Some(heads) = heads {
-            data = unpermute_rows(&data, heads, rows).map_err(|what| {
-                VlmError::bad_weights(self.file.path(), format!("tensor `{gguf}` (`{name}`, shape {shape:?}): {what}"))
-            })?;
-        }
+        let data = self.in_hf_row_order(name, self.file.decode(gguf)?)?;
         Ok(RawTensor { shape, data })
+    }
+
+    fn ggml_matrix(&self, name: &str) -> Result<Option<GgmlMatrix>> {
+        let gguf = self.gguf_name(name)?;
+        let info = &self.file.tensors[gguf];
+        let (Some(format), &[cols, rows]) = (info.ggml_type.block_format(), &info.ne[..]) else {
+            return Ok(None);
+        };
+        let bytes = self.in_hf_row_order(name, self.file.bytes[info.offset..info.offset + info.len].to_vec())?;
+        self.file.bytes.release(info.offset, info.len);
+        GgmlMatrix::new(format, rows, cols, bytes).map(Some)
     }
 
     fn names(&self) -> Vec<String> {

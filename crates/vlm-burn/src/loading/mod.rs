@@ -16,6 +16,7 @@ use memmap2::Mmap;
 
 use crate::error::{Result, VlmError};
 use crate::lora::{BasePrecision, LayerLora, LoraInjector, LoraPlan, LoraSet, LoraSource};
+use crate::quant::ggml::GgmlMatrix;
 use crate::quant::{Nf4Matrix, Nf4Params, bnb};
 
 /// A tensor decoded to f32, row-major.
@@ -43,6 +44,12 @@ pub trait WeightSource: Send + Sync {
         let _ = name;
         None
     }
+    /// The 2-D weight `name` in the quantised block format the file stores it in (rows in
+    /// Hugging Face order), `None` when it is stored in another type.
+    fn ggml_matrix(&self, name: &str) -> Result<Option<GgmlMatrix>> {
+        let _ = name;
+        Ok(None)
+    }
 }
 
 /// Named tensors on a device, with shape checks.
@@ -55,6 +62,10 @@ pub struct Weights {
     stored_nf4: std::sync::atomic::AtomicBool,
     /// The base the applied adapter says it was trained beside, if it says.
     adapter_base: Option<BasePrecision>,
+    /// Serve quantised GGUF weights in their blocks (see [`Self::with_stored_blocks`]).
+    stored_blocks: bool,
+    /// The tensors served so.
+    served_in_blocks: std::sync::Mutex<Vec<String>>,
 }
 
 impl Weights {
@@ -68,7 +79,51 @@ impl Weights {
             quantized: Default::default(),
             stored_nf4: Default::default(),
             adapter_base: None,
+            stored_blocks: false,
+            served_in_blocks: Default::default(),
         }
+    }
+
+    /// Keeps weights a GGUF file stores in Q4_0, Q4_1 or Q8_0 blocks in those blocks, multiplied
+    /// as stored, instead of decoding them to f32: the same weights in a quarter of the memory.
+    /// Only on the CPU (the block kernels are flex's); elsewhere, and where NF4 quantisation at
+    /// load is on, weights are decoded as before.
+    pub fn with_stored_blocks(mut self) -> Self {
+        self.stored_blocks = true;
+        self
+    }
+
+    /// `{prefix}.weight` `[d_out, d_in]` in its stored block format, when
+    /// [`Self::with_stored_blocks`] is on and the file stores it so.
+    pub fn stored_blocks(&self, prefix: &str, d_in: usize, d_out: usize) -> Result<Option<GgmlMatrix>> {
+        self.stored_blocks_of(&format!("{prefix}.weight"), d_in, d_out)
+    }
+
+    /// The tensor `name` `[d_out, d_in]` in its stored block format (see [`Self::stored_blocks`]).
+    pub fn stored_blocks_of(&self, name: &str, d_in: usize, d_out: usize) -> Result<Option<GgmlMatrix>> {
+        if !self.stored_blocks || self.quantize.is_some() || self.device != Device::flex() || !self.contains(name) {
+            return Ok(None);
+        }
+        let matrix = self.source.ggml_matrix(name)?;
+        if let Some(m) = &matrix
+            && (m.rows, m.cols) != (d_out, d_in)
+        {
+            return Err(VlmError::ShapeMismatch {
+                name: name.to_string(),
+                path: self.source.origin().to_path_buf(),
+                found: vec![m.rows, m.cols],
+                expected: vec![d_out, d_in],
+            });
+        }
+        if matrix.is_some() {
+            self.served_in_blocks.lock().expect("not poisoned").push(name.to_string());
+        }
+        Ok(matrix)
+    }
+
+    /// The tensors served in their blocks so far, in load order.
+    pub fn stored_block_tensors(&self) -> Vec<String> {
+        self.served_in_blocks.lock().expect("not poisoned").clone()
     }
 
     /// Quantises the linear layers loaded from here to NF4 (checkpoints already in NF4 load as

@@ -16,6 +16,7 @@ use crate::nn::{
     merge_heads, split_heads, to_vec,
 };
 use crate::quant::Nf4Matrix;
+use crate::quant::ggml::GgmlMatrix;
 
 /// Hyper-parameters of a Llama decoder.
 #[derive(Debug, Clone, PartialEq)]
@@ -123,11 +124,12 @@ impl LlamaConfig {
     }
 }
 
-/// The token embedding: a float table, or NF4 rows dequantised on look-up (with a tied head,
-/// quantising at load keeps one 4-bit copy of the matrix for both).
+/// The token embedding: a float table, or NF4 rows or a GGUF file's blocks decoded on look-up
+/// (with a tied head, one packed copy of the matrix serves both).
 enum Embedding {
     Dense(Tensor<2>),
     Nf4 { matrix: Nf4Matrix, absmax: Vec<f32> },
+    Ggml(GgmlMatrix),
 }
 
 struct Layer {
@@ -160,14 +162,16 @@ impl Llama {
         // With a tied head, quantising at load keeps one NF4 copy for both; otherwise the
         // embedding stays float, as bitsandbytes leaves it.
         let tied = !w.contains("lm_head.weight");
-        let embed = match w.quantization().filter(|_| tied) {
-            Some(params) => {
-                let raw = w.raw(&embed_name, &[c.vocab_size, c.hidden_size])?;
-                let m = Nf4Matrix::quantize(&raw.data, c.vocab_size, c.hidden_size, params)?;
-                Embedding::Nf4 { absmax: m.absmax_f32(), matrix: m }
-            }
-            None => Embedding::Dense(w.tensor::<2>(&embed_name, [c.vocab_size, c.hidden_size])?),
-        };
+        let embed =
+            match (w.quantization().filter(|_| tied), w.stored_blocks_of(&embed_name, c.hidden_size, c.vocab_size)?) {
+                (Some(params), _) => {
+                    let raw = w.raw(&embed_name, &[c.vocab_size, c.hidden_size])?;
+                    let m = Nf4Matrix::quantize(&raw.data, c.vocab_size, c.hidden_size, params)?;
+                    Embedding::Nf4 { absmax: m.absmax_f32(), matrix: m }
+                }
+                (None, Some(blocks)) => Embedding::Ggml(blocks),
+                (None, None) => Embedding::Dense(w.tensor::<2>(&embed_name, [c.vocab_size, c.hidden_size])?),
+            };
         let mut layers = Vec::with_capacity(c.num_layers);
         let (q_dim, kv_dim) = (c.num_heads * c.head_dim, c.num_kv_heads * c.head_dim);
         for i in 0..c.num_layers {
@@ -210,6 +214,7 @@ impl Llama {
             match &embed {
                 Embedding::Dense(e) => Linear::from_weight(e.clone(), None),
                 Embedding::Nf4 { matrix, .. } => Linear::from_nf4(matrix, None, w.device()),
+                Embedding::Ggml(matrix) => Linear::from_ggml(matrix, w.device()),
             }
         };
         let inv_freq = inverse_frequencies(c.head_dim, c.rope_theta, c.rope_factor);
@@ -240,6 +245,11 @@ impl Llama {
             Embedding::Nf4 { matrix, absmax } => {
                 let rows: Vec<usize> = ids.iter().map(|&i| i as usize).collect();
                 let values = matrix.dequantize_rows(&rows, absmax);
+                Tensor::<2>::from_data(TensorData::new(values, [ids.len(), matrix.cols]), device).unsqueeze()
+            }
+            Embedding::Ggml(matrix) => {
+                let rows: Vec<usize> = ids.iter().map(|&i| i as usize).collect();
+                let values = matrix.dequantize_rows(&rows);
                 Tensor::<2>::from_data(TensorData::new(values, [ids.len(), matrix.cols]), device).unsqueeze()
             }
         }

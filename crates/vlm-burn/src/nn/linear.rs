@@ -1,11 +1,13 @@
 //! `y = x Wᵀ + b (+ scaling · (x Aᵀ) Bᵀ)` with `W` dense (kept in PyTorch's `[out, in]`
-//! layout) or packed NF4, and LoRA adapters applied beside it.
+//! layout), packed NF4 or in a GGUF file's quantised blocks, and LoRA adapters applied beside it.
 
 use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::error::Result;
 use crate::loading::Weights;
 use crate::lora::{LayerLora, LoraSlot};
+use crate::quant::ggml::GgmlMatrix;
+use crate::quant::ggml_op::GgmlTensor;
 use crate::quant::{Nf4Matrix, Nf4Tensor};
 
 /// A layer's frozen weight.
@@ -20,6 +22,8 @@ enum Weight {
     Dense(Tensor<2>),
     /// Packed NF4 codes (bitsandbytes order) and the f32 absmax of every block.
     Nf4(Nf4Tensor),
+    /// Q4_0, Q4_1 or Q8_0 blocks as a GGUF file stores them.
+    Ggml(GgmlTensor),
 }
 
 /// A linear layer, with its adapters when a LoRA plan gave it some.
@@ -45,12 +49,15 @@ impl Linear {
         };
         // As bitsandbytes does, the output head stays float (a tied head follows its embedding).
         let quantize = w.quantization().filter(|_| prefix != "lm_head");
-        let weight = match (stored, merge, quantize) {
-            (Some(nf4), None, _) => {
+        // GGUF blocks multiplied as stored, unless an adapter is folded in.
+        let blocks = if stored.is_none() && merge.is_none() { w.stored_blocks(prefix, d_in, d_out)? } else { None };
+        let weight = match (stored, merge, quantize, blocks) {
+            (_, _, _, Some(blocks)) => Weight::Ggml(GgmlTensor::new(&blocks, w.device())),
+            (Some(nf4), None, _, _) => {
                 w.note_stored_nf4();
                 Weight::Nf4(Nf4Tensor::new(&nf4, w.device()))
             }
-            (stored, merge, quantize) => {
+            (stored, merge, quantize, None) => {
                 let mut values = match stored {
                     Some(nf4) => nf4.dequantize(),
                     None => w.raw(&format!("{prefix}.weight"), &[d_out, d_in])?.data,
@@ -78,6 +85,11 @@ impl Linear {
     /// Builds a layer from a `[out, in]` matrix (for weights that need rearranging first).
     pub fn from_weight(weight: Tensor<2>, bias: Option<Tensor<1>>) -> Self {
         Linear { weight: Weight::Dense(weight.transpose()), bias, lora: Vec::new() }
+    }
+
+    /// Builds a layer from a matrix in a block format.
+    pub fn from_ggml(weight: &GgmlMatrix, device: &Device) -> Self {
+        Linear { weight: Weight::Ggml(GgmlTensor::new(weight, device)), bias: None, lora: Vec::new() }
     }
 
     /// Builds a layer from an NF4 matrix.
@@ -113,6 +125,7 @@ impl Linear {
         match &self.weight {
             Weight::Dense(w_t) => w_t.dims()[1],
             Weight::Nf4(w) => w.shape().rows,
+            Weight::Ggml(w) => w.rows(),
         }
     }
 
@@ -134,6 +147,7 @@ impl Linear {
         let mut y = match &self.weight {
             Weight::Dense(w_t) => x.clone().matmul(w_t.clone()),
             Weight::Nf4(w) => w.matmul_t(x.clone()),
+            Weight::Ggml(w) => w.matmul_t(x.clone()),
         };
         if let Some(b) = &self.bias {
             y = y + b.clone().unsqueeze();
@@ -152,17 +166,30 @@ impl Weight {
         Weight::Dense(Tensor::<2>::from_data(TensorData::new(values, [d_out, d_in]), device).transpose())
     }
 
-    /// Stacks weights along the output dimension.
+    /// Stacks weights along the output dimension (in their packed format when all share one).
     fn concat(parts: Vec<Weight>) -> Weight {
         let nf4: Option<Vec<Nf4Tensor>> = parts
             .iter()
             .map(|p| match p {
                 Weight::Nf4(w) => Some(w.clone()),
-                Weight::Dense(_) => None,
+                _ => None,
             })
             .collect();
         if let Some(stacked) = nf4.as_deref().and_then(Nf4Tensor::stack_rows) {
             return Weight::Nf4(stacked);
+        }
+        let blocks: Option<Vec<(GgmlMatrix, burn::tensor::Device)>> = parts
+            .iter()
+            .map(|p| match p {
+                Weight::Ggml(w) => Some((w.to_matrix(), w.device())),
+                _ => None,
+            })
+            .collect();
+        if let Some(blocks) = blocks {
+            let matrices: Vec<&GgmlMatrix> = blocks.iter().map(|(m, _)| m).collect();
+            if let Some(stacked) = GgmlMatrix::stack_rows(&matrices) {
+                return Weight::Ggml(GgmlTensor::new(&stacked, &blocks[0].1));
+            }
         }
         // Stack the `[out, in]` matrices and view the result transposed, so the product keeps
         // the `x·Wᵀ` layout that flex multiplies fastest.
@@ -178,6 +205,10 @@ impl Weight {
                 let m = w.to_matrix();
                 let device = w.device();
                 Tensor::<2>::from_data(TensorData::new(m.dequantize(), [m.rows, m.cols]), &device).transpose()
+            }
+            Weight::Ggml(w) => {
+                let m = w.to_matrix();
+                Tensor::<2>::from_data(TensorData::new(m.dequantize(), [m.rows, m.cols]), &w.device()).transpose()
             }
         }
     }

@@ -137,18 +137,26 @@ unsafe impl Send for SharedOut {}
 #[allow(unsafe_code)]
 unsafe impl Sync for SharedOut {}
 
-/// `out[m×rows] = x[m×cols] · Wᵀ` by f32 panels: each rayon task dequantises [`PANEL_ROWS`] rows
-/// of `W` and runs `gemm` for those columns of `out`.
+/// `out[m×rows] = x[m×cols] · Wᵀ` by f32 panels: each rayon task has `dequant(r0, r1, panel)`
+/// write [`PANEL_ROWS`] rows of the `rows × cols` matrix `W` and runs `gemm` for those columns of
+/// `out`. Any packed format serves, through its `dequant`.
 #[allow(unsafe_code)]
-fn panel_matmul(w: &Nf4View, x: &[f32], m: usize, out: &mut [f32]) {
-    let (rows, cols) = (w.rows, w.cols);
+pub(super) fn panel_matmul(
+    rows: usize,
+    cols: usize,
+    dequant: impl Fn(usize, usize, &mut [f32]) + Sync,
+    x: &[f32],
+    m: usize,
+    out: &mut [f32],
+) {
+    assert!(x.len() == m * cols && out.len() == m * rows, "panel_matmul needs x [m, cols] and out [m, rows]");
     let shared = SharedOut(out.as_mut_ptr());
     (0..rows.div_ceil(PANEL_ROWS)).into_par_iter().for_each_init(
         || vec![0.0f32; PANEL_ROWS * cols],
         |buf, p| {
             let (r0, r1) = (p * PANEL_ROWS, ((p + 1) * PANEL_ROWS).min(rows));
             let panel = &mut buf[..(r1 - r0) * cols];
-            dequant_rows(w, r0, r1, panel);
+            dequant(r0, r1, panel);
             let out = shared;
             // SAFETY: `out` is `m × rows` (checked by the caller) and this task writes only its
             // columns `r0..r1` of every row, which no other task writes; `x` is `m × cols` and the
@@ -180,16 +188,26 @@ fn panel_matmul(w: &Nf4View, x: &[f32], m: usize, out: &mut [f32]) {
     );
 }
 
-/// `out[m×cols] = g[m×rows] · W` by f32 panels of [`GRAD_PANEL_ROWS`] rows, each dequantised once
-/// and accumulated into `out` by `gemm` on rayon's pool.
+/// `out[m×cols] = g[m×rows] · W` by f32 panels of [`GRAD_PANEL_ROWS`] rows, each written once by
+/// `dequant(r0, r1, panel)` and accumulated into `out` by `gemm` on rayon's pool.
 #[allow(unsafe_code)]
-fn panel_matmul_grad_input(w: &Nf4View, g: &[f32], m: usize, out: &mut [f32]) {
-    let (rows, cols) = (w.rows, w.cols);
+pub(super) fn panel_matmul_grad_input(
+    rows: usize,
+    cols: usize,
+    dequant: impl Fn(usize, usize, &mut [f32]),
+    g: &[f32],
+    m: usize,
+    out: &mut [f32],
+) {
+    assert!(
+        g.len() == m * rows && out.len() == m * cols,
+        "panel_matmul_grad_input needs g [m, rows] and out [m, cols]"
+    );
     let mut panel = vec![0.0f32; GRAD_PANEL_ROWS.min(rows) * cols];
     for r0 in (0..rows).step_by(GRAD_PANEL_ROWS) {
         let r1 = (r0 + GRAD_PANEL_ROWS).min(rows);
         let panel = &mut panel[..(r1 - r0) * cols];
-        dequant_rows(w, r0, r1, panel);
+        dequant(r0, r1, panel);
         // SAFETY: `out` is `m × cols` and `g` is `m × rows` (checked by the caller); the lhs is
         // `g`'s columns `r0..r1` and the rhs the panel, `(r1 - r0) × cols`, all within bounds.
         unsafe {
@@ -226,7 +244,7 @@ fn rows_per_task(rows: usize) -> usize {
 
 /// Runs `kernel(r0, r1, tile)` over row ranges in parallel, where `tile` is `[(r1 - r0), m]`
 /// (row-major, one column per row of `x`), and scatters the tiles into `out[m × rows]`.
-fn drive_rows(rows: usize, m: usize, out: &mut [f32], kernel: impl Fn(usize, usize, &mut [f32]) + Sync) {
+pub(super) fn drive_rows(rows: usize, m: usize, out: &mut [f32], kernel: impl Fn(usize, usize, &mut [f32]) + Sync) {
     let chunk = rows_per_task(rows);
     if m == 1 {
         out.par_chunks_mut(chunk).enumerate().for_each(|(c, tile)| {
@@ -296,7 +314,7 @@ pub fn nf4_matmul(w: Nf4View, x: &[f32], m: usize, out: &mut [f32]) {
     if m >= PANEL_MIN_M {
         check_args(&w, x, w.cols, m, out, w.rows);
         if w.rows > 0 {
-            panel_matmul(&w, x, m, out);
+            panel_matmul(w.rows, w.cols, |r0, r1, panel| dequant_rows(&w, r0, r1, panel), x, m, out);
         }
         return;
     }
@@ -332,7 +350,7 @@ pub fn nf4_matmul_grad_input(w: Nf4View, g: &[f32], m: usize, out: &mut [f32]) {
         return;
     }
     if m >= PANEL_MIN_M {
-        panel_matmul_grad_input(&w, g, m, out);
+        panel_matmul_grad_input(w.rows, w.cols, |r0, r1, panel| dequant_rows(&w, r0, r1, panel), g, m, out);
         return;
     }
     let tasks = 4 * rayon::current_num_threads().max(1);

@@ -117,7 +117,7 @@ impl Nf4Tensor {
 }
 
 /// Bytes as little-endian u32 words, the last one zero-padded.
-fn pack_words(bytes: &[u8]) -> Vec<u32> {
+pub(super) fn pack_words(bytes: &[u8]) -> Vec<u32> {
     bytes
         .chunks(4)
         .map(|c| {
@@ -129,7 +129,7 @@ fn pack_words(bytes: &[u8]) -> Vec<u32> {
 }
 
 /// The bytes of little-endian u32 words.
-fn unpack_words(words: &[u32]) -> Vec<u8> {
+pub(super) fn unpack_words(words: &[u32]) -> Vec<u8> {
     words.iter().flat_map(|w| w.to_le_bytes()).collect()
 }
 

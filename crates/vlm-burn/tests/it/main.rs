@@ -7,6 +7,7 @@ mod common;
 mod bad_input;
 mod constrained_random_model;
 mod gemma3;
+mod ggml_op;
 mod lora;
 mod nf4;
 mod nf4_model;
