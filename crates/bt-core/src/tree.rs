@@ -72,8 +72,9 @@ pub struct Node {
     pub kind: Option<NodeKind>,
     /// Attributes in source order; for the explicit form the `ID` attribute is not among them.
     pub attributes: Vec<Attribute>,
-    /// Children in source order.
-    pub children: Vec<Child>,
+    /// Children in source order (a boxed slice, so that a node is no larger than the XML node it
+    /// is built from and a parsed tree is converted in place).
+    pub children: Box<[Child]>,
     /// Span of the start tag.
     pub span: Span,
     /// Span of the `ID` value (explicit form) or of the tag name (compact form).
@@ -293,7 +294,7 @@ impl Node {
             form: NodeForm::Compact,
             kind: registry.get(id).map(|m| m.kind),
             attributes: Vec::new(),
-            children: Vec::new(),
+            children: Box::default(),
             span: Span::default(),
             id_span: Span::default(),
         }
@@ -340,6 +341,8 @@ impl<'a> Iterator for Walk<'a> {
     }
 }
 
+/// The typed children of XML `nodes`, built in `nodes`' own allocation (a [`Child`] is no larger
+/// than an [`XmlNode`], which the test below holds), so a large tree is never held twice.
 fn children(nodes: Vec<XmlNode>, registry: &Registry) -> Vec<Child> {
     nodes
         .into_iter()
@@ -371,7 +374,7 @@ fn node(mut element: XmlElement, registry: &Registry) -> Node {
         form,
         kind,
         attributes: element.attributes.into_iter().map(Attribute::from).collect(),
-        children: children(element.children, registry),
+        children: children(element.children, registry).into_boxed_slice(),
         span: element.span,
         id_span,
     }
@@ -418,6 +421,16 @@ mod tests {
         assert_eq!(nav.form, NodeForm::Explicit(NodeKind::Action));
         assert_eq!(nav.attributes.len(), 1);
         assert_eq!(&DATASET_TREE[nav.id_span.start..nav.id_span.end], "NAVIGATE_TO");
+    }
+
+    #[test]
+    fn a_typed_node_fits_in_the_xml_node_it_replaces() {
+        use std::mem::{align_of, size_of};
+        assert!(size_of::<Child>() <= size_of::<XmlNode>() && align_of::<Child>() == align_of::<XmlNode>());
+        assert_eq!(
+            (size_of::<Attribute>(), align_of::<Attribute>()),
+            (size_of::<XmlAttribute>(), align_of::<XmlAttribute>())
+        );
     }
 
     #[test]

@@ -152,7 +152,7 @@ fn tree_id() -> impl Strategy<Value = String> {
 
 /// A node as the model holds it; its form is set per layout by [`set_forms`].
 fn node(id: String, attributes: Vec<Attribute>, children: Vec<Child>) -> Node {
-    Node { attributes, children, ..Node::compact(&id, registry()) }
+    Node { attributes, children: children.into(), ..Node::compact(&id, registry()) }
 }
 
 /// A `<SubTree ID="id">` reference (its kind does not come from the registry).

@@ -182,8 +182,18 @@ impl Validator {
     /// Validates one XML text and hands back its document (`None` when it does not parse).
     fn validate_parsed(&self, text: &str) -> (Report, Option<Document>) {
         let mut diagnostics = Findings::default();
-        let parsed = bt_core::xml::parse(text);
-        let strict = checks::strict::check(text, parsed.as_ref().ok());
+        let mut parsed = bt_core::xml::parse(text);
+        // When the fast path cannot vouch for the text, the strict parser's tree and ours would
+        // coexist: ours is dropped while the strict check runs and parsed again after it (linear
+        // either way; the peak is the larger tree, not the two together).
+        let strict = if parsed.as_ref().is_ok_and(|doc| !checks::strict::vouched(doc)) {
+            drop(parsed);
+            let strict = checks::strict::full_check(text);
+            parsed = bt_core::xml::parse(text);
+            strict
+        } else {
+            checks::strict::check(text, parsed.as_ref().ok())
+        };
         let xml_valid = strict.is_none();
         let doc = match parsed {
             Ok(xml) => {

@@ -21,10 +21,15 @@ pub const MAX_ATTRIBUTES: usize = 1_024;
 /// Checks well-formedness; `None` when the text is well-formed XML 1.0. `parsed` is the text's
 /// tinyxml2 parse when the caller has it: a document in the simple subset needs no second look.
 pub fn check(text: &str, parsed: Option<&XmlDocument>) -> Option<Diagnostic> {
-    if parsed.is_some_and(|doc| doc.simple_subset && doc.max_attributes <= MAX_ATTRIBUTES) {
+    if parsed.is_some_and(vouched) {
         return None;
     }
     full_check(text)
+}
+
+/// Whether `doc`'s parse alone shows its text to be well-formed (the fast path of [`check`]).
+pub fn vouched(doc: &XmlDocument) -> bool {
+    doc.simple_subset && doc.max_attributes <= MAX_ATTRIBUTES
 }
 
 /// The full check (roxmltree), for everything the fast path does not vouch for.
