@@ -58,10 +58,16 @@ impl BlockFormat {
     /// `(d, c)` of a block: its weights are `d·q + c`.
     #[inline(always)]
     fn scales(self, block: &[u8]) -> (f32, f32) {
-        let d = f16_at(block, 0);
+        self.scales_by(block, f16_at)
+    }
+
+    /// [`Self::scales`], reading the f16 at each byte offset with `f16`.
+    #[inline(always)]
+    fn scales_by(self, block: &[u8], f16: impl Fn(&[u8], usize) -> f32) -> (f32, f32) {
+        let d = f16(block, 0);
         match self {
             BlockFormat::Q4_0 => (d, -8.0 * d),
-            BlockFormat::Q4_1 => (d, f16_at(block, 2)),
+            BlockFormat::Q4_1 => (d, f16(block, 2)),
             BlockFormat::Q8_0 => (d, 0.0),
         }
     }
@@ -426,16 +432,11 @@ mod avx2 {
         }
     }
 
-    /// `(d, c)` of a block: its weights are `d·q + c`.
+    /// `(d, c)` of a block, its f16s converted with F16C.
     #[inline]
     #[target_feature(enable = "avx2,fma,f16c")]
     fn scales(format: BlockFormat, block: &[u8]) -> (f32, f32) {
-        let d = f16(block, 0);
-        match format {
-            BlockFormat::Q4_0 => (d, -8.0 * d),
-            BlockFormat::Q4_1 => (d, f16(block, 2)),
-            BlockFormat::Q8_0 => (d, 0.0),
-        }
+        format.scales_by(block, |b, i| f16(b, i))
     }
 
     /// The f16 at byte `i` of `b`, as f32.
