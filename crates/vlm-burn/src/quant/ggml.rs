@@ -250,6 +250,10 @@ pub fn ggml_matmul(w: GgmlView, x: &[f32], m: usize, out: &mut [f32]) {
     if m == 0 || w.rows == 0 {
         return;
     }
+    if w.cols == 0 {
+        out.fill(0.0);
+        return;
+    }
     if m >= PANEL_MIN_M {
         panel_matmul(w.rows, w.cols, |r0, r1, panel| w.decode_rows(r0, r1, panel), x, m, out);
         return;
@@ -613,5 +617,16 @@ mod tests {
         assert!(GgmlView::new(BlockFormat::Q4_1, &[0; 39], 2, 32).is_err());
         assert!(GgmlView::new(BlockFormat::Q4_1, &[0; 40], 1, 40).is_err());
         assert!(GgmlView::new(BlockFormat::Q4_1, &[0; 40], 2, 32).is_ok());
+    }
+
+    #[test]
+    fn a_matrix_without_columns_multiplies_to_zeros() {
+        // Found by the gguf_header fuzz target: a GGUF tensor of shape [0, 3] in Q4_1.
+        let w = GgmlMatrix::new(BlockFormat::Q4_1, 3, 0, Vec::new()).unwrap();
+        for m in [1, 2, PANEL_MIN_M] {
+            let mut out = vec![f32::NAN; 3 * m];
+            ggml_matmul(w.view(), &[], m, &mut out);
+            assert_eq!(out, vec![0.0; 3 * m]);
+        }
     }
 }
