@@ -322,8 +322,10 @@ fn dot32(a: &[f32; BLOCK], b: &[f32; BLOCK]) -> f32 {
 #[allow(unsafe_code)]
 mod avx2 {
     //! The AVX2 GEMV: a block's codes become four 8-lane f32 vectors (bytes widened with
-    //! `vpmovzxbd`/`vpmovsxbd`), multiplied into 8-lane accumulators, one per row of `x`; the
-    //! f16 scales are converted with F16C. Every entry point checks the CPU first.
+    //! `vpmovzxbd`/`vpmovsxbd`) and are multiplied into 8-lane accumulators kept in registers:
+    //! two weight rows at a time against one row of `x`, or one accumulator per row of `x` when
+    //! there are several. The f16 scales are converted with F16C. Every entry point checks the
+    //! CPU first.
 
     use std::arch::x86_64::*;
 
