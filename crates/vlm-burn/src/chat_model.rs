@@ -11,9 +11,9 @@ use image::RgbImage;
 use crate::config::JsonFile;
 use crate::error::{Result, VlmError};
 use crate::generate::{CausalModel, Generation, GenerationConfig, LogitsFilter, Sampling, generate};
-use crate::loading::Weights;
 use crate::loading::gguf::{GgufFile, GgufSource};
 use crate::loading::safetensors::SafetensorsSource;
+use crate::loading::{WeightSource, Weights};
 use crate::lora::{BasePrecision, LoraAdapter, LoraConfig, LoraPlan, LoraSet, LoraSource, PeftRoots};
 use crate::models::VlmInput;
 use crate::models::gemma3::{Gemma3, Gemma3Config};
@@ -103,6 +103,21 @@ pub struct LoadOptions {
 }
 
 impl LoadOptions {
+    /// `source`'s weights on `device` as these options say (adapters planned for `model_type`).
+    fn weights(&self, source: Box<dyn WeightSource>, device: Device, model_type: &str) -> Result<Weights> {
+        let mut weights = Weights::new(source, device);
+        if let Some(plan) = self.lora_plan(model_type)? {
+            weights = weights.with_lora(plan);
+        }
+        if let Some(params) = self.quantize {
+            weights = weights.with_quantization(params);
+        }
+        if self.stored_blocks {
+            weights = weights.with_stored_blocks();
+        }
+        Ok(weights)
+    }
+
     fn lora_plan(&self, model_type: &str) -> Result<Option<LoraPlan>> {
         let source = match (&self.adapter, &self.new_adapter) {
             (Some(dir), _) => LoraSource::Adapter(LoraAdapter::read(dir)?),
@@ -166,13 +181,7 @@ impl ChatModel {
         let model_type = config.root().opt_str("model_type")?.unwrap_or_default().to_string();
         let tokenizer = TextTokenizer::from_file(&path.join("tokenizer.json"))?;
         let template = ChatTemplate::from_model_dir(path)?;
-        let mut weights = Weights::new(Box::new(SafetensorsSource::open(path)?), device);
-        if let Some(plan) = options.lora_plan(&model_type)? {
-            weights = weights.with_lora(plan);
-        }
-        if let Some(params) = options.quantize {
-            weights = weights.with_quantization(params);
-        }
+        let weights = options.weights(Box::new(SafetensorsSource::open(path)?), device, &model_type)?;
         let network = match model_type.as_str() {
             "smolvlm" | "idefics3" => {
                 let cfg = SmolVlmConfig::from_file(&config)?;
@@ -207,24 +216,7 @@ impl ChatModel {
                 stop_tokens.push(id);
             }
         }
-        check_vocab(&network, &tokenizer)?;
-        let lora = weights.finish_lora()?;
-        let quantized = weights.quantized_linears();
-        let base = weights.base_precision();
-        let warnings = weights.warnings();
-        let stored_blocks = weights.stored_block_tensors();
-        Ok(ChatModel {
-            network,
-            tokenizer,
-            template,
-            stop_tokens,
-            kind: model_type,
-            lora,
-            quantized,
-            stored_blocks,
-            base,
-            warnings,
-        })
+        Self::assemble(network, tokenizer, template, stop_tokens, model_type, weights)
     }
 
     fn open_gguf(path: &Path, device: Device, options: &LoadOptions) -> Result<Self> {
@@ -239,34 +231,33 @@ impl ChatModel {
         let eos = file.get_u64("tokenizer.ggml.eos_token_id")? as u32;
         let config = LlamaConfig::from_gguf(&file)?;
         let source = GgufSource::new(file, config.num_heads, config.num_kv_heads)?;
-        let mut weights = Weights::new(Box::new(source), device);
-        if let Some(plan) = options.lora_plan("llama")? {
-            weights = weights.with_lora(plan);
-        }
-        if let Some(params) = options.quantize {
-            weights = weights.with_quantization(params);
-        }
-        if options.stored_blocks {
-            weights = weights.with_stored_blocks();
-        }
+        let weights = options.weights(Box::new(source), device, "llama")?;
         let network = Network::Llama(Box::new(Llama::load(&weights, "model.", config)?));
+        Self::assemble(network, tokenizer, template, vec![eos], "llama (GGUF)".into(), weights)
+    }
+
+    /// The model around a loaded `network`, once its vocabulary is checked against `tokenizer`,
+    /// with what loading `weights` found (adapters, quantised layers, blocks, base, warnings).
+    fn assemble(
+        network: Network,
+        tokenizer: TextTokenizer,
+        template: ChatTemplate,
+        stop_tokens: Vec<u32>,
+        kind: String,
+        mut weights: Weights,
+    ) -> Result<Self> {
         check_vocab(&network, &tokenizer)?;
-        let lora = weights.finish_lora()?;
-        let quantized = weights.quantized_linears();
-        let stored_blocks = weights.stored_block_tensors();
-        let base = weights.base_precision();
-        let warnings = weights.warnings();
         Ok(ChatModel {
             network,
             tokenizer,
             template,
-            stop_tokens: vec![eos],
-            kind: "llama (GGUF)".into(),
-            lora,
-            quantized,
-            stored_blocks,
-            base,
-            warnings,
+            stop_tokens,
+            kind,
+            lora: weights.finish_lora()?,
+            quantized: weights.quantized_linears(),
+            stored_blocks: weights.stored_block_tensors(),
+            base: weights.base_precision(),
+            warnings: weights.warnings(),
         })
     }
 

@@ -41,6 +41,11 @@ impl BlockFormat {
         }
     }
 
+    /// Bytes of a `rows × cols` matrix (`cols` a multiple of 32); `None` when that overflows.
+    pub fn matrix_bytes(self, rows: usize, cols: usize) -> Option<usize> {
+        (rows.checked_mul(cols)? / BLOCK).checked_mul(self.block_bytes())
+    }
+
     /// A small number that names the format across the burn op boundary.
     pub(crate) const fn code(self) -> usize {
         match self {
@@ -197,9 +202,7 @@ impl<'a> GgmlView<'a> {
         if !self.cols.is_multiple_of(BLOCK) {
             return Err(format!("{} columns is not a whole number of {BLOCK}-weight blocks", self.cols));
         }
-        let need = (self.rows.checked_mul(self.cols).ok_or("shape overflows")? / BLOCK)
-            .checked_mul(self.format.block_bytes())
-            .ok_or("shape overflows")?;
+        let need = self.format.matrix_bytes(self.rows, self.cols).ok_or("shape overflows")?;
         if self.bytes.len() < need {
             return Err(format!(
                 "{} bytes for a {}×{} {:?} matrix ({need} needed)",

@@ -168,7 +168,7 @@ impl GgmlTensor {
     pub fn to_matrix(&self) -> GgmlMatrix {
         let words: Vec<u32> = self.words.clone().into_data().convert::<u32>().try_into_vec().expect("u32 words");
         let mut bytes = unpack_words(&words);
-        bytes.truncate(self.rows * self.cols / super::ggml::BLOCK * self.format.block_bytes());
+        bytes.truncate(self.format.matrix_bytes(self.rows, self.cols).expect("checked when the matrix was made"));
         GgmlMatrix { format: self.format, rows: self.rows, cols: self.cols, bytes }
     }
 }
