@@ -1,15 +1,18 @@
 //! The playground `bt-gen serve` answers at `/` and the model-free endpoints behind it, on the
 //! tiny random SmolVLM2: the page and its assets, `/v1/tasks`, `/v1/lint` and `/v1/dryrun` with
 //! good and malformed requests; then the page itself in headless Chromium (skipped when none is
-//! installed; `MMBT_CHROMIUM` names the binary), which must draw the server's tree, list a broken
-//! tree's diagnostics with their lines, mark the dry run's failing node and show server errors.
+//! installed; `MMBT_CHROMIUM` names the binary), driven over the DevTools protocol in real time:
+//! it must stream a model's candidates in, draw the server's tree, list a broken tree's
+//! diagnostics with their lines, mark the dry run's failing node and show server errors.
 
+#[path = "playground/cdp.rs"]
+mod cdp;
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use cdp::Browser;
 use common::{Server, assert_error, request};
 use serde_json::json;
 
@@ -134,29 +137,14 @@ fn chromium() -> Option<PathBuf> {
         .find(|path| path.is_file())
 }
 
-/// Runs headless Chromium on `url` with `mode` (`--dump-dom` or `--screenshot=…`), killed after
-/// three minutes; its stdout.
-fn run_chromium(binary: &Path, profile: &Path, url: &str, mode: &str) -> String {
-    let mut child = Command::new(binary)
-        .args(["--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--hide-scrollbars"])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        // Virtual time stands still while a request is pending: the budget is page time only.
-        .args(["--virtual-time-budget=30000", "--window-size=1400,1100", mode, url])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap_or_else(|e| panic!("cannot run {}: {e}", binary.display()));
-    let start = Instant::now();
-    while child.try_wait().expect("try_wait").is_none() {
-        if start.elapsed() > Duration::from_secs(180) {
-            let _ = child.kill();
-            panic!("chromium did not finish {url} within 180 s");
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    let output = child.wait_with_output().expect("chromium output");
-    assert!(output.status.success(), "chromium failed on {url}: {}", String::from_utf8_lossy(&output.stderr));
-    String::from_utf8_lossy(&output.stdout).into_owned()
+/// Opens `url` in a fresh headless Chromium and waits until the page's work ends (`done` or
+/// `error`, three minutes at most); the browser, the state reached and every state seen.
+fn open_page(binary: &Path, profile: &Path, url: &str) -> (Browser, String, Vec<String>) {
+    let mut browser = Browser::launch(binary, profile);
+    browser.open(url);
+    let mut seen = Vec::new();
+    let state = browser.wait_for_state(&["done", "error"], Duration::from_secs(180), &mut seen);
+    (browser, state, seen)
 }
 
 /// The text between `start` and the next `end` after it.
@@ -181,7 +169,7 @@ fn query(value: &str) -> String {
 }
 
 #[test]
-fn the_page_in_headless_chromium_draws_checks_and_dry_runs() {
+fn the_page_in_headless_chromium_streams_draws_checks_and_dry_runs() {
     let Some(binary) = chromium() else {
         eprintln!("skipped: no chromium binary found (install Debian's `chromium` or set MMBT_CHROMIUM)");
         return;
@@ -192,21 +180,31 @@ fn the_page_in_headless_chromium_draws_checks_and_dry_runs() {
     std::fs::create_dir_all(&out).expect("output dir");
     let profile = tempfile::tempdir().expect("profile dir");
 
-    // A benchmark task through the model: the page draws exactly the server's picture of the
-    // tree it got (the same request again is deterministic: seed 0).
-    let dom = run_chromium(
-        &binary,
-        profile.path(),
-        // One piece: headless Chromium's virtual clock runs on while a response streams, so the
-        // streamed path (the default) is checked against the server in tests/serve.rs instead.
-        &format!("http://{addr}/?task=01_picking_up_trash&samples=2&max_tokens=300&run=1&stream=0"),
-        "--dump-dom",
-    );
+    // A benchmark task through the model, streamed (the page's default): the candidates stream
+    // in with their verdicts, the chosen answer is what streamed, and the page draws exactly the server's
+    // picture of the tree it got (the same request again is deterministic: seed 0).
+    let task = "task=01_picking_up_trash&samples=2&max_tokens=300&run=1";
+    let (mut page, state, seen) = open_page(&binary, profile.path(), &format!("http://{addr}/?{task}"));
+    let dom = page.dom();
     std::fs::write(out.join("task.html"), &dom).expect("write task.html");
-    assert!(dom.contains("data-state=\"done\""), "the page did not finish: {dom}");
+    assert_eq!(state, "done", "the page did not finish ({seen:?}): {dom}");
+    assert!(seen.contains(&"busy".to_owned()), "never seen busy: {seen:?}");
+    let streamed = page.eval("document.getElementById('stream').textContent");
+    let streamed = streamed.as_str().expect("the stream's text");
+    assert!(streamed.starts_with("— candidate 0 —\n"), "no candidate header streamed: {streamed}");
+    assert!(streamed.contains("— candidate 0 passes —") || streamed.contains("— candidate 0 fails —"), "{streamed}");
+    let answer = page.eval("document.getElementById('answer').textContent");
+    let answer = answer.as_str().expect("the answer's text");
+    let shown = page.eval("document.querySelector('#stream .text[data-candidate=\"0\"]').textContent");
+    assert_eq!(shown.as_str(), Some(answer), "the stream does not end on the answer judged");
+    // The tiny random model runs into the token cap, so the grammar closed its answer.
+    assert!(streamed.contains("— the token budget ran out: the grammar closed the answer —"), "{streamed}");
+    drop(page);
     let plan = request(&addr, "POST", "/v1/bt", r#"{"task": "01_picking_up_trash", "samples": 2, "max_tokens": 300}"#);
     assert_eq!(plan.status, 200, "{}", plan.body);
-    let xml = plan.json()["xml"].as_str().expect("a tree").to_owned();
+    let plan = plan.json();
+    assert_eq!(plan["raw"].as_str(), Some(answer), "the streamed answer differs from the one-piece one");
+    let xml = plan["xml"].as_str().expect("a tree").to_owned();
     let lint = request(&addr, "POST", "/v1/lint", &json!({ "xml": xml, "task": "01_picking_up_trash" }).to_string());
     let lint = lint.json();
     let drawn = between(&dom, "<div id=\"graph\">", "</svg>");
@@ -216,11 +214,20 @@ fn the_page_in_headless_chromium_draws_checks_and_dry_runs() {
     assert_eq!(drawn.matches("<g class=").count(), lint["paths"].as_array().unwrap().len());
     assert!(between(&dom, "<ol id=\"steps\">", "</ol>").contains("<li"), "no dry-run steps: {dom}");
 
+    // `stream=0` asks for the plan in one piece and draws the same picture.
+    let (mut page, state, seen) = open_page(&binary, profile.path(), &format!("http://{addr}/?{task}&stream=0"));
+    let one_piece = page.dom();
+    assert_eq!(state, "done", "the page did not finish ({seen:?}): {one_piece}");
+    assert_eq!(svg_labels(between(&one_piece, "<div id=\"graph\">", "</svg>")), labels);
+    assert!(between(&one_piece, "<pre id=\"stream\">", "</pre>").is_empty(), "stream=0 streamed");
+    drop(page);
+
     // A pasted broken tree: its diagnostic with its line, the failing node marked, the step's reason.
     let url = format!("http://{addr}/?task=01&run=1&xml={}", query(BROKEN_TREE));
-    let dom = run_chromium(&binary, profile.path(), &url, "--dump-dom");
+    let (mut page, state, seen) = open_page(&binary, profile.path(), &url);
+    let dom = page.dom();
     std::fs::write(out.join("broken.html"), &dom).expect("write broken.html");
-    assert!(dom.contains("data-state=\"done\""), "the page did not finish: {dom}");
+    assert_eq!(state, "done", "the page did not finish ({seen:?}): {dom}");
     let diagnostics = between(&dom, "<ul id=\"diagnostics\">", "</ul>");
     assert!(
         diagnostics.contains("<li class=\"error\"><span class=\"where\">line 5:"),
@@ -237,21 +244,20 @@ fn the_page_in_headless_chromium_draws_checks_and_dry_runs() {
         "{steps}"
     );
     assert!(steps.contains(" — FAILED: "), "{steps}");
-    let screenshot = out.join("playground.png");
-    let _ = std::fs::remove_file(&screenshot);
-    run_chromium(&binary, profile.path(), &url, &format!("--screenshot={}", screenshot.display()));
-    let png = std::fs::read(&screenshot).expect("chromium wrote no screenshot");
+    let png = page.screenshot();
     assert!(png.starts_with(b"\x89PNG") && png.len() > 10_000, "{} bytes", png.len());
+    let size = image::load_from_memory(&png).expect("a readable PNG");
+    assert_eq!((size.width(), size.height()), cdp::VIEWPORT);
+    let screenshot = out.join("playground.png");
+    std::fs::write(&screenshot, &png).expect("write the screenshot");
     eprintln!("screenshot: {}", screenshot.display());
+    drop(page);
 
     // A request the server refuses: the page shows its error.
-    let dom = run_chromium(
-        &binary,
-        profile.path(),
-        &format!("http://{addr}/?instruction=fly&actions=FLY&run=1"),
-        "--dump-dom",
-    );
-    assert!(dom.contains("data-state=\"error\""), "{dom}");
+    let url = format!("http://{addr}/?instruction=fly&actions=FLY&run=1");
+    let (mut page, state, seen) = open_page(&binary, profile.path(), &url);
+    let dom = page.dom();
+    assert_eq!(state, "error", "{seen:?}: {dom}");
     let error = between(&dom, "<div id=\"error\" class=\"error\" role=\"alert\">", "</div>");
     assert!(
         error.contains("POST /v1/bt failed with 400") && error.contains("'FLY' is not in the primitive library"),

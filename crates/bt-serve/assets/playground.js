@@ -145,13 +145,23 @@ async function generate() {
     // `stream=0` in the address asks for the plan in one piece (scripted browsers whose virtual
     // clock runs on while a response streams).
     const oneShot = new URLSearchParams(location.search).get("stream") === "0";
+    let text = null; // the current candidate's streamed text
     const plan = oneShot ? await api("POST", "/v1/bt", body) : await streamPlan(body, (name, e) => {
       if (name === "started") {
         const header = `— candidate ${e.candidate}${e.repair ? " (repair)" : ""} —\n`;
         stream.append(el("span", { class: "candidate" }, e.candidate > 0 ? `\n${header}` : header));
+        text = el("span", { class: "text", "data-candidate": e.candidate });
+        stream.append(text);
       } else if (name === "token") {
-        stream.append(e.text);
+        text.append(e.text);
       } else if (name === "verified") {
+        // At the token cap the grammar takes back the last tokens and closes the answer: show
+        // the answer that was judged, not the tokens that streamed.
+        if (text.textContent.trim() !== e.raw) {
+          text.textContent = e.raw;
+          text.classList.add("closed");
+          stream.append(el("span", { class: "candidate" }, "\n— the token budget ran out: the grammar closed the answer —"));
+        }
         const verdict = `\n— candidate ${e.candidate} ${e.passes ? "passes" : "fails"} —\n`;
         stream.append(el("span", { class: e.passes ? "candidate ok" : "candidate bad" }, verdict));
       }
