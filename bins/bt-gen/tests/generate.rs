@@ -169,6 +169,10 @@ fn bad_input_is_a_clear_error() {
     );
     fails_with(&["--task", "no_such_task"], "known tasks: 00_turning_on_radio, 01_picking_up_trash");
     fails_with(&["--instruction", "x", "--actions", "GRASP", "--samples", "0"], "samples must be between 1 and");
+    fails_with(
+        &["--instruction", "x", "--actions", "GRASP", "--temperature", "-1"],
+        "temperature must be 0 (greedy) or more",
+    );
     let dir = tempfile::tempdir().unwrap();
     let broken = dir.path().join("broken.png");
     std::fs::write(&broken, b"\x89PNG\r\n\x1a\nnot really").unwrap();

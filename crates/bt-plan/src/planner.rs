@@ -114,8 +114,10 @@ impl Settings {
         if !(0.0..1.0).contains(&self.min_p) {
             return Err(PlanError::BadRequest(format!("min_p must be in [0, 1), not {}", self.min_p)));
         }
-        if self.temperature.is_some_and(|t| !t.is_finite()) {
-            return Err(PlanError::BadRequest("temperature must be a finite number".into()));
+        if let Some(t) = self.temperature
+            && !(t.is_finite() && t >= 0.0)
+        {
+            return Err(PlanError::BadRequest(format!("temperature must be 0 (greedy) or more, not {t}")));
         }
         Ok(())
     }
