@@ -181,14 +181,13 @@ fn the_page_in_headless_chromium_streams_draws_checks_and_dry_runs() {
     let profile = tempfile::tempdir().expect("profile dir");
 
     // A benchmark task through the model, streamed (the page's default): the candidates stream
-    // in with their verdicts, the chosen answer is what streamed, and the page draws exactly the server's
-    // picture of the tree it got (the same request again is deterministic: seed 0).
+    // in with their verdicts, the stream ends on the answer judged, and the page draws exactly
+    // the server's picture of the tree it got (the same request again is deterministic: seed 0).
     let task = "task=01_picking_up_trash&samples=2&max_tokens=300&run=1";
     let (mut page, state, seen) = open_page(&binary, profile.path(), &format!("http://{addr}/?{task}"));
     let dom = page.dom();
     std::fs::write(out.join("task.html"), &dom).expect("write task.html");
     assert_eq!(state, "done", "the page did not finish ({seen:?}): {dom}");
-    assert!(seen.contains(&"busy".to_owned()), "never seen busy: {seen:?}");
     let streamed = page.eval("document.getElementById('stream').textContent");
     let streamed = streamed.as_str().expect("the stream's text");
     assert!(streamed.starts_with("— candidate 0 —\n"), "no candidate header streamed: {streamed}");

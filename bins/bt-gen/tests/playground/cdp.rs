@@ -4,8 +4,9 @@
 //! page this way runs it in real time, so a streamed response is read to its end (with
 //! `--dump-dom`, virtual time runs on while a response streams and the page is dumped too early).
 
+use std::fs::File;
 use std::io::{BufRead, BufReader, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::time::{Duration, Instant};
@@ -26,12 +27,16 @@ pub struct Browser {
     messages: Receiver<Value>,
     next_id: u64,
     session: String,
+    /// Chromium's stderr, for the message when it exits early.
+    log: PathBuf,
 }
 
 impl Browser {
-    /// Starts Chromium (`binary`, profile in `profile`) on a blank page of [`VIEWPORT`]'s size
-    /// and attaches to it.
+    /// Starts Chromium (`binary`, profile and `chromium.log` in `profile`) on a blank page of
+    /// [`VIEWPORT`]'s size and attaches to it.
     pub fn launch(binary: &Path, profile: &Path) -> Browser {
+        let log = profile.join("chromium.log");
+        let stderr = File::create(&log).unwrap_or_else(|e| panic!("cannot create {}: {e}", log.display()));
         let mut child = Command::new("sh")
             .arg("-c")
             .arg(r#"exec "$0" "$@" 3<&0 4>&1 </dev/null >/dev/null"#)
@@ -42,7 +47,7 @@ impl Browser {
             .arg("about:blank")
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
-            .stderr(Stdio::null())
+            .stderr(stderr)
             .spawn()
             .unwrap_or_else(|e| panic!("cannot run {}: {e}", binary.display()));
         let commands = child.stdin.take().expect("chromium's command pipe");
@@ -57,7 +62,7 @@ impl Browser {
                 }
             }
         });
-        let mut browser = Browser { child, commands, messages, next_id: 0, session: String::new() };
+        let mut browser = Browser { child, commands, messages, next_id: 0, session: String::new(), log };
         let targets = browser.call("Target.getTargets", json!({}));
         let page = targets["targetInfos"]
             .as_array()
@@ -88,7 +93,9 @@ impl Browser {
             let message = match self.messages.recv_timeout(left) {
                 Ok(message) => message,
                 Err(RecvTimeoutError::Timeout) => panic!("{method}: chromium did not answer within {REPLY_TIMEOUT:?}"),
-                Err(RecvTimeoutError::Disconnected) => panic!("{method}: chromium exited"),
+                Err(RecvTimeoutError::Disconnected) => {
+                    panic!("{method}: chromium exited; its stderr is in {}", self.log.display())
+                }
             };
             if message["id"] != id {
                 continue; // an event, or the reply to an earlier command
