@@ -159,7 +159,6 @@ async function generate() {
         // the answer that was judged, not the tokens that streamed.
         if (text.textContent.trim() !== e.raw) {
           text.textContent = e.raw;
-          text.classList.add("closed");
           stream.append(el("span", { class: "candidate" }, "\n— the token budget ran out: the grammar closed the answer —"));
         }
         const verdict = `\n— candidate ${e.candidate} ${e.passes ? "passes" : "fails"} —\n`;
