@@ -26,7 +26,8 @@ pub struct Browser {
     commands: ChildStdin,
     messages: Receiver<Value>,
     next_id: u64,
-    session: String,
+    /// The attached page's session, which every command after attaching goes to.
+    session: Option<String>,
     /// Chromium's stderr, for the message when it exits early.
     log: PathBuf,
 }
@@ -62,14 +63,14 @@ impl Browser {
                 }
             }
         });
-        let mut browser = Browser { child, commands, messages, next_id: 0, session: String::new(), log };
+        let mut browser = Browser { child, commands, messages, next_id: 0, session: None, log };
         let targets = browser.call("Target.getTargets", json!({}));
         let page = targets["targetInfos"]
             .as_array()
             .and_then(|targets| targets.iter().find(|t| t["type"] == "page"))
             .unwrap_or_else(|| panic!("chromium opened no page: {targets}"));
         let attached = browser.call("Target.attachToTarget", json!({ "targetId": page["targetId"], "flatten": true }));
-        browser.session = attached["sessionId"].as_str().expect("a session id").to_owned();
+        browser.session = Some(attached["sessionId"].as_str().expect("a session id").to_owned());
         let viewport = json!({ "width": VIEWPORT.0, "height": VIEWPORT.1, "deviceScaleFactor": 1, "mobile": false });
         browser.call("Emulation.setDeviceMetricsOverride", viewport);
         browser
@@ -81,8 +82,8 @@ impl Browser {
         self.next_id += 1;
         let id = self.next_id;
         let mut command = json!({ "id": id, "method": method, "params": params });
-        if !self.session.is_empty() {
-            command["sessionId"] = json!(self.session);
+        if let Some(session) = &self.session {
+            command["sessionId"] = json!(session);
         }
         let mut bytes = command.to_string().into_bytes();
         bytes.push(0);
