@@ -20,7 +20,7 @@ use crate::nn::rope::inverse_frequencies;
 use crate::nn::{
     Activation, AttentionMask, GatedMlp, KvCache, LayerCache, Linear, RmsNorm, RmsNormKind, RopeAngles, attend,
 };
-use crate::nn::{merge_heads, split_heads, to_vec};
+use crate::nn::{merge_heads, split_heads};
 
 /// RoPE base of the global layers when the config names none (transformers' default).
 const DEFAULT_GLOBAL_THETA: f64 = 1_000_000.0;
@@ -441,14 +441,12 @@ impl Gemma3Text {
 
     /// Logits `[rows, vocab]` of `[1, rows, hidden]` hidden states.
     pub fn logits(&self, hidden: Tensor<3>) -> Tensor<2> {
-        let [_, rows, d] = hidden.dims();
-        self.lm_head.forward_2d(hidden.reshape([rows, d]))
+        self.lm_head.forward_rows(hidden)
     }
 
     /// Logits of the last position, on the host.
     pub fn last_logits(&self, hidden: Tensor<3>) -> Result<Vec<f32>> {
-        let len = hidden.dims()[1];
-        to_vec(self.logits(hidden.narrow(1, len - 1, 1)))
+        self.lm_head.forward_last(hidden)
     }
 
     /// Feeds one token; returns the next-token logits.

@@ -13,7 +13,7 @@ use crate::loading::gguf::GgufFile;
 use crate::nn::rope::inverse_frequencies;
 use crate::nn::{
     Activation, AttentionMask, GatedMlp, KvCache, LayerCache, Linear, RmsNorm, RmsNormKind, RopeAngles, attend,
-    merge_heads, split_heads, to_vec,
+    merge_heads, split_heads,
 };
 use crate::quant::Nf4Matrix;
 use crate::quant::ggml::GgmlMatrix;
@@ -275,14 +275,12 @@ impl Llama {
 
     /// Logits `[rows, vocab]` of `[1, rows, hidden]` hidden states.
     pub fn logits(&self, hidden: Tensor<3>) -> Tensor<2> {
-        let [_, rows, d] = hidden.dims();
-        self.lm_head.forward_2d(hidden.reshape([rows, d]))
+        self.lm_head.forward_rows(hidden)
     }
 
     /// Logits of the last row of `[1, len, hidden]` hidden states, as a vector.
     pub fn last_logits(&self, hidden: Tensor<3>) -> Result<Vec<f32>> {
-        let len = hidden.dims()[1];
-        to_vec(self.logits(hidden.narrow(1, len - 1, 1)))
+        self.lm_head.forward_last(hidden)
     }
 }
 

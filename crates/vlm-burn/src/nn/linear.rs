@@ -6,6 +6,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use crate::error::Result;
 use crate::loading::Weights;
 use crate::lora::{LayerLora, LoraSlot};
+use crate::nn::to_vec;
 use crate::quant::ggml::GgmlMatrix;
 use crate::quant::ggml_op::GgmlTensor;
 use crate::quant::{Nf4Matrix, Nf4Tensor};
@@ -140,6 +141,20 @@ impl Linear {
         let y = self.forward_2d(x.reshape([b * l, d]));
         let out = y.dims()[1];
         y.reshape([b, l, out])
+    }
+
+    /// Applies the layer to every position of one sequence, `[1, rows, in]` → `[rows, out]` (an
+    /// output head's logits).
+    pub fn forward_rows(&self, hidden: Tensor<3>) -> Tensor<2> {
+        let [_, rows, d] = hidden.dims();
+        self.forward_2d(hidden.reshape([rows, d]))
+    }
+
+    /// Applies the layer to the last position of `[1, len, in]` and brings the row to the host
+    /// (a decode step's logits).
+    pub fn forward_last(&self, hidden: Tensor<3>) -> Result<Vec<f32>> {
+        let len = hidden.dims()[1];
+        to_vec(self.forward_rows(hidden.narrow(1, len - 1, 1)))
     }
 
     /// Applies the layer to `[rows, in]`.

@@ -9,7 +9,7 @@ use crate::loading::Weights;
 use crate::nn::mrope::{MropePosition, MropeSection};
 use crate::nn::rope::inverse_frequencies;
 use crate::nn::{AttentionMask, GatedMlp, KvCache, Linear, RmsNorm, RmsNormKind, RopeAngles, attend};
-use crate::nn::{merge_heads, split_heads, to_vec};
+use crate::nn::{merge_heads, split_heads};
 
 struct TextLayer {
     input_norm: RmsNorm,
@@ -128,13 +128,11 @@ impl QwenText {
 
     /// Logits `[rows, vocab]` of `[1, rows, hidden]` hidden states.
     pub fn logits(&self, hidden: Tensor<3>) -> Tensor<2> {
-        let [_, rows, d] = hidden.dims();
-        self.lm_head.forward_2d(hidden.reshape([rows, d]))
+        self.lm_head.forward_rows(hidden)
     }
 
     /// Logits of the last row, as a vector.
     pub(super) fn last_logits(&self, hidden: Tensor<3>) -> Result<Vec<f32>> {
-        let len = hidden.dims()[1];
-        to_vec(self.logits(hidden.narrow(1, len - 1, 1)))
+        self.lm_head.forward_last(hidden)
     }
 }
