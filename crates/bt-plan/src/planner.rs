@@ -108,18 +108,8 @@ impl Settings {
         if self.max_new_tokens == 0 {
             return Err(PlanError::BadRequest("max_new_tokens must be at least 1".into()));
         }
-        if !(self.top_p > 0.0 && self.top_p <= 1.0) {
-            return Err(PlanError::BadRequest(format!("top_p must be in (0, 1], not {}", self.top_p)));
-        }
-        if !(0.0..1.0).contains(&self.min_p) {
-            return Err(PlanError::BadRequest(format!("min_p must be in [0, 1), not {}", self.min_p)));
-        }
-        if let Some(t) = self.temperature
-            && !(t.is_finite() && t >= 0.0)
-        {
-            return Err(PlanError::BadRequest(format!("temperature must be 0 (greedy) or more, not {t}")));
-        }
-        Ok(())
+        SampleParams::check_ranges(self.temperature, self.top_p, self.min_p)
+            .map_err(|e| PlanError::BadRequest(e.to_string()))
     }
 }
 

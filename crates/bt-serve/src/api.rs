@@ -6,6 +6,7 @@ use base64::Engine;
 use image::RgbImage;
 use serde::Deserialize;
 use serde_json::{Value, json};
+use vlm_burn::generate::SampleParams;
 use vlm_burn::processing::image::decode_image_within;
 use vlm_burn::processing::{ChatMessage, ContentPart};
 
@@ -209,28 +210,29 @@ pub fn max_tokens(value: Option<usize>, default: usize) -> Result<usize, ApiErro
     }
 }
 
-/// Temperature and top-p checked as OpenAI does (temperature in [0, 2], top_p in (0, 1]).
-pub fn sampling_params(temperature: Option<f32>, top_p: Option<f32>) -> Result<(Option<f32>, Option<f32>), ApiError> {
-    if let Some(t) = temperature
-        && !(0.0..=2.0).contains(&t)
-    {
-        return Err(ApiError::bad_param("temperature", "temperature must be between 0 and 2"));
-    }
-    if let Some(p) = top_p
-        && !(p > 0.0 && p <= 1.0)
-    {
-        return Err(ApiError::bad_param("top_p", "top_p must be in (0, 1]"));
-    }
-    Ok((temperature, top_p))
-}
+/// The highest temperature a request may ask for, as in OpenAI's API.
+pub const MAX_TEMPERATURE: f32 = 2.0;
 
-/// min_p checked: in [0, 1), absent is 0.
-pub fn min_p_param(min_p: Option<f32>) -> Result<f32, ApiError> {
-    match min_p {
-        None => Ok(0.0),
-        Some(p) if (0.0..1.0).contains(&p) => Ok(p),
-        Some(_) => Err(ApiError::bad_param("min_p", "min_p must be in [0, 1)")),
+/// The sampling fields checked against the ranges sampling has
+/// ([`SampleParams::check_ranges`]) and temperature at most [`MAX_TEMPERATURE`]; an absent
+/// `min_p` is 0.
+pub fn sampling_params(
+    temperature: Option<f32>,
+    top_p: Option<f32>,
+    min_p: Option<f32>,
+) -> Result<(Option<f32>, Option<f32>, f32), ApiError> {
+    let min_p = min_p.unwrap_or(0.0);
+    SampleParams::check_ranges(temperature, top_p.unwrap_or(1.0), min_p)
+        .map_err(|e| ApiError::bad_param(e.field, e.to_string()))?;
+    if let Some(t) = temperature
+        && t > MAX_TEMPERATURE
+    {
+        return Err(ApiError::bad_param(
+            "temperature",
+            format!("temperature must be at most {MAX_TEMPERATURE}, not {t}"),
+        ));
     }
+    Ok((temperature, top_p, min_p))
 }
 
 /// `POST /v1/bt`'s body.
@@ -358,6 +360,14 @@ mod tests {
         assert_eq!(e.param.as_deref(), Some("messages"));
         assert!(parse_json::<ChatBody>(b"{").is_err());
         assert!(max_tokens(Some(0), 5).is_err() && max_tokens(Some(MAX_TOKENS_LIMIT + 1), 5).is_err());
-        assert!(sampling_params(Some(3.0), None).is_err() && sampling_params(None, Some(0.0)).is_err());
+        for (t, p, m, field) in [
+            (Some(3.0), None, None, "temperature"),
+            (Some(-1.0), None, None, "temperature"),
+            (None, Some(0.0), None, "top_p"),
+            (None, None, Some(1.0), "min_p"),
+        ] {
+            assert_eq!(sampling_params(t, p, m).unwrap_err().param.as_deref(), Some(field));
+        }
+        assert_eq!(sampling_params(Some(0.0), None, None).unwrap(), (Some(0.0), None, 0.0));
     }
 }

@@ -192,7 +192,7 @@ async fn chat_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -
     let body: ChatBody = api::parse_json(&body_bytes(body)?)?;
     let (messages, image) = api::messages(&body.messages, state.worker.info.takes_images, &state.limits.input)?;
     let max_new_tokens = api::max_tokens(body.max_completion_tokens.or(body.max_tokens), 512)?;
-    let (temperature, top_p) = api::sampling_params(body.temperature, body.top_p)?;
+    let (temperature, top_p, min_p) = api::sampling_params(body.temperature, body.top_p, body.min_p)?;
     let temperature = temperature.unwrap_or(1.0);
     let sampling = if temperature == 0.0 {
         Sampling::Greedy
@@ -201,7 +201,7 @@ async fn chat_inner(state: Arc<AppState>, body: Result<Bytes, BytesRejection>) -
             temperature,
             top_k: body.top_k.unwrap_or(0),
             top_p: top_p.unwrap_or(1.0),
-            min_p: api::min_p_param(body.min_p)?,
+            min_p,
             seed: body.seed.unwrap_or(0),
         })
     };
@@ -369,7 +369,7 @@ pub fn plan_request(
         Some(url) => Some(api::decode_data_url(url, "image", limits.max_image_pixels)?),
         None => None,
     };
-    let (temperature, top_p) = api::sampling_params(body.temperature, body.top_p)?;
+    let (temperature, top_p, min_p) = api::sampling_params(body.temperature, body.top_p, body.min_p)?;
     let defaults = Settings::default();
     let settings = Settings {
         samples: body.samples.unwrap_or(1),
@@ -379,7 +379,7 @@ pub fn plan_request(
         temperature,
         top_k: body.top_k.unwrap_or(defaults.top_k),
         top_p: top_p.unwrap_or(defaults.top_p),
-        min_p: api::min_p_param(body.min_p)?,
+        min_p,
         seed: body.seed.unwrap_or(0),
     };
     let verifier = Verifier::new(&prompt, scene);

@@ -8,7 +8,7 @@ pub mod sampling;
 use std::ops::{ControlFlow, Range};
 use std::time::{Duration, Instant};
 
-pub use sampling::{SampleParams, Sampler, Sampling, argmax};
+pub use sampling::{SampleParams, Sampler, Sampling, SamplingRangeError, argmax};
 
 use crate::error::Result;
 

@@ -34,6 +34,36 @@ impl SampleParams {
     pub fn top_p(temperature: f32, top_p: f32, seed: u64) -> Self {
         SampleParams { temperature, top_k: 0, top_p, min_p: 0.0, seed }
     }
+
+    /// Checks the settings a request may give: `temperature` (when given) finite and at least 0,
+    /// which is greedy; `top_p` in (0, 1]; `min_p` in [0, 1). NaN is refused everywhere.
+    pub fn check_ranges(temperature: Option<f32>, top_p: f32, min_p: f32) -> Result<(), SamplingRangeError> {
+        let out_of_range = |field, range, value| Err(SamplingRangeError { field, range, value });
+        if let Some(t) = temperature
+            && !(t.is_finite() && t >= 0.0)
+        {
+            return out_of_range("temperature", "0 (greedy) or more", t);
+        }
+        if !(top_p > 0.0 && top_p <= 1.0) {
+            return out_of_range("top_p", "in (0, 1]", top_p);
+        }
+        if !(0.0..1.0).contains(&min_p) {
+            return out_of_range("min_p", "in [0, 1)", min_p);
+        }
+        Ok(())
+    }
+}
+
+/// A sampling setting outside its range ([`SampleParams::check_ranges`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field} must be {range}, not {value}")]
+pub struct SamplingRangeError {
+    /// The setting, as requests name it (`temperature`, `top_p`, `min_p`).
+    pub field: &'static str,
+    /// Its range, in words.
+    pub range: &'static str,
+    /// The value given.
+    pub value: f32,
 }
 
 /// Stateful sampler for one generation.
