@@ -217,6 +217,10 @@ def _parse_start_tag(data, p):
         q = e + 1
 
 
+# Markup that holds no element, by its opener and closer, in the order tinyxml2 tries them.
+_SKIPPED = ((b"<!--", b"-->"), (b"<![CDATA[", b"]]>"), (b"<?", b"?>"), (b"<!", b">"))
+
+
 def apply_obj_shim(data, obj_nodes):
     """Rename attribute `obj` to `_oracle_port_obj` on start tags that resolve
     to an obj-bearing library node. `data` is bytes; returns (bytes, count)."""
@@ -229,26 +233,13 @@ def apply_obj_shim(data, obj_nodes):
         j = data.find(b"<", i)
         if j < 0:
             break
-        if data.startswith(b"<!--", j):
-            k = data.find(b"-->", j + 4)
+        skipped = next(((o, c) for o, c in _SKIPPED if data.startswith(o, j)), None)
+        if skipped:
+            opener, closer = skipped
+            k = data.find(closer, j + len(opener))
             if k < 0:
                 break
-            i = k + 3
-        elif data.startswith(b"<![CDATA[", j):
-            k = data.find(b"]]>", j + 9)
-            if k < 0:
-                break
-            i = k + 3
-        elif data.startswith(b"<?", j):
-            k = data.find(b"?>", j + 2)
-            if k < 0:
-                break
-            i = k + 2
-        elif data.startswith(b"<!", j):
-            k = data.find(b">", j + 2)
-            if k < 0:
-                break
-            i = k + 1
+            i = k + len(closer)
         else:
             # tinyxml2 treats every other '<' as an element and skips
             # whitespace before the name ("< GRASP/>" is an element GRASP)

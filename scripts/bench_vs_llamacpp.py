@@ -36,6 +36,10 @@ import sys
 import tempfile
 import time
 
+# The transformers rows: the reference's own timing script, one run per call.
+TIME_TRANSFORMERS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python", "vlm_reference",
+                                 "time_transformers.py")
+
 SHORT_PROMPT = "What is the capital of France? Answer in one sentence."
 
 # ≈410 words, ≈500 tokens with SmolLM2's chat template (the count is checked at run time).
@@ -226,65 +230,20 @@ class Engines:
 
     def hf(self, which):
         text = self.prompts[which][0]
-        cmd = [self.a.hf_python, os.path.abspath(__file__), "--hf-worker", self.a.gguf_paths["Q4_1"],
-               "--threads", str(self.a.threads), "--tokens", str(self.a.tokens), "--prompt", text]
+        cmd = [self.a.hf_python, TIME_TRANSFORMERS, self.a.gguf_paths["Q4_1"], "--runs", "1",
+               "--threads", str(self.a.threads), "--new-tokens", str(self.a.tokens), "--prompt", text]
         out, rss, wall, cpu = timed(cmd, self.env)
         j = last_json(out)
         return {
-            "prompt_tokens": j["prompt_tokens"],
-            "prefill_tokens_per_s": j["prompt_tokens"] / j["prefill_s"],
-            "decode_tokens_per_s": j["decode_tokens_per_s"],
+            "prompt_tokens": j["prefill_tokens"],
+            "prefill_tokens_per_s": j["prefill_tokens"] / j["prefill_s"][0],
+            # as mmbt counts it: the tokens after the first over the generate time less its prefill
+            "decode_tokens_per_s": j["decode_only_tokens_per_s"][0],
             "peak_rss_mb": rss,
             "wall_s": wall,
             "cpu_s": cpu,
             "raw": j,
         }
-
-
-def hf_worker(a):
-    """In the --hf-python interpreter: one warm-up generation, one timed prefill + generation."""
-    import torch
-    import transformers
-    from transformers import AutoModelForCausalLM, AutoTokenizer
-
-    torch.set_num_threads(a.threads)
-    d, name = os.path.split(os.path.abspath(a.hf_worker))
-    tok = AutoTokenizer.from_pretrained(d, gguf_file=name)
-    major, minor = (int(x) for x in transformers.__version__.split(".")[:2])
-    dtype_kw = "dtype" if (major, minor) >= (4, 56) else "torch_dtype"
-    model = AutoModelForCausalLM.from_pretrained(d, gguf_file=name, attn_implementation="eager",
-                                                 **{dtype_kw: torch.float32})
-    model.eval()
-    text = tok.apply_chat_template([{"role": "user", "content": a.prompt}], add_generation_prompt=True,
-                                   tokenize=False)
-    ids = torch.tensor([tok.encode(text, add_special_tokens=False)])
-    am = torch.ones_like(ids)
-    n = a.tokens
-
-    def gen():
-        return model.generate(ids, attention_mask=am, do_sample=False, min_new_tokens=n, max_new_tokens=n,
-                              temperature=None, top_p=None, top_k=None)
-
-    with torch.no_grad():
-        gen()
-        s = time.perf_counter()
-        model(input_ids=ids, attention_mask=am, use_cache=True)
-        prefill = time.perf_counter() - s
-        s = time.perf_counter()
-        out = gen()
-        g = time.perf_counter() - s
-    assert out.shape[1] - ids.shape[1] == n
-    print(json.dumps({
-        "prompt_tokens": ids.shape[1],
-        "prefill_s": prefill,
-        "generate_s": g,
-        # as mmbt counts it: the tokens after the first over the generate time less its prefill
-        "decode_tokens_per_s": (n - 1) / (g - prefill),
-        "threads": torch.get_num_threads(),
-        "torch": torch.__version__,
-        "transformers": transformers.__version__,
-        "dtype": str(next(model.parameters()).dtype),
-    }))
 
 
 def machine():
@@ -321,8 +280,6 @@ def fmt_range(s, digits=1):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--hf-worker", metavar="GGUF", help=argparse.SUPPRESS)
-    ap.add_argument("--prompt", help=argparse.SUPPRESS)
     ap.add_argument("--llama-bench")
     ap.add_argument("--llama-version", default="?")
     ap.add_argument("--bt-bench-decode")
@@ -335,8 +292,6 @@ def main():
     ap.add_argument("--tokens", type=int, default=64)
     ap.add_argument("--out", default=".")
     a = ap.parse_args()
-    if a.hf_worker:
-        return hf_worker(a)
     a.gguf_paths = dict(g.split("=", 1) for g in a.gguf)
     if "Q4_1" not in a.gguf_paths or not (a.llama_bench and a.bt_bench_decode and a.bt_bench_nf4):
         ap.error("--llama-bench, --bt-bench-decode, --bt-bench-nf4 and --gguf Q4_1=PATH are required")

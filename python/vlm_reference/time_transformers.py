@@ -3,8 +3,10 @@
 
 Usage:
     python time_transformers.py PATH/TO/SmolLM2-135M-Instruct.Q4_1.gguf [--runs 3] [--threads 2] [--attn eager]
+        [--prompt TEXT]
 
-Prompt (a) of smollm2_reference.py (ChatML with the template's default system prompt). One warm-up, then per run:
+The user message is --prompt, by default prompt (a) of smollm2_reference.py (ChatML with the template's default
+system prompt); scripts/bench_vs_llamacpp.py runs this script for its transformers rows. One warm-up, then per run:
   prefill  = one forward of the whole prompt with a fresh cache (torch.no_grad), wall time;
   decode   = model.generate(greedy, min_new_tokens = max_new_tokens = 64); tokens/s = 64 / wall time of that call
              (includes its own prefill, like the quiet-machine figures in python/vlm_reference/README.md), and
@@ -30,6 +32,7 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--attn", default="eager")
     ap.add_argument("--new-tokens", type=int, default=64)
+    ap.add_argument("--prompt", default="What is the capital of France? Answer in one sentence.")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     import transformers
@@ -39,10 +42,13 @@ def main():
     t0 = time.perf_counter()
     tok = AutoTokenizer.from_pretrained(d, gguf_file=name)
     t1 = time.perf_counter()
-    model = AutoModelForCausalLM.from_pretrained(d, gguf_file=name, dtype=torch.float32, attn_implementation=a.attn)
+    major, minor = (int(x) for x in transformers.__version__.split(".")[:2])
+    dtype_kw = "dtype" if (major, minor) >= (4, 56) else "torch_dtype"
+    model = AutoModelForCausalLM.from_pretrained(d, gguf_file=name, attn_implementation=a.attn,
+                                                 **{dtype_kw: torch.float32})
     model.eval()
     t2 = time.perf_counter()
-    msgs = [{"role": "user", "content": "What is the capital of France? Answer in one sentence."}]
+    msgs = [{"role": "user", "content": a.prompt}]
     text = tok.apply_chat_template(msgs, add_generation_prompt=True, tokenize=False)
     ids = torch.tensor([tok.encode(text, add_special_tokens=False)])
     am = torch.ones_like(ids)

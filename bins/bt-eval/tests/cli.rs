@@ -320,35 +320,14 @@ fn figures_are_written() {
 }
 
 #[cfg(feature = "vlm")]
-/// The tiny random SmolVLM2 fixture with its text context raised from 512 to 8192 positions (the
-/// benchmark prompts are longer than 512 of its tokens; RoPE has no learned positions).
-fn tiny_model(name: &str) -> PathBuf {
-    let source = root().join("data/fixtures/tiny_vlms/smolvlm2_tiny");
-    let dir = temp_dir(name);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    for file in [
-        "chat_template.jinja",
-        "generation_config.json",
-        "model.safetensors",
-        "preprocessor_config.json",
-        "processor_config.json",
-        "tokenizer.json",
-        "tokenizer_config.json",
-    ] {
-        std::fs::copy(source.join(file), dir.join(file)).expect(file);
-    }
-    let mut config: Value =
-        serde_json::from_str(&std::fs::read_to_string(source.join("config.json")).expect("config")).expect("JSON");
-    config["text_config"]["max_position_embeddings"] = serde_json::json!(8192);
-    std::fs::write(dir.join("config.json"), config.to_string()).expect("write config");
-    dir
-}
+#[path = "../../bt-gen/tests/common/tiny_model.rs"]
+mod tiny_model;
 
 #[cfg(feature = "vlm")]
 #[test]
 fn bench_with_a_model_planner() {
-    let dir = tiny_model("vlm");
-    let model = dir.to_str().expect("utf-8 path");
+    let dir = tiny_model::tiny_model();
+    let model = dir.path().to_str().expect("utf-8 path");
     let args = ["bench", "--planner", "vlm", "--model", model, "--max-new-tokens", "300", "--format", "json", "-q"];
     let out = bt_eval(&[&args[..], &["--tasks", "00,turning_on_radio,01", "--attempts", "2"]].concat());
     assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
@@ -393,7 +372,6 @@ fn bench_with_a_model_planner() {
     let out = bt_eval(&[&args[..], &["--tasks", "nope"]].concat());
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out.stderr).contains("known tasks: 00_turning_on_radio"), "{}", text(&out.stderr));
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[cfg(not(feature = "vlm"))]

@@ -239,16 +239,8 @@ mod tests {
     #[test]
     fn the_model_declares_the_used_primitives_and_nothing_else_changes() {
         let groot = to_groot(V3, &Registry::pal_v1()).unwrap();
-        let expected = r#"<root BTCPP_format="4" main_tree_to_execute="MainTree">
-  <!-- keep me -->
-  <BehaviorTree ID="MainTree">
-    <Sequence>
-      <Action ID="NAVIGATE_TO" obj="table"/>
-      <IS_OPEN obj="drawer"/>
-      <RELEASE/>
-    </Sequence>
-  </BehaviorTree>
-  <TreeNodesModel>
+        // V3 with the format attribute and a model of the primitives it uses, every other byte kept.
+        let model = r#"  <TreeNodesModel>
     <Condition ID="IS_OPEN">
       <input_port name="obj" type="std::string"/>
     </Condition>
@@ -257,7 +249,9 @@ mod tests {
     </Action>
     <Action ID="RELEASE"/>
   </TreeNodesModel>
-</root>"#;
+"#;
+        let expected =
+            V3.replacen("<root ", "<root BTCPP_format=\"4\" ", 1).replace("</root>", &format!("{model}</root>"));
         assert_eq!(groot, expected);
     }
 

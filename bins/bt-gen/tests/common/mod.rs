@@ -3,39 +3,18 @@
 
 #![allow(dead_code)]
 
+mod tiny_model;
+
+pub use tiny_model::tiny_model;
+
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
-use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
 /// The bt-gen binary under test.
 pub fn bt_gen() -> Command {
     Command::new(env!("CARGO_BIN_EXE_bt-gen"))
-}
-
-/// The tiny SmolVLM2 fixture (random weights) copied into a temporary directory with its text
-/// context raised from 512 to 8192 positions: the student and benchmark prompts are longer than
-/// 512 of its tokens. RoPE has no learned positions, so only the limit changes.
-pub fn tiny_model() -> tempfile::TempDir {
-    let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/fixtures/tiny_vlms/smolvlm2_tiny");
-    let dir = tempfile::tempdir().expect("temp dir");
-    for name in [
-        "chat_template.jinja",
-        "generation_config.json",
-        "model.safetensors",
-        "preprocessor_config.json",
-        "processor_config.json",
-        "tokenizer.json",
-        "tokenizer_config.json",
-    ] {
-        std::fs::copy(source.join(name), dir.path().join(name)).expect(name);
-    }
-    let config = std::fs::read_to_string(source.join("config.json")).expect("config.json");
-    let mut config: serde_json::Value = serde_json::from_str(&config).expect("config.json is JSON");
-    config["text_config"]["max_position_embeddings"] = serde_json::json!(8192);
-    std::fs::write(dir.path().join("config.json"), config.to_string()).expect("write config.json");
-    dir
 }
 
 /// A running `bt-gen serve`, killed on drop.

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use burn::tensor::Device;
 use common::tiny_dir;
+use image::RgbImage;
 use vlm_burn::chat_model::{ChatModel, ChatRequest};
 use vlm_burn::generate::Sampling;
 use vlm_burn::processing::ChatMessage;
@@ -26,6 +27,17 @@ fn copy_model(name: &str, tag: &str) -> PathBuf {
 
 fn open_err(path: &std::path::Path) -> String {
     ChatModel::open(path, Device::flex()).err().expect("must fail").to_string()
+}
+
+/// The error of a greedy chat of one user message (and `image`), which must fail.
+fn chat_err(model: &ChatModel, text: &str, image: Option<RgbImage>) -> String {
+    let request = ChatRequest {
+        messages: vec![ChatMessage::text("user", text)],
+        image,
+        max_new_tokens: 4,
+        sampling: Sampling::Greedy,
+    };
+    model.chat(&request, None, |_| std::ops::ControlFlow::Continue(())).expect_err("must fail").to_string()
 }
 
 #[test]
@@ -69,13 +81,7 @@ fn broken_images_are_errors() {
 fn a_prompt_longer_than_the_context_is_refused() {
     let model = ChatModel::open(&tiny_dir("smolvlm2_tiny"), Device::flex()).unwrap();
     let long = "the image ".repeat(model.context_len());
-    let request = ChatRequest {
-        messages: vec![ChatMessage::text("user", &long)],
-        image: None,
-        max_new_tokens: 8,
-        sampling: Sampling::Greedy,
-    };
-    let err = model.chat(&request, None, |_| std::ops::ControlFlow::Continue(())).expect_err("must fail").to_string();
+    let err = chat_err(&model, &long, None);
     assert!(err.contains("the model's context is 512"), "{err}");
 }
 
@@ -83,13 +89,7 @@ fn a_prompt_longer_than_the_context_is_refused() {
 fn an_image_for_a_text_only_prompt_is_refused() {
     let model = ChatModel::open(&tiny_dir("smolvlm2_tiny"), Device::flex()).unwrap();
     let image = load_image(&tiny_dir("images").join("gradient_64x64.png")).unwrap();
-    let request = ChatRequest {
-        messages: vec![ChatMessage::text("user", "what is this?")],
-        image: Some(image),
-        max_new_tokens: 4,
-        sampling: Sampling::Greedy,
-    };
-    let err = model.chat(&request, None, |_| std::ops::ControlFlow::Continue(())).expect_err("must fail").to_string();
+    let err = chat_err(&model, "what is this?", Some(image));
     assert!(err.contains("0 image parts"), "{err}");
 }
 
@@ -113,55 +113,83 @@ fn assert_config_error(dir: &std::path::Path, expected: &str) {
     assert!(err.contains("config.json") && err.contains(expected), "expected `{expected}`, got: {err}");
 }
 
-#[test]
-fn zero_attention_heads_are_refused_in_every_family() {
-    let cases = [
-        ("smolvlm2_tiny", "/text_config/num_attention_heads", "`text_config.num_attention_heads` is 0"),
-        ("smolvlm2_tiny", "/vision_config/num_attention_heads", "`vision_config.num_attention_heads` is 0"),
-        ("gemma3_tiny", "/text_config/num_attention_heads", "`text_config.num_attention_heads` is 0"),
-        ("qwen2_5_vl_tiny", "/text_config/num_attention_heads", "`text_config.num_attention_heads` is 0"),
-        ("qwen2_5_vl_tiny", "/vision_config/num_heads", "`vision_config.num_heads` is 0"),
-    ];
-    for (i, (model, pointer, expected)) in cases.into_iter().enumerate() {
-        let dir = model_with_config(model, &format!("heads{i}"), set(pointer, 0.into()));
+/// Each `(model, pointer, value, expected)` case: the model with that one config value set is
+/// refused at load with an error naming `config.json` and holding `expected`.
+fn assert_configs_refused(tag: &str, cases: &[(&str, &str, u64, &str)]) {
+    for (i, &(model, pointer, value, expected)) in cases.iter().enumerate() {
+        let dir = model_with_config(model, &format!("{tag}{i}"), set(pointer, value.into()));
         assert_config_error(&dir, expected);
     }
 }
 
 #[test]
+fn zero_attention_heads_are_refused_in_every_family() {
+    assert_configs_refused(
+        "heads",
+        &[
+            ("smolvlm2_tiny", "/text_config/num_attention_heads", 0, "`text_config.num_attention_heads` is 0"),
+            ("smolvlm2_tiny", "/vision_config/num_attention_heads", 0, "`vision_config.num_attention_heads` is 0"),
+            ("gemma3_tiny", "/text_config/num_attention_heads", 0, "`text_config.num_attention_heads` is 0"),
+            ("qwen2_5_vl_tiny", "/text_config/num_attention_heads", 0, "`text_config.num_attention_heads` is 0"),
+            ("qwen2_5_vl_tiny", "/vision_config/num_heads", 0, "`vision_config.num_heads` is 0"),
+        ],
+    );
+}
+
+#[test]
 fn heads_that_do_not_divide_what_they_split_are_refused() {
-    let dir = model_with_config("smolvlm2_tiny", "kvheads", set("/text_config/num_key_value_heads", 3.into()));
-    assert_config_error(
-        &dir,
-        "`text_config.num_attention_heads` (4) must be a multiple of `text_config.num_key_value_heads` (3)",
+    assert_configs_refused(
+        "split",
+        &[
+            (
+                "smolvlm2_tiny",
+                "/text_config/num_key_value_heads",
+                3,
+                "`text_config.num_attention_heads` (4) must be a multiple of `text_config.num_key_value_heads` (3)",
+            ),
+            (
+                "smolvlm2_tiny",
+                "/vision_config/num_attention_heads",
+                5,
+                "`vision_config.hidden_size` (32) must be a multiple of `vision_config.num_attention_heads` (5)",
+            ),
+            (
+                "gemma3_tiny",
+                "/text_config/head_dim",
+                15,
+                "`text_config.head_dim` gives an odd head width 15; RoPE needs an even one",
+            ),
+        ],
     );
-    let dir = model_with_config("smolvlm2_tiny", "vheads", set("/vision_config/num_attention_heads", 5.into()));
-    assert_config_error(
-        &dir,
-        "`vision_config.hidden_size` (32) must be a multiple of `vision_config.num_attention_heads` (5)",
-    );
-    let dir = model_with_config("gemma3_tiny", "headdim", set("/text_config/head_dim", 15.into()));
-    assert_config_error(&dir, "`text_config.head_dim` gives an odd head width 15; RoPE needs an even one");
 }
 
 #[test]
 fn zero_patch_size_is_refused() {
-    let dir = model_with_config("smolvlm2_tiny", "patch", set("/vision_config/patch_size", 0.into()));
-    assert_config_error(&dir, "`vision_config.patch_size` is 0; it must be at least 1");
-    let dir = model_with_config("gemma3_tiny", "patch", set("/vision_config/patch_size", 0.into()));
-    assert_config_error(&dir, "`vision_config.patch_size` is 0");
-    let dir = model_with_config("qwen2_5_vl_tiny", "patch", set("/vision_config/patch_size", 0.into()));
-    assert_config_error(&dir, "`vision_config.patch_size` is 0");
-    let dir = model_with_config("smolvlm2_tiny", "patch7", set("/vision_config/patch_size", 7.into()));
-    assert_config_error(&dir, "`vision_config.image_size` (32) must be a multiple of `vision_config.patch_size` (7)");
+    assert_configs_refused(
+        "patch",
+        &[
+            ("smolvlm2_tiny", "/vision_config/patch_size", 0, "`vision_config.patch_size` is 0; it must be at least 1"),
+            ("gemma3_tiny", "/vision_config/patch_size", 0, "`vision_config.patch_size` is 0"),
+            ("qwen2_5_vl_tiny", "/vision_config/patch_size", 0, "`vision_config.patch_size` is 0"),
+            (
+                "smolvlm2_tiny",
+                "/vision_config/patch_size",
+                7,
+                "`vision_config.image_size` (32) must be a multiple of `vision_config.patch_size` (7)",
+            ),
+        ],
+    );
 }
 
 #[test]
 fn zero_or_mismatched_scale_factor_is_refused() {
-    let dir = model_with_config("smolvlm2_tiny", "scale", set("/scale_factor", 0.into()));
-    assert_config_error(&dir, "`scale_factor` is 0; it must be at least 1");
-    let dir = model_with_config("smolvlm2_tiny", "scale3", set("/scale_factor", 3.into()));
-    assert_config_error(&dir, "`scale_factor` (3) must divide the 4 patches per image side");
+    assert_configs_refused(
+        "scale",
+        &[
+            ("smolvlm2_tiny", "/scale_factor", 0, "`scale_factor` is 0; it must be at least 1"),
+            ("smolvlm2_tiny", "/scale_factor", 3, "`scale_factor` (3) must divide the 4 patches per image side"),
+        ],
+    );
 }
 
 #[test]
@@ -216,13 +244,7 @@ fn a_template_that_renders_nothing_is_an_empty_prompt_error() {
     let dir = copy_model("smolvlm2_tiny", "silenttpl");
     std::fs::write(dir.join("chat_template.jinja"), "{# nothing #}").unwrap();
     let model = ChatModel::open(&dir, Device::flex()).unwrap();
-    let request = ChatRequest {
-        messages: vec![ChatMessage::text("user", "hi")],
-        image: None,
-        max_new_tokens: 4,
-        sampling: Sampling::Greedy,
-    };
-    let err = model.chat(&request, None, |_| std::ops::ControlFlow::Continue(())).expect_err("must fail").to_string();
+    let err = chat_err(&model, "hi", None);
     assert!(err.contains("the prompt is empty"), "{err}");
 }
 
@@ -233,13 +255,7 @@ fn a_template_that_loops_runs_out_of_fuel() {
                    {% endfor %}{% endfor %}";
     std::fs::write(dir.join("chat_template.jinja"), looping).unwrap();
     let model = ChatModel::open(&dir, Device::flex()).unwrap();
-    let request = ChatRequest {
-        messages: vec![ChatMessage::text("user", "hi")],
-        image: None,
-        max_new_tokens: 4,
-        sampling: Sampling::Greedy,
-    };
-    let err = model.chat(&request, None, |_| std::ops::ControlFlow::Continue(())).expect_err("must fail").to_string();
+    let err = chat_err(&model, "hi", None);
     let limit = vlm_burn::processing::TEMPLATE_FUEL;
     assert!(err.contains("chat_template.jinja") && err.contains(&format!("ran past {limit} instructions")), "{err}");
 }

@@ -112,15 +112,8 @@ fn prompt_ids_match_the_processor() {
 #[test]
 fn every_stage_matches_transformers() {
     let model = load();
-    let device = Device::flex();
     let golden = goldens(tiny_dir(NAME).join("golden.safetensors"));
-    let pixels = golden["pixel_values"].tensor::<4>(&device);
-    let (vision, hidden) = model.vision.forward(pixels.clone(), true);
-    for (i, h) in hidden.iter().enumerate().take(3) {
-        let key = format!("vision.hidden_states.{i}");
-        assert_close(&key, &values(h.clone()), &golden[&key].values, 1e-4);
-    }
-    assert_close("vision.last_hidden_state", &values(vision), &golden["vision.last_hidden_state"].values, 1e-4);
+    let (pixels, _) = checked_vision_tower(&model.vision, &golden);
     assert_close(
         "image_features",
         &values(model.image_features(pixels.clone())),

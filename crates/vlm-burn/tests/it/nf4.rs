@@ -4,6 +4,8 @@
 
 use std::path::PathBuf;
 
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use safetensors::SafeTensors;
 use safetensors::tensor::Dtype;
 use vlm_burn::VlmError;
@@ -119,29 +121,22 @@ fn every_linear_of_the_bnb_checkpoint_is_reproduced() {
     }
 }
 
-fn lcg_values(n: usize, seed: u64, scale: f32) -> Vec<f32> {
-    let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-    (0..n)
-        .map(|_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            // Sum of two uniforms: a bell-ish shape with occasional larger values.
-            let a = (s >> 40) as f32 / (1u64 << 24) as f32;
-            let b = ((s >> 16) & 0xFF_FFFF) as f32 / (1u64 << 24) as f32;
-            (a + b - 1.0) * scale
-        })
-        .collect()
+/// Reproducible values in `[-scale, scale)`, bell-shaped (a sum of two uniforms).
+fn test_values(n: usize, seed: u64, scale: f32) -> Vec<f32> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n).map(|_| (rng.random::<f32>() + rng.random::<f32>() - 1.0) * scale).collect()
 }
 
 #[test]
 fn bnb_parts_round_trip() {
     for (rows, cols, double_quant) in [(64, 128, true), (64, 128, false), (7, 333, true), (300, 96, true)] {
-        let w = lcg_values(rows * cols, rows as u64, 0.05);
+        let w = test_values(rows * cols, rows as u64, 0.05);
         let m = Nf4Matrix::quantize(&w, rows, cols, Nf4Params { blocksize: 64, double_quant }).unwrap();
         let parts = m.to_bnb_parts();
         assert_eq!(parts.absmax_is_u8, double_quant);
         assert_eq!(Nf4Matrix::from_bnb_parts(&parts).unwrap(), m, "{rows}x{cols}");
     }
-    let mut m = Nf4Matrix::quantize(&lcg_values(64 * 64, 1, 1.0), 64, 64, Nf4Params::default()).unwrap();
+    let mut m = Nf4Matrix::quantize(&test_values(64 * 64, 1, 1.0), 64, 64, Nf4Params::default()).unwrap();
     m.source_dtype = "bfloat16".into();
     let parts = m.to_bnb_parts();
     assert!(String::from_utf8_lossy(&parts.quant_state_json).contains("\"dtype\": \"bfloat16\""));
@@ -157,7 +152,7 @@ fn quant_error(parts: &BnbParts) -> String {
 
 #[test]
 fn bad_checkpoint_tensors_are_refused_precisely() {
-    let m = Nf4Matrix::quantize(&lcg_values(64 * 128, 3, 0.1), 64, 128, Nf4Params::default()).unwrap();
+    let m = Nf4Matrix::quantize(&test_values(64 * 128, 3, 0.1), 64, 128, Nf4Params::default()).unwrap();
     let good = m.to_bnb_parts();
 
     let mut p = good.clone();
@@ -202,7 +197,7 @@ fn bad_checkpoint_tensors_are_refused_precisely() {
     assert!(quant_error(&p).contains("double-quantised but absmax is float32"));
 
     let plain =
-        Nf4Matrix::quantize(&lcg_values(64 * 128, 3, 0.1), 64, 128, Nf4Params { blocksize: 64, double_quant: false })
+        Nf4Matrix::quantize(&test_values(64 * 128, 3, 0.1), 64, 128, Nf4Params { blocksize: 64, double_quant: false })
             .unwrap()
             .to_bnb_parts();
     let mut p = plain.clone();
@@ -215,7 +210,7 @@ fn bad_checkpoint_tensors_are_refused_precisely() {
 
 #[test]
 fn bad_weights_are_refused() {
-    let mut w = lcg_values(64 * 64, 4, 1.0);
+    let mut w = test_values(64 * 64, 4, 1.0);
     w[130] = f32::NAN;
     let e = Nf4Matrix::quantize(&w, 64, 64, Nf4Params::default()).unwrap_err().to_string();
     assert!(e.contains("element 130 (row 2, column 2) is NaN"), "{e}");
@@ -264,13 +259,13 @@ const SHAPES: [(usize, usize, usize); 7] =
 fn matmul_matches_float64_reference_on_all_paths() {
     eprintln!("nf4 kernel: {}", kernel_name());
     for (s, &(rows, cols, bs)) in SHAPES.iter().enumerate() {
-        let w = lcg_values(rows * cols, 10 + s as u64, 0.1);
+        let w = test_values(rows * cols, 10 + s as u64, 0.1);
         let q = Nf4Matrix::quantize(&w, rows, cols, Nf4Params { blocksize: bs, double_quant: true }).unwrap();
         let absmax = q.absmax_f32();
         let view = Nf4View::new(&q.packed, &absmax, rows, cols, bs).unwrap();
         let deq = q.dequantize();
         for m in [1usize, 2, 3, 7, 8, 9, 64] {
-            let x = lcg_values(m * cols, 100 + m as u64, 1.0);
+            let x = test_values(m * cols, 100 + m as u64, 1.0);
             let (want, mag) = reference(&deq, rows, cols, &x, m);
             let mut fast = vec![f32::NAN; m * rows];
             nf4_matmul(view, &x, m, &mut fast);
@@ -288,7 +283,7 @@ fn matmul_matches_float64_reference_on_all_paths() {
 #[test]
 fn grad_input_matches_float64_reference() {
     for (s, &(rows, cols, bs)) in SHAPES.iter().enumerate() {
-        let w = lcg_values(rows * cols, 20 + s as u64, 0.1);
+        let w = test_values(rows * cols, 20 + s as u64, 0.1);
         let q = Nf4Matrix::quantize(&w, rows, cols, Nf4Params { blocksize: bs, double_quant: false }).unwrap();
         let absmax = q.absmax_f32();
         let view = Nf4View::new(&q.packed, &absmax, rows, cols, bs).unwrap();
@@ -296,7 +291,7 @@ fn grad_input_matches_float64_reference() {
         // g · W = (Wᵀ)·: the reference of `x · Wᵀ` with the transposed weight.
         let wt: Vec<f32> = (0..cols * rows).map(|i| deq[(i % rows) * cols + i / rows]).collect();
         for m in [1usize, 2, 7, 64] {
-            let g = lcg_values(m * rows, 200 + m as u64, 1.0);
+            let g = test_values(m * rows, 200 + m as u64, 1.0);
             let (want, mag) = reference(&wt, cols, rows, &g, m);
             let mut got = vec![f32::NAN; m * cols];
             nf4_matmul_grad_input(view, &g, m, &mut got);
@@ -309,7 +304,7 @@ fn grad_input_matches_float64_reference() {
 fn large_matrix_quantises_consistently() {
     // More than 256 blocks: several absmax2 blocks and a partial last one.
     let (rows, cols) = (300, 576);
-    let w = lcg_values(rows * cols, 77, 0.02);
+    let w = test_values(rows * cols, 77, 0.02);
     let q = Nf4Matrix::quantize(&w, rows, cols, Nf4Params::default()).unwrap();
     let Absmax::Double { absmax2, codes, .. } = &q.absmax else { panic!("double quantisation expected") };
     assert_eq!(codes.len(), 2700);

@@ -77,21 +77,8 @@ fn prompt_ids_match_the_processor() {
 #[test]
 fn every_stage_matches_transformers() {
     let model = load();
-    let device = Device::flex();
     let golden = goldens(tiny_dir(NAME).join("golden.safetensors"));
-    let pixels = golden["pixel_values"].tensor::<4>(&device);
-    let (vision, hidden) = model.vision.forward(pixels.clone(), true);
-    for (i, h) in
-        hidden.iter().take(golden.keys().filter(|k| k.starts_with("vision.hidden_states.")).count()).enumerate()
-    {
-        assert_close(
-            &format!("vision.hidden_states.{i}"),
-            &values(h.clone()),
-            &golden[&format!("vision.hidden_states.{i}")].values,
-            1e-4,
-        );
-    }
-    assert_close("vision.last_hidden_state", &values(vision.clone()), &golden["vision.last_hidden_state"].values, 1e-4);
+    let (pixels, vision) = checked_vision_tower(&model.vision, &golden);
     assert_close(
         "connector.pixel_shuffle",
         &values(model.pixel_shuffle(vision)),

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use burn::tensor::{Device, Tensor, TensorData};
 use safetensors::SafeTensors;
 use safetensors::tensor::Dtype;
+use vlm_burn::models::siglip::SiglipVision;
 
 /// `data/fixtures/tiny_vlms/<name>` in the workspace.
 pub fn tiny_dir(name: &str) -> PathBuf {
@@ -71,4 +72,20 @@ pub fn assert_close(stage: &str, got: &[f32], want: &[f32], tol: f32) {
 /// Host copy of a tensor.
 pub fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().try_into_vec::<f32>().expect("f32 tensor")
+}
+
+/// The golden pixels through `tower`, checked against transformers: every hidden state the golden
+/// file holds (at least one) and the last hidden state, within 1e-4. Returns the pixels and the
+/// last hidden state.
+pub fn checked_vision_tower(tower: &SiglipVision, golden: &HashMap<String, Golden>) -> (Tensor<4>, Tensor<3>) {
+    let pixels = golden["pixel_values"].tensor::<4>(&Device::flex());
+    let (last, hidden) = tower.forward(pixels.clone(), true);
+    let held = golden.keys().filter(|k| k.starts_with("vision.hidden_states.")).count();
+    assert!(held > 0 && hidden.len() >= held, "{} hidden states, the golden file holds {held}", hidden.len());
+    for (i, h) in hidden.iter().take(held).enumerate() {
+        let key = format!("vision.hidden_states.{i}");
+        assert_close(&key, &values(h.clone()), &golden[&key].values, 1e-4);
+    }
+    assert_close("vision.last_hidden_state", &values(last.clone()), &golden["vision.last_hidden_state"].values, 1e-4);
+    (pixels, last)
 }
