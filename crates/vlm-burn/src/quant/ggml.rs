@@ -243,7 +243,7 @@ fn block_sums(x: &[f32]) -> Vec<f32> {
 }
 
 /// `out[m×rows] = x[m×cols] · Wᵀ` for `W` in a block format: the GEMV below [`PANEL_MIN_M`] rows
-/// of `x` (rayon over output rows, AVX2+FMA code where the CPU has it), f32 panels and `gemm`
+/// of `x` (rayon over output rows, AVX-512 or AVX2 code where the CPU has it), f32 panels and `gemm`
 /// from there on.
 ///
 /// # Panics
@@ -280,8 +280,14 @@ pub fn ggml_matmul_grad_input(w: GgmlView, g: &[f32], m: usize, out: &mut [f32])
     }
 }
 
-/// Rows `r0..r1` of the product into `tile` (`[(r1 − r0), m]`), with AVX2 where the CPU has it.
+/// Rows `r0..r1` of the product into `tile` (`[(r1 − r0), m]`), with AVX-512 or AVX2 where the
+/// CPU has it.
 fn gemv_rows(w: &GgmlView, x: &[f32], sums: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if avx512::available() {
+        avx512::gemv_rows(w, x, sums, m, r0, r1, tile);
+        return;
+    }
     #[cfg(target_arch = "x86_64")]
     if avx2::available() {
         avx2::gemv_rows(w, x, sums, m, r0, r1, tile);
@@ -507,6 +513,153 @@ mod avx2 {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+mod avx512 {
+    //! The AVX-512 GEMV, the AVX2 one 16 lanes wide: a 4-bit block's 16 code bytes are widened
+    //! to 16 lanes once (`vpmovzxbd`), their low nibbles being weights 0–15 and their high ones
+    //! weights 16–31; signed 8-bit codes are widened 16 at a time (`vpmovsxbd`). Every entry
+    //! point checks the CPU first.
+
+    use std::arch::x86_64::*;
+
+    use super::{BLOCK, BlockFormat, GgmlView};
+
+    /// Most rows of `x` the GEMV is called with (below the panel threshold).
+    const MAX_M: usize = super::PANEL_MIN_M;
+
+    pub(super) fn available() -> bool {
+        is_x86_feature_detected!("avx512f")
+            && is_x86_feature_detected!("avx2")
+            && is_x86_feature_detected!("fma")
+            && is_x86_feature_detected!("f16c")
+    }
+
+    pub(super) fn gemv_rows(w: &GgmlView, x: &[f32], sums: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
+        assert!(m <= MAX_M && x.len() >= m * w.cols && tile.len() >= (r1 - r0) * m && r1 <= w.rows);
+        assert!(available(), "the AVX-512 GEMV needs AVX-512F, AVX2, FMA and F16C");
+        // SAFETY: the CPU has the features `rows` is compiled for (checked above).
+        unsafe {
+            match w.format {
+                BlockFormat::Q4_0 => rows::<0>(w, x, sums, m, r0, r1, tile),
+                BlockFormat::Q4_1 => rows::<1>(w, x, sums, m, r0, r1, tile),
+                BlockFormat::Q8_0 => rows::<2>(w, x, sums, m, r0, r1, tile),
+            }
+        }
+    }
+
+    /// `F` is [`BlockFormat::code`], so that each format gets its own copy of the loops.
+    #[target_feature(enable = "avx512f,avx2,fma,f16c")]
+    fn rows<const F: usize>(w: &GgmlView, x: &[f32], sums: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
+        let format = BlockFormat::from_code(F).expect("a format code");
+        let (bb, blocks) = (format.block_bytes(), w.cols / BLOCK);
+        let row_bytes = blocks * bb;
+        if m == 1 {
+            let rows = &w.bytes[r0 * row_bytes..r1 * row_bytes];
+            let mut pairs = rows.chunks_exact(2 * row_bytes);
+            let mut outs = tile[..r1 - r0].chunks_exact_mut(2);
+            for (pair, out) in (&mut pairs).zip(&mut outs) {
+                let (a, b) = pair.split_at(row_bytes);
+                (out[0], out[1]) = two_rows_dot(format, a, b, &x[..w.cols], &sums[..blocks]);
+            }
+            if let [last] = outs.into_remainder() {
+                let row = pairs.remainder();
+                *last = two_rows_dot(format, row, row, &x[..w.cols], &sums[..blocks]).0;
+            }
+            return;
+        }
+        for r in r0..r1 {
+            let row = &w.bytes[r * row_bytes..(r + 1) * row_bytes];
+            let out = &mut tile[(r - r0) * m..(r - r0 + 1) * m];
+            let mut acc = [_mm512_setzero_ps(); MAX_M];
+            let mut offsets = [0.0f32; MAX_M];
+            for (b, block) in row.chunks_exact(bb).enumerate() {
+                let (d, c) = format.scales_by(block, |b, i| f16(b, i));
+                let q = codes(format, block);
+                let dv = _mm512_set1_ps(d);
+                for j in 0..m {
+                    let xv = load_block(&x[j * w.cols + b * BLOCK..][..BLOCK]);
+                    acc[j] = _mm512_fmadd_ps(dv, block_dot(&q, &xv), acc[j]);
+                    offsets[j] += c * sums[j * blocks + b];
+                }
+            }
+            for j in 0..m {
+                out[j] = _mm512_reduce_add_ps(acc[j]) + offsets[j];
+            }
+        }
+    }
+
+    /// Two weight rows dotted with one row of `x`, streamed side by side (the `x` loads are
+    /// shared and the two accumulator chains overlap).
+    #[inline]
+    #[target_feature(enable = "avx512f,avx2,fma,f16c")]
+    fn two_rows_dot(format: BlockFormat, a: &[u8], b: &[u8], x: &[f32], sums: &[f32]) -> (f32, f32) {
+        let bb = format.block_bytes();
+        let (mut acc_a, mut acc_b) = (_mm512_setzero_ps(), _mm512_setzero_ps());
+        let (mut offset_a, mut offset_b) = (0.0f32, 0.0f32);
+        for (((block_a, block_b), xb), &sum) in
+            a.chunks_exact(bb).zip(b.chunks_exact(bb)).zip(x.chunks_exact(BLOCK)).zip(sums)
+        {
+            let xv = load_block(xb);
+            let (da, ca) = format.scales_by(block_a, |b, i| f16(b, i));
+            let (db, cb) = format.scales_by(block_b, |b, i| f16(b, i));
+            acc_a = _mm512_fmadd_ps(_mm512_set1_ps(da), block_dot(&codes(format, block_a), &xv), acc_a);
+            acc_b = _mm512_fmadd_ps(_mm512_set1_ps(db), block_dot(&codes(format, block_b), &xv), acc_b);
+            offset_a += ca * sum;
+            offset_b += cb * sum;
+        }
+        (_mm512_reduce_add_ps(acc_a) + offset_a, _mm512_reduce_add_ps(acc_b) + offset_b)
+    }
+
+    /// The 16 lane sums of `q · x` over one block.
+    #[inline]
+    #[target_feature(enable = "avx512f,avx2,fma,f16c")]
+    fn block_dot(q: &[__m512; 2], x: &[__m512; 2]) -> __m512 {
+        _mm512_fmadd_ps(q[1], x[1], _mm512_mul_ps(q[0], x[0]))
+    }
+
+    /// A block of 32 floats as two vectors.
+    #[inline]
+    #[target_feature(enable = "avx512f,avx2,fma,f16c")]
+    fn load_block(x: &[f32]) -> [__m512; 2] {
+        let x: &[f32; BLOCK] = x.try_into().expect("a block of x");
+        let xp = x.as_ptr();
+        // SAFETY: `x` holds 32 floats; each load reads 16 of them.
+        unsafe { [_mm512_loadu_ps(xp), _mm512_loadu_ps(xp.add(16))] }
+    }
+
+    /// The f16 at byte `i` of `b`, as f32.
+    #[inline]
+    #[target_feature(enable = "avx512f,avx2,fma,f16c")]
+    fn f16(b: &[u8], i: usize) -> f32 {
+        let bits = u16::from_le_bytes([b[i], b[i + 1]]);
+        _mm_cvtss_f32(_mm_cvtph_ps(_mm_cvtsi32_si128(i32::from(bits))))
+    }
+
+    /// A block's 32 codes as f32, in weight order: weights 0–15, then 16–31.
+    #[inline]
+    #[target_feature(enable = "avx512f,avx2,fma,f16c")]
+    fn codes(format: BlockFormat, block: &[u8]) -> [__m512; 2] {
+        match format {
+            BlockFormat::Q4_0 | BlockFormat::Q4_1 => {
+                let start = if format == BlockFormat::Q4_1 { 4 } else { 2 };
+                let bytes: &[u8; 16] = block[start..start + 16].try_into().expect("16 code bytes");
+                // SAFETY: one unaligned 128-bit load of the 16 bytes.
+                let wide = _mm512_cvtepu8_epi32(unsafe { _mm_loadu_si128(bytes.as_ptr().cast()) });
+                let low = _mm512_and_si512(wide, _mm512_set1_epi32(0x0F));
+                [_mm512_cvtepi32_ps(low), _mm512_cvtepi32_ps(_mm512_srli_epi32::<4>(wide))]
+            }
+            BlockFormat::Q8_0 => {
+                let bytes: &[u8; 32] = block[2..34].try_into().expect("32 code bytes");
+                let p = bytes.as_ptr();
+                // SAFETY: each load reads 16 of the 32 bytes.
+                let (a, b) = unsafe { (_mm_loadu_si128(p.cast()), _mm_loadu_si128(p.add(16).cast())) };
+                [_mm512_cvtepi32_ps(_mm512_cvtepi8_epi32(a)), _mm512_cvtepi32_ps(_mm512_cvtepi8_epi32(b))]
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -572,9 +725,17 @@ mod tests {
                 let x: Vec<f32> = (0..m * w.cols).map(|i| (i % 7) as f32 - 3.0).collect();
                 let sums = block_sums(&x);
                 let (mut fast, mut portable) = (vec![0.0f32; w.rows * m], vec![0.0f32; w.rows * m]);
-                gemv_rows(&w.view(), &x, &sums, m, 0, w.rows, &mut fast);
                 gemv_rows_portable(&w.view(), &x, &sums, m, 0, w.rows, &mut portable);
-                assert_close(&fast, &portable);
+                #[cfg(target_arch = "x86_64")]
+                if avx2::available() {
+                    avx2::gemv_rows(&w.view(), &x, &sums, m, 0, w.rows, &mut fast);
+                    assert_close(&fast, &portable);
+                }
+                #[cfg(target_arch = "x86_64")]
+                if avx512::available() {
+                    avx512::gemv_rows(&w.view(), &x, &sums, m, 0, w.rows, &mut fast);
+                    assert_close(&fast, &portable);
+                }
             }
         }
     }

@@ -15,7 +15,8 @@
 //! (`cols % blocksize == 0`, `blocksize % 32 == 0`): the GEMV decodes 32 codes at a time with
 //! `vpshufb` look-ups into the 4 byte planes of the code book (x permuted once per call to the
 //! decoder's element order), the GEMM dequantises with two `permutevar8x32` look-ups and a blend
-//! per 8 codes. Other shapes (blocks straddling rows, rows starting on a low nibble) decode rows
+//! per 8 codes. Where the CPU has AVX-512F the GEMV instead looks 16 codes up at once in the
+//! whole code book, held in one register (see the `avx512` module). Other shapes (blocks straddling rows, rows starting on a low nibble) decode rows
 //! element by element. [`nf4_matmul_portable`] is the plain-Rust reference of the same
 //! contract, used on other CPUs and by the tests.
 
@@ -75,8 +76,13 @@ fn check_args(w: &Nf4View, a: &[f32], a_cols: usize, m: usize, out: &[f32], out_
     assert_eq!(out.len(), m * out_cols, "output must be [m, {out_cols}] with m = {m}");
 }
 
-/// Which implementation [`nf4_matmul`] runs on this CPU: `"avx2+fma"` or `"portable"`.
+/// Which implementation [`nf4_matmul`] runs on this CPU: `"avx512f"` (the GEMV; AVX2 for the
+/// rest), `"avx2+fma"` or `"portable"`.
 pub fn kernel_name() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() && avx512::available() {
+        return "avx512f";
+    }
     if has_avx2() { "avx2+fma" } else { "portable" }
 }
 
@@ -324,7 +330,10 @@ pub fn nf4_matmul(w: Nf4View, x: &[f32], m: usize, out: &mut [f32]) {
         if m == 0 || w.rows == 0 {
             return;
         }
-        if m < 8 && w.rows_are_blocks() {
+        if m < 8 && w.rows_are_blocks() && avx512::available() {
+            let xp = avx512::permute_x(x);
+            drive_rows(w.rows, m, out, |r0, r1, tile| avx512::gemv_rows(&w, &xp, m, r0, r1, tile));
+        } else if m < 8 && w.rows_are_blocks() {
             let xp = avx2::permute_x(x);
             drive_rows(w.rows, m, out, |r0, r1, tile| avx2::gemv_rows(&w, &xp, m, r0, r1, tile));
         } else {
@@ -676,6 +685,98 @@ mod avx2 {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+mod avx512 {
+    //! The AVX-512 GEMV. 32 codes (16 bytes) are widened to 16 lanes once; the high nibbles
+    //! (even elements) and the low ones (odd elements) each index the whole 16-entry code book,
+    //! held in one register, with one `vpermps` (which reads only the low 4 bits of an index, so
+    //! the low nibbles need no mask). `x` is permuted once per call so that each group of 32
+    //! holds its even elements, then its odd ones. Every entry point checks the CPU first.
+
+    use std::arch::x86_64::*;
+
+    use super::{NF4_CODEBOOK, Nf4View};
+
+    pub(super) fn available() -> bool {
+        is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+    }
+
+    /// `x` with every group of 32 elements as its 16 even elements, then its 16 odd ones (the
+    /// caller guarantees `cols % 32 == 0`).
+    pub(super) fn permute_x(x: &[f32]) -> Vec<f32> {
+        x.chunks_exact(32).flat_map(|g| (0..32).map(move |i| g[if i < 16 { 2 * i } else { 2 * i - 31 }])).collect()
+    }
+
+    /// GEMV tile: rows `r0..r1` of `W` against the `m < 8` rows of `xp` (`x` through
+    /// [`permute_x`]), written to `tile[(r - r0) * m + j]`. Needs `w.rows_are_blocks()`.
+    pub(super) fn gemv_rows(w: &Nf4View, xp: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
+        assert!(w.rows_are_blocks() && m < 8 && xp.len() == m * w.cols && r1 <= w.rows);
+        assert!(available(), "the AVX-512 GEMV needs AVX-512F, AVX2 and FMA");
+        let mut j0 = 0;
+        while j0 < m {
+            let take = (m - j0).min(4);
+            // SAFETY: the CPU has the features `gemv_rows_m` is compiled for (checked above).
+            unsafe {
+                match take {
+                    4 => gemv_rows_m::<4>(w, xp, m, j0, r0, r1, tile),
+                    3 => gemv_rows_m::<3>(w, xp, m, j0, r0, r1, tile),
+                    2 => gemv_rows_m::<2>(w, xp, m, j0, r0, r1, tile),
+                    _ => gemv_rows_m::<1>(w, xp, m, j0, r0, r1, tile),
+                }
+            }
+            j0 += take;
+        }
+    }
+
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    fn gemv_rows_m<const M: usize>(
+        w: &Nf4View,
+        xp: &[f32],
+        m: usize,
+        j0: usize,
+        r0: usize,
+        r1: usize,
+        tile: &mut [f32],
+    ) {
+        let (cols, bs) = (w.cols, w.blocksize);
+        let blocks_per_row = cols / bs;
+        // SAFETY: NF4_CODEBOOK holds 16 f32s, one unaligned 512-bit load.
+        let book = unsafe { _mm512_loadu_ps(NF4_CODEBOOK.as_ptr()) };
+        let xs: [&[f32]; M] = std::array::from_fn(|j| &xp[(j0 + j) * cols..(j0 + j + 1) * cols]);
+        for r in r0..r1 {
+            let row = &w.packed[r * cols / 2..(r + 1) * cols / 2];
+            let scales = &w.absmax[r * blocks_per_row..(r + 1) * blocks_per_row];
+            let mut total = [_mm512_setzero_ps(); M];
+            for (b, (bytes, &scale)) in row.chunks_exact(bs / 2).zip(scales).enumerate() {
+                let mut acc = [[_mm512_setzero_ps(); 2]; M];
+                for (g, chunk) in bytes.chunks_exact(16).enumerate() {
+                    // SAFETY: `chunk` is 16 bytes, one unaligned 128-bit load.
+                    let wide = _mm512_cvtepu8_epi32(unsafe { _mm_loadu_si128(chunk.as_ptr().cast()) });
+                    let even = _mm512_permutexvar_ps(_mm512_srli_epi32::<4>(wide), book);
+                    let odd = _mm512_permutexvar_ps(wide, book);
+                    let off = b * bs + g * 32;
+                    for j in 0..M {
+                        let x = &xs[j][off..off + 32];
+                        // SAFETY: `x` holds 32 floats; each load reads 16 of them.
+                        let (x0, x1) = unsafe { (_mm512_loadu_ps(x.as_ptr()), _mm512_loadu_ps(x.as_ptr().add(16))) };
+                        acc[j][0] = _mm512_fmadd_ps(even, x0, acc[j][0]);
+                        acc[j][1] = _mm512_fmadd_ps(odd, x1, acc[j][1]);
+                    }
+                }
+                let s = _mm512_set1_ps(scale);
+                for j in 0..M {
+                    total[j] = _mm512_fmadd_ps(_mm512_add_ps(acc[j][0], acc[j][1]), s, total[j]);
+                }
+            }
+            for j in 0..M {
+                tile[(r - r0) * m + j0 + j] = _mm512_reduce_add_ps(total[j]);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -725,6 +826,36 @@ mod tests {
                 nf4_matmul_grad_input(w, &g, m, &mut got);
                 nf4_matmul_grad_input_portable(w, &g, m, &mut want);
                 assert_close(&got, &want);
+            }
+        }
+    }
+
+    #[test]
+    fn both_simd_gemvs_equal_the_portable_one() {
+        // Blocks of 64 and 32 (one and two 32-code groups a block), 1 to 7 rows of x.
+        for (rows, cols, blocksize) in [(9, 128, 64), (5, 96, 32)] {
+            let (packed, _) = matrix(rows, cols);
+            let absmax: Vec<f32> = (0..rows * cols / blocksize).map(|b| 0.5 + (b % 5) as f32 * 0.3).collect();
+            let w = Nf4View::new(&packed, &absmax, rows, cols, blocksize).unwrap();
+            for m in 1..8 {
+                let x: Vec<f32> = (0..m * cols).map(|i| ((i * 29 % 23) as f32 - 11.0) / 8.0).collect();
+                let mut want = vec![0.0; m * rows];
+                nf4_matmul_portable(w, &x, m, &mut want);
+                #[cfg(target_arch = "x86_64")]
+                {
+                    let mut got = vec![f32::NAN; m * rows];
+                    if has_avx2() {
+                        drive_rows(rows, m, &mut got, |r0, r1, t| {
+                            avx2::gemv_rows(&w, &avx2::permute_x(&x), m, r0, r1, t)
+                        });
+                        assert_close(&got, &want);
+                    }
+                    if has_avx2() && avx512::available() {
+                        let xp = avx512::permute_x(&x);
+                        drive_rows(rows, m, &mut got, |r0, r1, t| avx512::gemv_rows(&w, &xp, m, r0, r1, t));
+                        assert_close(&got, &want);
+                    }
+                }
             }
         }
     }
