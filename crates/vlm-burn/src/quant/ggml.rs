@@ -327,6 +327,120 @@ fn dot32(a: &[f32; BLOCK], b: &[f32; BLOCK]) -> f32 {
     lanes.iter().sum()
 }
 
+/// The row loops of a SIMD GEMV, for one vector width: `$v` vectors made by `$zero`/`$set1`,
+/// multiplied by `$fmadd` and summed by `$reduce`, all in `#[target_feature(enable = $features)]`
+/// code. The module that invokes it supplies `available()` and the block helpers `codes`,
+/// `load_block` and `block_dot`. One weight row at a time with an accumulator per row of
+/// `x`, or, with one row of `x`, two weight rows streamed side by side (the `x` loads are shared
+/// and the two accumulator chains overlap).
+#[cfg(target_arch = "x86_64")]
+macro_rules! gemv_loops {
+    ($features:literal, $v:ty, $zero:ident, $set1:ident, $fmadd:ident, $reduce:ident) => {
+        /// Most rows of `x` the GEMV is called with (below the panel threshold).
+        const MAX_M: usize = super::PANEL_MIN_M;
+
+        /// Rows `r0..r1` of the product into `tile` (`[(r1 − r0), m]`).
+        pub(super) fn gemv_rows(
+            w: &GgmlView,
+            x: &[f32],
+            sums: &[f32],
+            m: usize,
+            r0: usize,
+            r1: usize,
+            tile: &mut [f32],
+        ) {
+            assert!(m <= MAX_M && x.len() >= m * w.cols && tile.len() >= (r1 - r0) * m && r1 <= w.rows);
+            assert!(available(), concat!("this GEMV needs ", $features));
+            // SAFETY: the CPU has the features `rows` is compiled for (checked above).
+            unsafe {
+                match w.format {
+                    BlockFormat::Q4_0 => rows::<0>(w, x, sums, m, r0, r1, tile),
+                    BlockFormat::Q4_1 => rows::<1>(w, x, sums, m, r0, r1, tile),
+                    BlockFormat::Q8_0 => rows::<2>(w, x, sums, m, r0, r1, tile),
+                }
+            }
+        }
+
+        /// `F` is [`BlockFormat::code`], so that each format gets its own copy of the loops.
+        #[target_feature(enable = $features)]
+        fn rows<const F: usize>(
+            w: &GgmlView,
+            x: &[f32],
+            sums: &[f32],
+            m: usize,
+            r0: usize,
+            r1: usize,
+            tile: &mut [f32],
+        ) {
+            let format = BlockFormat::from_code(F).expect("a format code");
+            let (bb, blocks) = (format.block_bytes(), w.cols / BLOCK);
+            let row_bytes = blocks * bb;
+            if m == 1 {
+                let rows = &w.bytes[r0 * row_bytes..r1 * row_bytes];
+                let mut pairs = rows.chunks_exact(2 * row_bytes);
+                let mut outs = tile[..r1 - r0].chunks_exact_mut(2);
+                for (pair, out) in (&mut pairs).zip(&mut outs) {
+                    let (a, b) = pair.split_at(row_bytes);
+                    (out[0], out[1]) = two_rows_dot(format, a, b, &x[..w.cols], &sums[..blocks]);
+                }
+                if let [last] = outs.into_remainder() {
+                    let row = pairs.remainder();
+                    *last = two_rows_dot(format, row, row, &x[..w.cols], &sums[..blocks]).0;
+                }
+                return;
+            }
+            for r in r0..r1 {
+                let row = &w.bytes[r * row_bytes..(r + 1) * row_bytes];
+                let out = &mut tile[(r - r0) * m..(r - r0 + 1) * m];
+                let mut acc: [$v; MAX_M] = [$zero(); MAX_M];
+                let mut offsets = [0.0f32; MAX_M];
+                for (b, block) in row.chunks_exact(bb).enumerate() {
+                    let (d, c) = format.scales_by(block, |b, i| f16(b, i));
+                    let q = codes(format, block);
+                    let dv = $set1(d);
+                    for j in 0..m {
+                        let xv = load_block(&x[j * w.cols + b * BLOCK..][..BLOCK]);
+                        acc[j] = $fmadd(dv, block_dot(&q, &xv), acc[j]);
+                        offsets[j] += c * sums[j * blocks + b];
+                    }
+                }
+                for j in 0..m {
+                    out[j] = $reduce(acc[j]) + offsets[j];
+                }
+            }
+        }
+
+        /// The f16 at byte `i` of `b`, as f32 (F16C).
+        #[inline]
+        #[target_feature(enable = $features)]
+        fn f16(b: &[u8], i: usize) -> f32 {
+            let bits = u16::from_le_bytes([b[i], b[i + 1]]);
+            _mm_cvtss_f32(_mm_cvtph_ps(_mm_cvtsi32_si128(i32::from(bits))))
+        }
+
+        /// Two weight rows dotted with one row of `x`.
+        #[inline]
+        #[target_feature(enable = $features)]
+        fn two_rows_dot(format: BlockFormat, a: &[u8], b: &[u8], x: &[f32], sums: &[f32]) -> (f32, f32) {
+            let bb = format.block_bytes();
+            let (mut acc_a, mut acc_b) = ($zero(), $zero());
+            let (mut offset_a, mut offset_b) = (0.0f32, 0.0f32);
+            for (((block_a, block_b), xb), &sum) in
+                a.chunks_exact(bb).zip(b.chunks_exact(bb)).zip(x.chunks_exact(BLOCK)).zip(sums)
+            {
+                let xv = load_block(xb);
+                let (da, ca) = format.scales_by(block_a, |b, i| f16(b, i));
+                let (db, cb) = format.scales_by(block_b, |b, i| f16(b, i));
+                acc_a = $fmadd($set1(da), block_dot(&codes(format, block_a), &xv), acc_a);
+                acc_b = $fmadd($set1(db), block_dot(&codes(format, block_b), &xv), acc_b);
+                offset_a += ca * sum;
+                offset_b += cb * sum;
+            }
+            ($reduce(acc_a) + offset_a, $reduce(acc_b) + offset_b)
+        }
+    };
+}
+
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
 mod avx2 {
@@ -340,91 +454,11 @@ mod avx2 {
 
     use super::{BLOCK, BlockFormat, GgmlView};
 
-    /// The formats by [`BlockFormat::code`].
-    const FORMATS: [BlockFormat; 3] = [BlockFormat::Q4_0, BlockFormat::Q4_1, BlockFormat::Q8_0];
-
-    /// Most rows of `x` the GEMV is called with (below the panel threshold).
-    const MAX_M: usize = super::PANEL_MIN_M;
-
     pub(super) fn available() -> bool {
         is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") && is_x86_feature_detected!("f16c")
     }
 
-    pub(super) fn gemv_rows(w: &GgmlView, x: &[f32], sums: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
-        assert!(m <= MAX_M && x.len() >= m * w.cols && tile.len() >= (r1 - r0) * m && r1 <= w.rows);
-        assert!(available(), "the AVX2 GEMV needs AVX2, FMA and F16C");
-        // SAFETY: the CPU has the features `rows` is compiled for (checked above).
-        unsafe {
-            match w.format {
-                BlockFormat::Q4_0 => rows::<0>(w, x, sums, m, r0, r1, tile),
-                BlockFormat::Q4_1 => rows::<1>(w, x, sums, m, r0, r1, tile),
-                BlockFormat::Q8_0 => rows::<2>(w, x, sums, m, r0, r1, tile),
-            }
-        }
-    }
-
-    /// `F` is [`BlockFormat::code`], so that each format gets its own copy of the loops.
-    #[target_feature(enable = "avx2,fma,f16c")]
-    fn rows<const F: usize>(w: &GgmlView, x: &[f32], sums: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
-        let format = FORMATS[F];
-        let (bb, blocks) = (format.block_bytes(), w.cols / BLOCK);
-        let row_bytes = blocks * bb;
-        if m == 1 {
-            let rows = &w.bytes[r0 * row_bytes..r1 * row_bytes];
-            let mut pairs = rows.chunks_exact(2 * row_bytes);
-            let mut outs = tile[..r1 - r0].chunks_exact_mut(2);
-            for (pair, out) in (&mut pairs).zip(&mut outs) {
-                let (a, b) = pair.split_at(row_bytes);
-                (out[0], out[1]) = two_rows_dot(format, a, b, &x[..w.cols], &sums[..blocks]);
-            }
-            if let [last] = outs.into_remainder() {
-                let row = pairs.remainder();
-                *last = two_rows_dot(format, row, row, &x[..w.cols], &sums[..blocks]).0;
-            }
-            return;
-        }
-        for r in r0..r1 {
-            let row = &w.bytes[r * row_bytes..(r + 1) * row_bytes];
-            let out = &mut tile[(r - r0) * m..(r - r0 + 1) * m];
-            let mut acc = [_mm256_setzero_ps(); MAX_M];
-            let mut offsets = [0.0f32; MAX_M];
-            for (b, block) in row.chunks_exact(bb).enumerate() {
-                let (d, c) = scales(format, block);
-                let q = codes(format, block);
-                let dv = _mm256_set1_ps(d);
-                for j in 0..m {
-                    let xv = load_block(&x[j * w.cols + b * BLOCK..][..BLOCK]);
-                    acc[j] = _mm256_fmadd_ps(dv, block_dot(&q, &xv), acc[j]);
-                    offsets[j] += c * sums[j * blocks + b];
-                }
-            }
-            for j in 0..m {
-                out[j] = hsum(acc[j]) + offsets[j];
-            }
-        }
-    }
-
-    /// Two weight rows dotted with one row of `x`, streamed side by side (the `x` loads are
-    /// shared and the two accumulator chains overlap).
-    #[inline]
-    #[target_feature(enable = "avx2,fma,f16c")]
-    fn two_rows_dot(format: BlockFormat, a: &[u8], b: &[u8], x: &[f32], sums: &[f32]) -> (f32, f32) {
-        let bb = format.block_bytes();
-        let (mut acc_a, mut acc_b) = (_mm256_setzero_ps(), _mm256_setzero_ps());
-        let (mut offset_a, mut offset_b) = (0.0f32, 0.0f32);
-        for (((block_a, block_b), xb), &sum) in
-            a.chunks_exact(bb).zip(b.chunks_exact(bb)).zip(x.chunks_exact(BLOCK)).zip(sums)
-        {
-            let xv = load_block(xb);
-            let (da, ca) = scales(format, block_a);
-            let (db, cb) = scales(format, block_b);
-            acc_a = _mm256_fmadd_ps(_mm256_set1_ps(da), block_dot(&codes(format, block_a), &xv), acc_a);
-            acc_b = _mm256_fmadd_ps(_mm256_set1_ps(db), block_dot(&codes(format, block_b), &xv), acc_b);
-            offset_a += ca * sum;
-            offset_b += cb * sum;
-        }
-        (hsum(acc_a) + offset_a, hsum(acc_b) + offset_b)
-    }
+    gemv_loops!("avx2,fma,f16c", __m256, _mm256_setzero_ps, _mm256_set1_ps, _mm256_fmadd_ps, hsum);
 
     /// The 8 lane sums of `q · x` over one block.
     #[inline]
@@ -445,21 +479,6 @@ mod avx2 {
         unsafe {
             [_mm256_loadu_ps(xp), _mm256_loadu_ps(xp.add(8)), _mm256_loadu_ps(xp.add(16)), _mm256_loadu_ps(xp.add(24))]
         }
-    }
-
-    /// `(d, c)` of a block, its f16s converted with F16C.
-    #[inline]
-    #[target_feature(enable = "avx2,fma,f16c")]
-    fn scales(format: BlockFormat, block: &[u8]) -> (f32, f32) {
-        format.scales_by(block, |b, i| f16(b, i))
-    }
-
-    /// The f16 at byte `i` of `b`, as f32.
-    #[inline]
-    #[target_feature(enable = "avx2,fma,f16c")]
-    fn f16(b: &[u8], i: usize) -> f32 {
-        let bits = u16::from_le_bytes([b[i], b[i + 1]]);
-        _mm_cvtss_f32(_mm_cvtph_ps(_mm_cvtsi32_si128(i32::from(bits))))
     }
 
     /// A block's 32 codes as f32, in weight order.
@@ -525,9 +544,6 @@ mod avx512 {
 
     use super::{BLOCK, BlockFormat, GgmlView};
 
-    /// Most rows of `x` the GEMV is called with (below the panel threshold).
-    const MAX_M: usize = super::PANEL_MIN_M;
-
     pub(super) fn available() -> bool {
         is_x86_feature_detected!("avx512f")
             && is_x86_feature_detected!("avx2")
@@ -535,81 +551,14 @@ mod avx512 {
             && is_x86_feature_detected!("f16c")
     }
 
-    pub(super) fn gemv_rows(w: &GgmlView, x: &[f32], sums: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
-        assert!(m <= MAX_M && x.len() >= m * w.cols && tile.len() >= (r1 - r0) * m && r1 <= w.rows);
-        assert!(available(), "the AVX-512 GEMV needs AVX-512F, AVX2, FMA and F16C");
-        // SAFETY: the CPU has the features `rows` is compiled for (checked above).
-        unsafe {
-            match w.format {
-                BlockFormat::Q4_0 => rows::<0>(w, x, sums, m, r0, r1, tile),
-                BlockFormat::Q4_1 => rows::<1>(w, x, sums, m, r0, r1, tile),
-                BlockFormat::Q8_0 => rows::<2>(w, x, sums, m, r0, r1, tile),
-            }
-        }
-    }
-
-    /// `F` is [`BlockFormat::code`], so that each format gets its own copy of the loops.
-    #[target_feature(enable = "avx512f,avx2,fma,f16c")]
-    fn rows<const F: usize>(w: &GgmlView, x: &[f32], sums: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
-        let format = BlockFormat::from_code(F).expect("a format code");
-        let (bb, blocks) = (format.block_bytes(), w.cols / BLOCK);
-        let row_bytes = blocks * bb;
-        if m == 1 {
-            let rows = &w.bytes[r0 * row_bytes..r1 * row_bytes];
-            let mut pairs = rows.chunks_exact(2 * row_bytes);
-            let mut outs = tile[..r1 - r0].chunks_exact_mut(2);
-            for (pair, out) in (&mut pairs).zip(&mut outs) {
-                let (a, b) = pair.split_at(row_bytes);
-                (out[0], out[1]) = two_rows_dot(format, a, b, &x[..w.cols], &sums[..blocks]);
-            }
-            if let [last] = outs.into_remainder() {
-                let row = pairs.remainder();
-                *last = two_rows_dot(format, row, row, &x[..w.cols], &sums[..blocks]).0;
-            }
-            return;
-        }
-        for r in r0..r1 {
-            let row = &w.bytes[r * row_bytes..(r + 1) * row_bytes];
-            let out = &mut tile[(r - r0) * m..(r - r0 + 1) * m];
-            let mut acc = [_mm512_setzero_ps(); MAX_M];
-            let mut offsets = [0.0f32; MAX_M];
-            for (b, block) in row.chunks_exact(bb).enumerate() {
-                let (d, c) = format.scales_by(block, |b, i| f16(b, i));
-                let q = codes(format, block);
-                let dv = _mm512_set1_ps(d);
-                for j in 0..m {
-                    let xv = load_block(&x[j * w.cols + b * BLOCK..][..BLOCK]);
-                    acc[j] = _mm512_fmadd_ps(dv, block_dot(&q, &xv), acc[j]);
-                    offsets[j] += c * sums[j * blocks + b];
-                }
-            }
-            for j in 0..m {
-                out[j] = _mm512_reduce_add_ps(acc[j]) + offsets[j];
-            }
-        }
-    }
-
-    /// Two weight rows dotted with one row of `x`, streamed side by side (the `x` loads are
-    /// shared and the two accumulator chains overlap).
-    #[inline]
-    #[target_feature(enable = "avx512f,avx2,fma,f16c")]
-    fn two_rows_dot(format: BlockFormat, a: &[u8], b: &[u8], x: &[f32], sums: &[f32]) -> (f32, f32) {
-        let bb = format.block_bytes();
-        let (mut acc_a, mut acc_b) = (_mm512_setzero_ps(), _mm512_setzero_ps());
-        let (mut offset_a, mut offset_b) = (0.0f32, 0.0f32);
-        for (((block_a, block_b), xb), &sum) in
-            a.chunks_exact(bb).zip(b.chunks_exact(bb)).zip(x.chunks_exact(BLOCK)).zip(sums)
-        {
-            let xv = load_block(xb);
-            let (da, ca) = format.scales_by(block_a, |b, i| f16(b, i));
-            let (db, cb) = format.scales_by(block_b, |b, i| f16(b, i));
-            acc_a = _mm512_fmadd_ps(_mm512_set1_ps(da), block_dot(&codes(format, block_a), &xv), acc_a);
-            acc_b = _mm512_fmadd_ps(_mm512_set1_ps(db), block_dot(&codes(format, block_b), &xv), acc_b);
-            offset_a += ca * sum;
-            offset_b += cb * sum;
-        }
-        (_mm512_reduce_add_ps(acc_a) + offset_a, _mm512_reduce_add_ps(acc_b) + offset_b)
-    }
+    gemv_loops!(
+        "avx512f,avx2,fma,f16c",
+        __m512,
+        _mm512_setzero_ps,
+        _mm512_set1_ps,
+        _mm512_fmadd_ps,
+        _mm512_reduce_add_ps
+    );
 
     /// The 16 lane sums of `q · x` over one block.
     #[inline]
@@ -626,14 +575,6 @@ mod avx512 {
         let xp = x.as_ptr();
         // SAFETY: `x` holds 32 floats; each load reads 16 of them.
         unsafe { [_mm512_loadu_ps(xp), _mm512_loadu_ps(xp.add(16))] }
-    }
-
-    /// The f16 at byte `i` of `b`, as f32.
-    #[inline]
-    #[target_feature(enable = "avx512f,avx2,fma,f16c")]
-    fn f16(b: &[u8], i: usize) -> f32 {
-        let bits = u16::from_le_bytes([b[i], b[i + 1]]);
-        _mm_cvtss_f32(_mm_cvtph_ps(_mm_cvtsi32_si128(i32::from(bits))))
     }
 
     /// A block's 32 codes as f32, in weight order: weights 0–15, then 16–31.

@@ -411,6 +411,35 @@ pub fn nf4_matmul_grad_input_portable(w: Nf4View, g: &[f32], m: usize, out: &mut
     }
 }
 
+/// The entry point of a SIMD module's NF4 GEMV, whose `gemv_rows_m::<M>` multiplies by `M ≤ 4`
+/// rows of `x` at once: the rows of `x` in groups of at most 4, once `$available` says the CPU has
+/// the module's features.
+#[cfg(target_arch = "x86_64")]
+macro_rules! nf4_gemv_rows {
+    ($available:expr) => {
+        /// GEMV tile: rows `r0..r1` of `W` against the `m < 8` rows of `xp` (`x` through
+        /// [`permute_x`]), written to `tile[(r - r0) * m + j]`. Needs `w.rows_are_blocks()`.
+        pub(super) fn gemv_rows(w: &Nf4View, xp: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
+            assert!(w.rows_are_blocks() && m < 8 && xp.len() == m * w.cols && r1 <= w.rows);
+            assert!($available, "the CPU lacks the features of this GEMV");
+            let mut j0 = 0;
+            while j0 < m {
+                let take = (m - j0).min(4);
+                // SAFETY: the CPU has the features `gemv_rows_m` is compiled for (checked above).
+                unsafe {
+                    match take {
+                        4 => gemv_rows_m::<4>(w, xp, m, j0, r0, r1, tile),
+                        3 => gemv_rows_m::<3>(w, xp, m, j0, r0, r1, tile),
+                        2 => gemv_rows_m::<2>(w, xp, m, j0, r0, r1, tile),
+                        _ => gemv_rows_m::<1>(w, xp, m, j0, r0, r1, tile),
+                    }
+                }
+                j0 += take;
+            }
+        }
+    };
+}
+
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
 mod avx2 {
@@ -523,25 +552,7 @@ mod avx2 {
         }
     }
 
-    /// GEMV tile: rows `r0..r1` of `W` against the `m < 8` rows of `xp` (`x` through
-    /// [`permute_x`]), written to `tile[(r - r0) * m + j]`. Needs `w.rows_are_blocks()`.
-    pub(super) fn gemv_rows(w: &Nf4View, xp: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
-        assert!(w.rows_are_blocks() && m < 8 && xp.len() == m * w.cols);
-        let mut j0 = 0;
-        while j0 < m {
-            let take = (m - j0).min(4);
-            // SAFETY: the caller checked AVX2+FMA (`has_avx2`); slices are checked inside.
-            unsafe {
-                match take {
-                    4 => gemv_rows_m::<4>(w, xp, m, j0, r0, r1, tile),
-                    3 => gemv_rows_m::<3>(w, xp, m, j0, r0, r1, tile),
-                    2 => gemv_rows_m::<2>(w, xp, m, j0, r0, r1, tile),
-                    _ => gemv_rows_m::<1>(w, xp, m, j0, r0, r1, tile),
-                }
-            }
-            j0 += take;
-        }
-    }
+    nf4_gemv_rows!(super::has_avx2());
 
     #[target_feature(enable = "avx2,fma")]
     #[allow(clippy::too_many_arguments)]
@@ -708,26 +719,7 @@ mod avx512 {
         x.chunks_exact(32).flat_map(|g| (0..32).map(move |i| g[if i < 16 { 2 * i } else { 2 * i - 31 }])).collect()
     }
 
-    /// GEMV tile: rows `r0..r1` of `W` against the `m < 8` rows of `xp` (`x` through
-    /// [`permute_x`]), written to `tile[(r - r0) * m + j]`. Needs `w.rows_are_blocks()`.
-    pub(super) fn gemv_rows(w: &Nf4View, xp: &[f32], m: usize, r0: usize, r1: usize, tile: &mut [f32]) {
-        assert!(w.rows_are_blocks() && m < 8 && xp.len() == m * w.cols && r1 <= w.rows);
-        assert!(available(), "the AVX-512 GEMV needs AVX-512F, AVX2 and FMA");
-        let mut j0 = 0;
-        while j0 < m {
-            let take = (m - j0).min(4);
-            // SAFETY: the CPU has the features `gemv_rows_m` is compiled for (checked above).
-            unsafe {
-                match take {
-                    4 => gemv_rows_m::<4>(w, xp, m, j0, r0, r1, tile),
-                    3 => gemv_rows_m::<3>(w, xp, m, j0, r0, r1, tile),
-                    2 => gemv_rows_m::<2>(w, xp, m, j0, r0, r1, tile),
-                    _ => gemv_rows_m::<1>(w, xp, m, j0, r0, r1, tile),
-                }
-            }
-            j0 += take;
-        }
-    }
+    nf4_gemv_rows!(available());
 
     #[target_feature(enable = "avx512f,avx2,fma")]
     #[allow(clippy::too_many_arguments)]
