@@ -243,8 +243,8 @@ fn block_sums(x: &[f32]) -> Vec<f32> {
 }
 
 /// `out[m×rows] = x[m×cols] · Wᵀ` for `W` in a block format: the GEMV below [`PANEL_MIN_M`] rows
-/// of `x` (rayon over output rows, AVX-512 or AVX2 code where the CPU has it), f32 panels and `gemm`
-/// from there on.
+/// of `x` (rayon over output rows, AVX-512 or AVX2 code where the CPU has it), f32 panels and
+/// `gemm` from there on.
 ///
 /// # Panics
 /// If the view is inconsistent or `x`/`out` are not `[m, cols]`/`[m, rows]`.

@@ -16,8 +16,8 @@
 //! `vpshufb` look-ups into the 4 byte planes of the code book (x permuted once per call to the
 //! decoder's element order), the GEMM dequantises with two `permutevar8x32` look-ups and a blend
 //! per 8 codes. Where the CPU has AVX-512F the GEMV instead looks 16 codes up at once in the
-//! whole code book, held in one register (see the `avx512` module). Other shapes (blocks straddling rows, rows starting on a low nibble) decode rows
-//! element by element. [`nf4_matmul_portable`] is the plain-Rust reference of the same
+//! whole code book, held in one register (see the `avx512` module). Other shapes (blocks
+//! straddling rows, rows starting on a low nibble) decode rows element by element. [`nf4_matmul_portable`] is the plain-Rust reference of the same
 //! contract, used on other CPUs and by the tests.
 
 use rayon::prelude::*;
@@ -330,12 +330,14 @@ pub fn nf4_matmul(w: Nf4View, x: &[f32], m: usize, out: &mut [f32]) {
         if m == 0 || w.rows == 0 {
             return;
         }
-        if m < 8 && w.rows_are_blocks() && avx512::available() {
-            let xp = avx512::permute_x(x);
-            drive_rows(w.rows, m, out, |r0, r1, tile| avx512::gemv_rows(&w, &xp, m, r0, r1, tile));
-        } else if m < 8 && w.rows_are_blocks() {
-            let xp = avx2::permute_x(x);
-            drive_rows(w.rows, m, out, |r0, r1, tile| avx2::gemv_rows(&w, &xp, m, r0, r1, tile));
+        if m < 8 && w.rows_are_blocks() {
+            if avx512::available() {
+                let xp = avx512::permute_x(x);
+                drive_rows(w.rows, m, out, |r0, r1, tile| avx512::gemv_rows(&w, &xp, m, r0, r1, tile));
+            } else {
+                let xp = avx2::permute_x(x);
+                drive_rows(w.rows, m, out, |r0, r1, tile| avx2::gemv_rows(&w, &xp, m, r0, r1, tile));
+            }
         } else {
             drive_rows(w.rows, m, out, |r0, r1, tile| avx2::gemm_rows(&w, x, m, r0, r1, tile));
         }
@@ -837,9 +839,8 @@ mod tests {
                 {
                     let mut got = vec![f32::NAN; m * rows];
                     if has_avx2() {
-                        drive_rows(rows, m, &mut got, |r0, r1, t| {
-                            avx2::gemv_rows(&w, &avx2::permute_x(&x), m, r0, r1, t)
-                        });
+                        let xp = avx2::permute_x(&x);
+                        drive_rows(rows, m, &mut got, |r0, r1, t| avx2::gemv_rows(&w, &xp, m, r0, r1, t));
                         assert_close(&got, &want);
                     }
                     if has_avx2() && avx512::available() {
