@@ -4,7 +4,7 @@
 
 use std::ops::Range;
 
-use burn::tensor::{Int, Tensor, TensorData};
+use burn::tensor::{Device, Int, Tensor, TensorData};
 
 use crate::config::{AttentionShape, Bound, ConfigObject, SizeCheck, rope_settings};
 use crate::error::Result;
@@ -13,7 +13,7 @@ use crate::loading::gguf::GgufFile;
 use crate::nn::rope::inverse_frequencies;
 use crate::nn::{
     Activation, AttentionMask, GatedMlp, KvCache, LayerCache, Linear, RmsNorm, RmsNormKind, RopeAngles, attend,
-    merge_heads, split_heads,
+    attend_row, merge_heads, rotate_row, split_heads, to_vec,
 };
 use crate::quant::Nf4Matrix;
 use crate::quant::ggml::GgmlMatrix;
@@ -267,10 +267,46 @@ impl Llama {
         self.norm.forward(x)
     }
 
-    /// Feeds one token; returns the next-token logits.
+    /// Feeds one token; returns the next-token logits. On the CPU the step runs on host vectors
+    /// ([`Self::step_rows`]); elsewhere as a one-position forward.
     pub fn step(&self, token: u32, cache: &mut KvCache) -> Result<Vec<f32>> {
+        if self.device == Device::flex() {
+            return self.step_rows(token, cache);
+        }
         let hidden = self.forward_hidden(self.embed(&[token]), cache);
         self.last_logits(hidden)
+    }
+
+    /// One decode step with every operation but the matrix products on host vectors: the same
+    /// arithmetic as [`Self::forward_hidden`] on one position, without a tensor dispatch for each
+    /// of the ~50 small operations of a layer. Runs on a rayon worker, so that the products'
+    /// parallel loops start without a hand-over from a thread outside the pool.
+    pub fn step_rows(&self, token: u32, cache: &mut KvCache) -> Result<Vec<f32>> {
+        rayon::scope(|_| {
+            let c = &self.config;
+            let device = &self.device;
+            let position = cache.len();
+            let (q_dim, kv_dim) = (c.num_heads * c.head_dim, c.num_kv_heads * c.head_dim);
+            let scale = (c.head_dim as f64).powf(-0.5) as f32;
+            let mut x = to_vec(self.embed(&[token]))?;
+            let mut normed = vec![0.0; c.hidden_size];
+            let mut attn = vec![0.0; q_dim];
+            for (layer, layer_cache) in self.layers.iter().zip(cache.layers.iter_mut()) {
+                layer.input_norm.forward_row(&x, &mut normed);
+                let mut qkv = layer.qkv.forward_row(&normed, device)?;
+                let (q, kv) = qkv.split_at_mut(q_dim);
+                let (k, v) = kv.split_at_mut(kv_dim);
+                rotate_row(q, position, &self.inv_freq);
+                rotate_row(k, position, &self.inv_freq);
+                let rows = layer_cache.append_row(k, v, c.num_kv_heads, c.head_dim)?;
+                attend_row(q, rows, c.num_heads, scale, &mut attn);
+                add_row(&mut x, &layer.o.forward_row(&attn, device)?);
+                layer.post_norm.forward_row(&x, &mut normed);
+                add_row(&mut x, &layer.mlp.forward_row(&normed, device)?);
+            }
+            self.norm.forward_row(&x, &mut normed);
+            self.lm_head.forward_row(&normed, device)
+        })
     }
 
     /// Logits `[rows, vocab]` of `[1, rows, hidden]` hidden states.
@@ -282,6 +318,11 @@ impl Llama {
     pub fn last_logits(&self, hidden: Tensor<3>) -> Result<Vec<f32>> {
         self.lm_head.forward_last(hidden)
     }
+}
+
+/// `x += y` over one row.
+fn add_row(x: &mut [f32], y: &[f32]) {
+    x.iter_mut().zip(y).for_each(|(a, b)| *a += b);
 }
 
 impl Layer {

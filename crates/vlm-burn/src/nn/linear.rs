@@ -157,6 +157,11 @@ impl Linear {
         to_vec(self.forward_rows(hidden.narrow(1, len - 1, 1)))
     }
 
+    /// Applies the layer to one row on the host (a decode step), on `device`'s kernels.
+    pub fn forward_row(&self, x: &[f32], device: &Device) -> Result<Vec<f32>> {
+        to_vec(self.forward_2d(Tensor::from_data(TensorData::new(x.to_vec(), [1, x.len()]), device)))
+    }
+
     /// Applies the layer to `[rows, in]`.
     pub fn forward_2d(&self, x: Tensor<2>) -> Tensor<2> {
         let mut y = match &self.weight {

@@ -1,11 +1,12 @@
 //! Feed-forward blocks: gated (`down(act(gate x) · up x)`) and plain (`fc2(act(fc1 x))`).
 
-use burn::tensor::Tensor;
 use burn::tensor::activation::{gelu, gelu_approximate, silu};
+use burn::tensor::{Device, Tensor, TensorData};
 
 use super::Linear;
 use crate::error::{Result, VlmError};
 use crate::loading::Weights;
+use crate::nn::to_vec;
 
 /// The activations the supported configs name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -36,6 +37,34 @@ impl Activation {
             Activation::GeluTanh => gelu_approximate(x),
             Activation::Gelu => gelu(x),
         }
+    }
+
+    /// Applies the activation to one row on the host. SiLU and the tanh form are computed here in
+    /// the order burn computes them; the erf form goes through `device` (Rust's `std` has no `erf`).
+    pub fn apply_row(self, x: &mut [f32], device: &Device) -> Result<()> {
+        match self {
+            Activation::Silu => x.iter_mut().for_each(|v| *v *= sigmoid(*v)),
+            Activation::GeluTanh => x.iter_mut().for_each(|v| {
+                let sqrt_2_over_pi = (std::f64::consts::FRAC_2_SQRT_PI * std::f64::consts::FRAC_1_SQRT_2) as f32;
+                let inner = (*v + v.powf(3.0) * 0.044715) * sqrt_2_over_pi;
+                *v = *v * (inner.tanh() + 1.0) * 0.5;
+            }),
+            Activation::Gelu => {
+                let t = Tensor::<1>::from_data(TensorData::new(x.to_vec(), [x.len()]), device);
+                x.copy_from_slice(&to_vec(gelu(t))?);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The logistic function, split by sign so that neither branch overflows (as burn's flex backend).
+fn sigmoid(x: f32) -> f32 {
+    if x >= 0.0 {
+        1.0 / (1.0 + (-x).exp())
+    } else {
+        let e = x.exp();
+        e / (1.0 + e)
     }
 }
 
@@ -69,6 +98,15 @@ impl GatedMlp {
         let up = gate_up.narrow(2, self.inner, self.inner);
         self.down.forward(self.act.apply(gate) * up)
     }
+
+    /// Applies the block to one row on the host (a decode step).
+    pub fn forward_row(&self, x: &[f32], device: &Device) -> Result<Vec<f32>> {
+        let mut gate_up = self.gate_up.forward_row(x, device)?;
+        let (gate, up) = gate_up.split_at_mut(self.inner);
+        self.act.apply_row(gate, device)?;
+        gate.iter_mut().zip(up.iter()).for_each(|(g, &u)| *g *= u);
+        self.down.forward_row(gate, device)
+    }
 }
 
 /// `fc2(act(fc1(x)))` (SigLIP).
@@ -92,5 +130,25 @@ impl PlainMlp {
     /// Applies the block to `[batch, len, hidden]`.
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         self.fc2.forward(self.act.apply(self.fc1.forward(x)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn host_activations_are_the_tensor_activations() {
+        let device = Device::flex();
+        let values: Vec<f32> = (-40..40).map(|i| i as f32 * 0.37).chain([-200.0, 200.0]).collect();
+        for act in [Activation::Silu, Activation::GeluTanh, Activation::Gelu] {
+            let t = Tensor::<1>::from_data(TensorData::new(values.clone(), [values.len()]), &device);
+            let want = to_vec(act.apply(t)).unwrap();
+            let mut got = values.clone();
+            act.apply_row(&mut got, &device).unwrap();
+            for (g, w) in got.iter().zip(&want) {
+                assert!((g - w).abs() <= 1e-6 * w.abs().max(1.0), "{act:?}: {g} vs {w}");
+            }
+        }
     }
 }

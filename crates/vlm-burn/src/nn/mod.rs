@@ -1,5 +1,8 @@
 //! Layers shared by the model families: linear maps, norms, rotary embeddings, attention and
-//! its key/value cache, MLPs. Plain structs holding burn tensors, built from [`Weights`].
+//! its key/value cache, MLPs. Plain structs holding burn tensors, built from [`Weights`]. Each
+//! layer also has a one-row form (`forward_row`, [`attend_row`], [`rotate_row`]) that a decode
+//! step on the CPU runs on host vectors: one position needs a few hundred floats per operation,
+//! and a tensor operation's dispatch costs more than its arithmetic there.
 //!
 //! [`Weights`]: crate::loading::Weights
 
@@ -12,10 +15,10 @@ pub mod mrope;
 pub mod norm;
 pub mod rope;
 
-pub use attention::{AttentionMask, attend};
+pub use attention::{AttentionMask, attend, attend_row};
 pub use heads::{merge_heads, split_heads, to_vec};
-pub use kv_cache::{KvCache, LayerCache};
+pub use kv_cache::{KvCache, KvRows, LayerCache};
 pub use linear::Linear;
 pub use mlp::{Activation, GatedMlp, PlainMlp};
 pub use norm::{LayerNorm, RmsNorm, RmsNormKind};
-pub use rope::RopeAngles;
+pub use rope::{RopeAngles, rotate_row};

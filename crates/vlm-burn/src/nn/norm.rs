@@ -4,6 +4,7 @@ use burn::tensor::Tensor;
 
 use crate::error::Result;
 use crate::loading::Weights;
+use crate::nn::to_vec;
 
 /// Which RMSNorm convention a checkpoint uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -18,6 +19,8 @@ pub enum RmsNormKind {
 #[derive(Debug, Clone)]
 pub struct RmsNorm {
     scale: Tensor<1>,
+    /// `scale` on the host, for one-row decode steps.
+    scale_row: Vec<f32>,
     eps: f64,
 }
 
@@ -29,7 +32,7 @@ impl RmsNorm {
             RmsNormKind::Scale => weight,
             RmsNormKind::OnePlusScale => weight.add_scalar(1.0),
         };
-        Ok(RmsNorm { scale, eps })
+        Ok(RmsNorm { scale_row: to_vec(scale.clone())?, scale, eps })
     }
 
     /// Normalises the last dimension.
@@ -38,6 +41,15 @@ impl RmsNorm {
         let mut shape = [1usize; D];
         shape[D - 1] = self.scale.dims()[0];
         x * inv_rms * self.scale.clone().reshape(shape)
+    }
+
+    /// Normalises one row on the host into `out` (a decode step's hidden state).
+    pub fn forward_row(&self, x: &[f32], out: &mut [f32]) {
+        let mean_square = x.iter().map(|&v| f64::from(v) * f64::from(v)).sum::<f64>() / x.len() as f64;
+        let inv_rms = (1.0 / (mean_square + self.eps).sqrt()) as f32;
+        for ((o, &v), &w) in out.iter_mut().zip(x).zip(&self.scale_row) {
+            *o = v * inv_rms * w;
+        }
     }
 }
 

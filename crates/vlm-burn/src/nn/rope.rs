@@ -51,3 +51,43 @@ impl RopeAngles {
         x * self.cos.clone() + rotated * self.sin.clone()
     }
 }
+
+/// Rotates, on the host, the heads of one position in place: `x` holds whole heads of
+/// `inv_freq.len() · 2` values, rotated as [`RopeAngles::apply`] does at `position`.
+pub fn rotate_row(x: &mut [f32], position: usize, inv_freq: &[f64]) {
+    let half = inv_freq.len();
+    let (cos, sin): (Vec<f32>, Vec<f32>) = inv_freq
+        .iter()
+        .map(|f| {
+            let angle = position as f64 * f;
+            (angle.cos() as f32, angle.sin() as f32)
+        })
+        .unzip();
+    for head in x.chunks_exact_mut(2 * half) {
+        let (first, second) = head.split_at_mut(half);
+        for i in 0..half {
+            let (a, b) = (first[i], second[i]);
+            first[i] = a * cos[i] - b * sin[i];
+            second[i] = b * cos[i] + a * sin[i];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_host_rotation_is_the_tensor_rotation() {
+        let device = Device::flex();
+        let inv_freq = inverse_frequencies(8, 10_000.0, 1.0);
+        let values: Vec<f32> = (0..3 * 8).map(|i| (i as f32 * 0.37).sin()).collect();
+        let x = Tensor::<4>::from_data(TensorData::new(values.clone(), [1, 3, 1, 8]), &device);
+        let want = crate::nn::to_vec(RopeAngles::for_positions(&inv_freq, 57, 1, &device).apply(x)).unwrap();
+        let mut got = values;
+        rotate_row(&mut got, 57, &inv_freq);
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g - w).abs() < 1e-6, "{g} vs {w}");
+        }
+    }
+}

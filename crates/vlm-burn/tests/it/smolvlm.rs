@@ -126,6 +126,28 @@ fn text_only_prompt_matches_transformers() {
     assert_eq!(out.tokens, want);
 }
 
+/// A CPU decode step on host vectors gives the logits of the one-position tensor forward, over
+/// a cache that moves between the two (host steps, then a tensor step, then host steps again).
+#[test]
+fn host_decode_steps_match_the_tensor_forward() {
+    let model = load();
+    let text = &model.text;
+    let ids = goldens(tiny_dir(NAME).join("golden.safetensors"))["text_only.input_ids"].ids();
+    let mut host = text.new_cache();
+    text.forward_hidden(text.embed(&ids), &mut host);
+    let mut tensors = host.clone();
+    for (i, token) in [7u32, 3, 11, 2, 9, 4].into_iter().enumerate() {
+        let want = text.last_logits(text.forward_hidden(text.embed(&[token]), &mut tensors)).unwrap();
+        let got = if i == 3 {
+            text.last_logits(text.forward_hidden(text.embed(&[token]), &mut host)).unwrap()
+        } else {
+            text.step_rows(token, &mut host).unwrap()
+        };
+        assert_close(&format!("step {i}"), &got, &want, 1e-5);
+    }
+    assert_eq!(host.len(), ids.len() + 6);
+}
+
 #[test]
 fn placeholder_count_mismatch_is_an_error() {
     let model = load();
