@@ -1,6 +1,7 @@
 //! `bt-bench-nf4`: in one run, the machine's read bandwidth, the NF4 GEMV, the GEMVs on GGUF's
-//! Q4_1 and Q8_0 blocks and burn flex's f32 GEMV on one matrix (by default the 576-in × 49152-out
-//! SmolLM2 output head), each as weight bytes read per GEMV over the median time. Run in release on a quiet machine:
+//! Q4_1 and Q8_0 blocks, burn flex's f32 GEMV and mmbt's own (where the CPU has AVX-512) on one
+//! matrix (by default the 576-in × 49152-out SmolLM2 output head), each as weight bytes read per
+//! GEMV over the median time. Run in release on a quiet machine:
 //! `cargo run --release -p mmbt-benches --bin bt-bench-nf4 -- --json`.
 
 use std::hint::black_box;
@@ -10,6 +11,7 @@ use anyhow::{Result, ensure};
 use burn::tensor::{Device, Tensor, TensorData};
 use clap::Parser;
 use mmbt_benches::{read_pass, values};
+use vlm_burn::quant::dense::{dense_gemv, dense_gemv_available};
 use vlm_burn::quant::ggml::{BLOCK, BlockFormat, GgmlMatrix, ggml_matmul};
 use vlm_burn::quant::{Nf4Matrix, Nf4Params, Nf4View, kernel_name, nf4_matmul};
 
@@ -111,6 +113,14 @@ fn main() -> Result<()> {
     let (q4_1_bytes, q4_1) = block_gemv(BlockFormat::Q4_1)?;
     let (q8_0_bytes, q8_0) = block_gemv(BlockFormat::Q8_0)?;
 
+    // mmbt's own f32 GEMV (decode steps' dense products), where the CPU runs it.
+    let dense = dense_gemv_available().then(|| {
+        time(args.runs, || {
+            dense_gemv(&w, rows, cols, &x, &mut out);
+            black_box(&out);
+        })
+    });
+
     let device = Device::flex();
     let w_t: Tensor<2> = Tensor::<2>::from_data(TensorData::new(w, [rows, cols]), &device).transpose();
     let xt: Tensor<2> = Tensor::from_data(TensorData::new(x, [1, cols]), &device);
@@ -136,6 +146,9 @@ fn main() -> Result<()> {
         "q8_0_vs_mem_bw": gbs(q8_0_bytes, q8_0) / (mem_bw / 1e9),
         "f32_gemv_ms": f32_time.as_secs_f64() * 1e3,
         "f32_gemv_gbs": gbs(f32_bytes, f32_time),
+        "dense_gemv_ms": dense.map(|t| t.as_secs_f64() * 1e3),
+        "dense_gemv_gbs": dense.map(|t| gbs(f32_bytes, t)),
+        "dense_vs_mem_bw": dense.map(|t| gbs(f32_bytes, t) / (mem_bw / 1e9)),
         "nf4_vs_f32": f32_time.as_secs_f64() / nf4.as_secs_f64(),
     });
     if args.json {
@@ -157,7 +170,19 @@ fn main() -> Result<()> {
                 100.0 * gbs(bytes, t) / (mem_bw / 1e9)
             );
         }
-        println!("  f32 GEMV   {:8.3} ms  {:8.2} GB/s", f32_time.as_secs_f64() * 1e3, gbs(f32_bytes, f32_time));
+        println!(
+            "  f32 GEMV   {:8.3} ms  {:8.2} GB/s (flex matmul)",
+            f32_time.as_secs_f64() * 1e3,
+            gbs(f32_bytes, f32_time)
+        );
+        if let Some(t) = dense {
+            println!(
+                "  f32 GEMV   {:8.3} ms  {:8.2} GB/s ({:.0}% of bandwidth; mmbt's dense GEMV)",
+                t.as_secs_f64() * 1e3,
+                gbs(f32_bytes, t),
+                100.0 * gbs(f32_bytes, t) / (mem_bw / 1e9)
+            );
+        }
         println!("  nf4 speed-up over f32: {:.2}x", f32_time.as_secs_f64() / nf4.as_secs_f64());
     }
     Ok(())

@@ -7,6 +7,7 @@ use crate::error::Result;
 use crate::loading::Weights;
 use crate::lora::{LayerLora, LoraSlot};
 use crate::nn::to_vec;
+use crate::quant::dense::{dense_gemv_available, dense_gemv_tensor};
 use crate::quant::ggml::GgmlMatrix;
 use crate::quant::ggml_op::GgmlTensor;
 use crate::quant::{Nf4Matrix, Nf4Tensor};
@@ -157,9 +158,21 @@ impl Linear {
         to_vec(self.forward_rows(hidden.narrow(1, len - 1, 1)))
     }
 
-    /// Applies the layer to one row on the host (a decode step), on `device`'s kernels.
+    /// Applies the layer to one row on the host (a decode step), on `device`'s kernels; a dense
+    /// weight on plain flex goes through the f32 GEMV where the CPU has it.
     pub fn forward_row(&self, x: &[f32], device: &Device) -> Result<Vec<f32>> {
-        to_vec(self.forward_2d(Tensor::from_data(TensorData::new(x.to_vec(), [1, x.len()]), device)))
+        let x = Tensor::from_data(TensorData::new(x.to_vec(), [1, x.len()]), device);
+        match &self.weight {
+            Weight::Dense(w_t)
+                if self.bias.is_none()
+                    && self.lora.is_empty()
+                    && dense_gemv_available()
+                    && *device == Device::flex() =>
+            {
+                to_vec(dense_gemv_tensor(x, w_t.clone()))
+            }
+            _ => to_vec(self.forward_2d(x)),
+        }
     }
 
     /// Applies the layer to `[rows, in]`.

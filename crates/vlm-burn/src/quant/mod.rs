@@ -2,11 +2,13 @@
 //! checkpoint format both ways in [`bnb`], CPU matmul kernels on the packed codes in [`kernel`],
 //! the matmul as a burn op in [`op`] (CubeCL kernels in `cube` with the `wgpu` feature), and a
 //! matrix on a device in [`tensor`]. llama.cpp's Q4_0, Q4_1 and Q8_0 blocks are decoded and
-//! multiplied as stored in [`ggml`], with their burn op and device matrix in [`ggml_op`].
+//! multiplied as stored in [`ggml`], with their burn op and device matrix in [`ggml_op`]. The f32
+//! GEMV that decode steps use for dense weights is in [`dense`].
 
 pub mod bnb;
 #[cfg(feature = "wgpu")]
 mod cube;
+pub mod dense;
 pub mod ggml;
 pub mod ggml_op;
 pub mod kernel;
