@@ -44,19 +44,23 @@ fn median(mut samples: Vec<Duration>) -> Duration {
     samples[samples.len() / 2]
 }
 
-fn time(runs: usize, mut f: impl FnMut()) -> Duration {
-    for _ in 0..5 {
-        f();
-    }
-    median(
-        (0..runs)
-            .map(|_| {
-                let t = Instant::now();
-                f();
-                t.elapsed()
-            })
-            .collect(),
-    )
+fn time(runs: usize, mut f: impl FnMut() + Send) -> Duration {
+    // On one of rayon's workers, as a decode step runs: the kernels' parallel loops then start
+    // without handing work over from a thread outside the pool.
+    rayon::scope(|_| {
+        for _ in 0..5 {
+            f();
+        }
+        median(
+            (0..runs)
+                .map(|_| {
+                    let t = Instant::now();
+                    f();
+                    t.elapsed()
+                })
+                .collect(),
+        )
+    })
 }
 
 /// A `rows × cols` matrix of `format` blocks with small scales and varied codes (the GEMV's speed
