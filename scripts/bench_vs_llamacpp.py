@@ -18,7 +18,11 @@ read bandwidth (bt-bench-nf4's mem_bw_gbs, measured before and after the rounds;
 two) over the weight bytes one token streams: every tensor's bytes in the GGUF for the llama.cpp
 formats (the tied embedding counted once: it is the output head), 4 bytes a weight for f32, and
 0.5 bytes a weight plus one f32 absmax per 64 weights for mmbt's NF4 (what its kernel reads). The
-KV cache is not counted.
+KV cache is not counted. The bound of a prefill figure is the f32 GEMM rate bt-bench-nf4 measures
+in the same two runs (f32_gemm_gflops: flex's matmul of two 1024 x 1024 matrices on every thread;
+the better of the two), against 2 FLOPs per layer weight per prompt token (the attention's own
+FLOPs and the head, which runs for the last position only, are not counted). llama.cpp's 8-bit
+integer kernels can go past that f32 rate.
 
 Also usable alone: python3 scripts/bench_vs_llamacpp.py --help.
 """
@@ -143,6 +147,9 @@ def weight_bytes(tensors):
     params = sum(_numel(d) for _, d, _, _ in tensors)
     matrices = sum(_numel(d) for _, d, _, _ in tensors if len(d) == 2)
     vectors = params - matrices
+    # What a prompt token multiplies by in every engine: the layers' matrices (the embedding is a
+    # look-up, and the output head runs for the last position only).
+    layer_matrices = sum(_numel(d) for n, d, _, _ in tensors if len(d) == 2 and n.startswith("blk."))
     by_type = {}
     for _, d, t, b in tensors:
         by_type.setdefault(t, [0, 0])
@@ -152,6 +159,7 @@ def weight_bytes(tensors):
         "file_bytes": file_bytes,
         "params": params,
         "matrix_params": matrices,
+        "layer_matrix_params": layer_matrices,
         "by_type": {t: {"params": p, "bytes": b} for t, (p, b) in sorted(by_type.items())},
         "f32_bytes": 4 * params,
         # 0.5 B a weight + one f32 absmax per 64 weights; norms stay f32.
@@ -375,6 +383,10 @@ def main():
     # The bound takes the better of the two measurements: a busy machine reads low, never high.
     bw_gbs = [j["mem_bw_gbs"] for j in nf4_runs]
     bw = max(bw_gbs) * 1e9
+    # The FLOP bound of a prefill: the best f32 GEMM rate bt-bench-nf4 measured (flex's matmul,
+    # 1024^3, every thread), against 2 FLOPs per layer weight per prompt token.
+    gemm_gflops = [j.get("f32_gemm_gflops") or 0.0 for j in nf4_runs]
+    flops_per_token = 2 * base["layer_matrix_params"]
     load_after = loadavg()
     finished = datetime.datetime.now().astimezone()
 
@@ -390,6 +402,7 @@ def main():
             rows.append({
                 "engine": name, "prompt": which, "prompt_tokens": sorted({r["prompt_tokens"] for r in rs}),
                 "prefill_tokens_per_s": summary([r["prefill_tokens_per_s"] for r in rs]),
+                "prefill_gflops": summary([r["prefill_tokens_per_s"] * flops_per_token / 1e9 for r in rs]),
                 "decode_tokens_per_s": dec,
                 "bytes_per_token": streamed[name], "bound_tokens_per_s": bound,
                 "pct_of_bound": {k2: 100 * dec[k2] / bound for k2 in ("median", "min", "max")},
@@ -409,7 +422,10 @@ def main():
     )
     bandwidth_line = (
         f"Read bandwidth (bt-bench-nf4 --json, {a.threads} threads) {bw_gbs[0]:.2f} GB/s before the rounds, "
-        f"{bw_gbs[1]:.2f} GB/s after; the bound uses {max(bw_gbs):.2f} GB/s."
+        f"{bw_gbs[1]:.2f} GB/s after; the bound uses {max(bw_gbs):.2f} GB/s. "
+        f"Prefill GFLOP/s count 2 FLOPs per layer weight per prompt token ({flops_per_token / 1e6:.1f} MFLOP; "
+        f"attention and the head not counted), against flex's best f32 GEMM rate in those two runs, "
+        f"{max(gemm_gflops):.1f} GFLOP/s (1024 × 1024 × 1024)."
     )
     llama_line = (
         f"llama.cpp: llama-bench from llama-cpp-python {a.llama_version}'s vendored llama.cpp (build {llama_build}); "
@@ -417,15 +433,18 @@ def main():
         "not made from the original weights."
     )
     columns = (
-        "| engine | prompt tokens | prefill tok/s, median (min–max) | decode tok/s, median (min–max) "
-        "| weight MB per token | bound tok/s | % of bound, median (min–max) | peak RSS MB |"
+        "| engine | prompt tokens | prefill tok/s, median (min–max) | prefill GFLOP/s, % of GEMM rate "
+        "| decode tok/s, median (min–max) | weight MB per token | bound tok/s | % of bound, median (min–max) "
+        "| peak RSS MB |"
     )
-    lines = [header, load, bandwidth_line, llama_line, "", columns, "|---|---|---|---|---|---|---|---|"]
+    lines = [header, load, bandwidth_line, llama_line, "", columns, "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         p = row["pct_of_bound"]
         lines.append(
             f"| {row['engine']} | {'/'.join(map(str, row['prompt_tokens']))} | "
-            f"{fmt_range(row['prefill_tokens_per_s'])} | {fmt_range(row['decode_tokens_per_s'])} | "
+            f"{fmt_range(row['prefill_tokens_per_s'])} | {row['prefill_gflops']['median']:.1f}, "
+            f"{100 * row['prefill_gflops']['median'] / max(max(gemm_gflops), 1e-9):.0f} % | "
+            f"{fmt_range(row['decode_tokens_per_s'])} | "
             f"{row['bytes_per_token'] / 1e6:.1f} | {row['bound_tokens_per_s']:.1f} | "
             f"{p['median']:.0f} % ({p['min']:.0f}–{p['max']:.0f}) | {row['peak_rss_mb']:.0f} |")
     lines += ["", "Weight bytes per decoded token:"]
@@ -451,7 +470,7 @@ def main():
             "started": started.isoformat(), "finished": finished.isoformat(), "machine": mach,
             "threads": a.threads, "rounds": a.rounds, "decode_tokens": a.tokens,
             "loadavg_before": load_before, "loadavg_after": load_after,
-            "bandwidth": nf4_runs, "bound_bandwidth_gbs": max(bw_gbs),
+            "bandwidth": nf4_runs, "bound_bandwidth_gbs": max(bw_gbs), "gemm_gflops": max(gemm_gflops),
             "formats": formats, "bytes_per_token": streamed,
             "prompts": {k: {"text": t, "tokens": n} for k, (t, n) in prompts.items()},
             "llama_cpp_python": a.llama_version, "gguf": a.gguf_paths,

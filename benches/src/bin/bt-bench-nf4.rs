@@ -133,6 +133,15 @@ fn main() -> Result<()> {
         black_box(xt.clone().matmul(w_t.clone()).into_data());
     });
 
+    // The f32 GEMM rate flex reaches (the `gemm` crate on every thread): a prefill's FLOP bound.
+    let (n, gemm_runs) = (1024, 5);
+    let a: Tensor<2> = Tensor::from_data(TensorData::new(values(n * n, 3, 1.0), [n, n]), &device);
+    let b: Tensor<2> = Tensor::from_data(TensorData::new(values(n * n, 4, 1.0), [n, n]), &device);
+    let gemm = time(gemm_runs, || {
+        black_box(a.clone().matmul(b.clone()).into_data());
+    });
+    let gemm_gflops = 2.0 * (n * n * n) as f64 / gemm.as_secs_f64() / 1e9;
+
     let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
     let mem_bw = read_bandwidth(args.bandwidth_mib.max(1), threads, 9);
     let gbs = |bytes: usize, t: Duration| bytes as f64 / t.as_secs_f64() / 1e9;
@@ -154,6 +163,7 @@ fn main() -> Result<()> {
         "dense_gemv_gbs": dense.map(|t| gbs(f32_bytes, t)),
         "dense_vs_mem_bw": dense.map(|t| gbs(f32_bytes, t) / (mem_bw / 1e9)),
         "nf4_vs_f32": f32_time.as_secs_f64() / nf4.as_secs_f64(),
+        "f32_gemm_gflops": gemm_gflops,
     });
     if args.json {
         println!("{value}");
@@ -188,6 +198,7 @@ fn main() -> Result<()> {
             );
         }
         println!("  nf4 speed-up over f32: {:.2}x", f32_time.as_secs_f64() / nf4.as_secs_f64());
+        println!("  f32 GEMM {n}x{n}x{n} (flex): {gemm_gflops:.1} GFLOP/s");
     }
     Ok(())
 }
