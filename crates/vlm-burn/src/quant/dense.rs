@@ -42,13 +42,13 @@ pub fn dense_gemv_available() -> bool {
     false
 }
 
-/// `x [1, cols] · w_tᵀ` on flex through [`DenseGemvOps`] (the caller checks
+/// `x [1, cols] · w_t [cols, rows]` on flex through [`DenseGemvOps`] (the caller checks
 /// [`dense_gemv_available`] and that the tensors live on plain flex).
 pub fn dense_gemv_tensor(x: Tensor<2>, w_t: Tensor<2>) -> Tensor<2> {
     Tensor::from_dispatch(<Dispatch as DenseGemvOps>::dense_gemv(x.into_dispatch(), w_t.into_dispatch()))
 }
 
-/// `out[r] = Σ_c w[r·cols + c] · x[c]` over both cores.
+/// `out[r] = Σ_c w[r·cols + c] · x[c]`, the rows split over rayon's threads.
 ///
 /// # Panics
 /// If the slices are not `[rows·cols]`, `[cols]` and `[rows]`, or the CPU lacks AVX-512F
