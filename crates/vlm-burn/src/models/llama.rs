@@ -12,8 +12,8 @@ use crate::loading::Weights;
 use crate::loading::gguf::GgufFile;
 use crate::nn::rope::inverse_frequencies;
 use crate::nn::{
-    Activation, AttentionMask, GatedMlp, KvCache, LayerCache, Linear, RmsNorm, RmsNormKind, RopeAngles, attend,
-    attend_row, merge_heads, rotate_row, split_heads, to_vec,
+    Activation, AttentionMask, GatedMlp, KvCache, LayerCache, Linear, RmsNorm, RmsNormKind, RopeAngles, RowAngles,
+    attend, attend_row, merge_heads, split_heads, to_vec,
 };
 use crate::quant::Nf4Matrix;
 use crate::quant::ggml::GgmlMatrix;
@@ -288,6 +288,7 @@ impl Llama {
             let position = cache.len();
             let (q_dim, kv_dim) = (c.num_heads * c.head_dim, c.num_kv_heads * c.head_dim);
             let scale = (c.head_dim as f64).powf(-0.5) as f32;
+            let angles = RowAngles::at(position, &self.inv_freq);
             let mut x = to_vec(self.embed(&[token]))?;
             let mut normed = vec![0.0; c.hidden_size];
             let mut attn = vec![0.0; q_dim];
@@ -296,8 +297,8 @@ impl Llama {
                 let mut qkv = layer.qkv.forward_row(&normed, device)?;
                 let (q, kv) = qkv.split_at_mut(q_dim);
                 let (k, v) = kv.split_at_mut(kv_dim);
-                rotate_row(q, position, &self.inv_freq);
-                rotate_row(k, position, &self.inv_freq);
+                angles.rotate(q);
+                angles.rotate(k);
                 let rows = layer_cache.append_row(k, v, c.num_kv_heads, c.head_dim)?;
                 attend_row(q, rows, c.num_heads, scale, &mut attn);
                 add_row(&mut x, &layer.o.forward_row(&attn, device)?);

@@ -7,6 +7,7 @@ use burn::tensor::{Bool, Device, Tensor, TensorData};
 use rayon::prelude::*;
 
 use super::kv_cache::KvRows;
+use crate::quant::kernel::dot;
 
 /// Scores read (query heads × cached positions × head width) above which a one-position
 /// attention splits its heads over threads.
@@ -129,19 +130,6 @@ pub fn attend_row(q: &[f32], kv: KvRows<'_>, heads: usize, scale: f32, out: &mut
     } else {
         out.chunks_mut(d).enumerate().for_each(one_head);
     }
-}
-
-/// f32 dot product in 16 lanes (vectorised by the compiler).
-fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut lanes = [0.0f32; 16];
-    let (ca, cb) = (a.chunks_exact(16), b.chunks_exact(16));
-    let tail: f32 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
-    for (x, y) in ca.zip(cb) {
-        for l in 0..16 {
-            lanes[l] += x[l] * y[l];
-        }
-    }
-    lanes.iter().sum::<f32>() + tail
 }
 
 #[cfg(test)]

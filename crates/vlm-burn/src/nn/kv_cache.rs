@@ -35,7 +35,7 @@ enum Store {
 
 /// Keys and values of one sequence on the host, `[kv_heads, capacity, head_dim]` each.
 #[derive(Debug, Clone)]
-pub struct HostKv {
+struct HostKv {
     keys: Vec<f32>,
     values: Vec<f32>,
     heads: usize,

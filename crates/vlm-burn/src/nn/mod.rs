@@ -1,6 +1,6 @@
 //! Layers shared by the model families: linear maps, norms, rotary embeddings, attention and
 //! its key/value cache, MLPs. Plain structs holding burn tensors, built from [`Weights`]. Each
-//! layer also has a one-row form (`forward_row`, [`attend_row`], [`rotate_row`]) that a decode
+//! layer also has a one-row form (`forward_row`, [`attend_row`], [`RowAngles`]) that a decode
 //! step on the CPU runs on host vectors: one position needs a few hundred floats per operation,
 //! and a tensor operation's dispatch costs more than its arithmetic there.
 //!
@@ -21,4 +21,4 @@ pub use kv_cache::{KvCache, KvRows, LayerCache};
 pub use linear::Linear;
 pub use mlp::{Activation, GatedMlp, PlainMlp};
 pub use norm::{LayerNorm, RmsNorm, RmsNormKind};
-pub use rope::{RopeAngles, rotate_row};
+pub use rope::{RopeAngles, RowAngles};

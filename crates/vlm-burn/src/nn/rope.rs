@@ -52,23 +52,37 @@ impl RopeAngles {
     }
 }
 
-/// Rotates, on the host, the heads of one position in place: `x` holds whole heads of
-/// `inv_freq.len() · 2` values, rotated as [`RopeAngles::apply`] does at `position`.
-pub fn rotate_row(x: &mut [f32], position: usize, inv_freq: &[f64]) {
-    let half = inv_freq.len();
-    let (cos, sin): (Vec<f32>, Vec<f32>) = inv_freq
-        .iter()
-        .map(|f| {
-            let angle = position as f64 * f;
-            (angle.cos() as f32, angle.sin() as f32)
-        })
-        .unzip();
-    for head in x.chunks_exact_mut(2 * half) {
-        let (first, second) = head.split_at_mut(half);
-        for i in 0..half {
-            let (a, b) = (first[i], second[i]);
-            first[i] = a * cos[i] - b * sin[i];
-            second[i] = b * cos[i] + a * sin[i];
+/// cos/sin of one position's half angles on the host, for a decode step's rotations.
+#[derive(Debug, Clone)]
+pub struct RowAngles {
+    cos: Vec<f32>,
+    sin: Vec<f32>,
+}
+
+impl RowAngles {
+    /// The angles of `position`, as [`RopeAngles::for_positions`] computes them.
+    pub fn at(position: usize, inv_freq: &[f64]) -> Self {
+        let (cos, sin) = inv_freq
+            .iter()
+            .map(|f| {
+                let angle = position as f64 * f;
+                (angle.cos() as f32, angle.sin() as f32)
+            })
+            .unzip();
+        RowAngles { cos, sin }
+    }
+
+    /// Rotates the heads of one position in place: `x` holds whole heads of twice as many values
+    /// as there are angles, rotated as [`RopeAngles::apply`] does.
+    pub fn rotate(&self, x: &mut [f32]) {
+        let half = self.cos.len();
+        for head in x.chunks_exact_mut(2 * half) {
+            let (first, second) = head.split_at_mut(half);
+            for i in 0..half {
+                let (a, b) = (first[i], second[i]);
+                first[i] = a * self.cos[i] - b * self.sin[i];
+                second[i] = b * self.cos[i] + a * self.sin[i];
+            }
         }
     }
 }
@@ -85,7 +99,7 @@ mod tests {
         let x = Tensor::<4>::from_data(TensorData::new(values.clone(), [1, 3, 1, 8]), &device);
         let want = crate::nn::to_vec(RopeAngles::for_positions(&inv_freq, 57, 1, &device).apply(x)).unwrap();
         let mut got = values;
-        rotate_row(&mut got, 57, &inv_freq);
+        RowAngles::at(57, &inv_freq).rotate(&mut got);
         for (g, w) in got.iter().zip(&want) {
             assert!((g - w).abs() < 1e-6, "{g} vs {w}");
         }

@@ -272,7 +272,7 @@ pub(super) fn drive_rows(rows: usize, m: usize, out: &mut [f32], kernel: impl Fn
 }
 
 /// f32 dot product with 8 lanes (vectorisable, same order everywhere).
-fn dot(a: &[f32], b: &[f32]) -> f32 {
+pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut lanes = [0.0f32; 8];
     let mut ca = a.chunks_exact(8);
     let mut cb = b.chunks_exact(8);
