@@ -272,7 +272,7 @@ pub(super) fn drive_rows(rows: usize, m: usize, out: &mut [f32], kernel: impl Fn
 }
 
 /// f32 dot product with 8 lanes (vectorisable, same order everywhere).
-pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
+fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut lanes = [0.0f32; 8];
     let mut ca = a.chunks_exact(8);
     let mut cb = b.chunks_exact(8);
@@ -723,9 +723,31 @@ mod avx512 {
 
     nf4_gemv_rows!(available());
 
+    /// Rows `r0..r1` against `M` rows of `x`: two weight rows at a time where `M` is small (their
+    /// independent sums keep both FMA pipes busy; one row alone waits on its own additions).
     #[target_feature(enable = "avx512f,avx2,fma")]
     #[allow(clippy::too_many_arguments)]
     fn gemv_rows_m<const M: usize>(
+        w: &Nf4View,
+        xp: &[f32],
+        m: usize,
+        j0: usize,
+        r0: usize,
+        r1: usize,
+        tile: &mut [f32],
+    ) {
+        let paired = if M <= 2 { r0 + (r1 - r0) / 2 * 2 } else { r0 };
+        gemv_row_groups::<M, 2>(w, xp, m, j0, r0, paired, tile);
+        gemv_row_groups::<M, 1>(w, xp, m, j0, paired, r1, &mut tile[(paired - r0) * m..]);
+    }
+
+    /// Rows `r0..r1` (a multiple of `R` of them, `tile` starting at row `r0`), `R` at a time,
+    /// against `M` rows of `x`. Each
+    /// (row, x row) pair keeps two partial sums, one for the even and one for the odd elements,
+    /// scaled per block.
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    fn gemv_row_groups<const M: usize, const R: usize>(
         w: &Nf4View,
         xp: &[f32],
         m: usize,
@@ -739,33 +761,48 @@ mod avx512 {
         // SAFETY: NF4_CODEBOOK holds 16 f32s, one unaligned 512-bit load.
         let book = unsafe { _mm512_loadu_ps(NF4_CODEBOOK.as_ptr()) };
         let xs: [&[f32]; M] = std::array::from_fn(|j| &xp[(j0 + j) * cols..(j0 + j + 1) * cols]);
-        for r in r0..r1 {
-            let row = &w.packed[r * cols / 2..(r + 1) * cols / 2];
-            let scales = &w.absmax[r * blocks_per_row..(r + 1) * blocks_per_row];
-            let mut total = [_mm512_setzero_ps(); M];
-            for (b, (bytes, &scale)) in row.chunks_exact(bs / 2).zip(scales).enumerate() {
-                let mut acc = [[_mm512_setzero_ps(); 2]; M];
-                for (g, chunk) in bytes.chunks_exact(16).enumerate() {
-                    // SAFETY: `chunk` is 16 bytes, one unaligned 128-bit load.
-                    let wide = _mm512_cvtepu8_epi32(unsafe { _mm_loadu_si128(chunk.as_ptr().cast()) });
-                    let even = _mm512_permutexvar_ps(_mm512_srli_epi32::<4>(wide), book);
-                    let odd = _mm512_permutexvar_ps(wide, book);
+        for r in (r0..r1).step_by(R) {
+            let rows: [&[u8]; R] = std::array::from_fn(|i| &w.packed[(r + i) * cols / 2..(r + i + 1) * cols / 2]);
+            let scales: [&[f32]; R] =
+                std::array::from_fn(|i| &w.absmax[(r + i) * blocks_per_row..(r + i + 1) * blocks_per_row]);
+            let mut total = [[[_mm512_setzero_ps(); 2]; M]; R];
+            for b in 0..blocks_per_row {
+                let mut acc = [[[_mm512_setzero_ps(); 2]; M]; R];
+                for g in 0..bs / 32 {
                     let off = b * bs + g * 32;
-                    for j in 0..M {
-                        let x = &xs[j][off..off + 32];
-                        // SAFETY: `x` holds 32 floats; each load reads 16 of them.
-                        let (x0, x1) = unsafe { (_mm512_loadu_ps(x.as_ptr()), _mm512_loadu_ps(x.as_ptr().add(16))) };
-                        acc[j][0] = _mm512_fmadd_ps(even, x0, acc[j][0]);
-                        acc[j][1] = _mm512_fmadd_ps(odd, x1, acc[j][1]);
+                    // SAFETY: rows hold whole blocks of a multiple of 32 codes, so
+                    // off + 32 <= cols = xs[j].len(); each load reads 16 floats.
+                    let xv: [[__m512; 2]; M] = std::array::from_fn(|j| unsafe {
+                        let p = xs[j].as_ptr().add(off);
+                        [_mm512_loadu_ps(p), _mm512_loadu_ps(p.add(16))]
+                    });
+                    for i in 0..R {
+                        // SAFETY: off / 2 + 16 <= cols / 2 = rows[i].len(); one 128-bit load.
+                        let bytes = unsafe { _mm_loadu_si128(rows[i].as_ptr().add(off / 2).cast()) };
+                        let wide = _mm512_cvtepu8_epi32(bytes);
+                        // vpermps reads only the low 4 bits of an index: the odd (low) nibbles
+                        // need no mask.
+                        let even = _mm512_permutexvar_ps(_mm512_srli_epi32::<4>(wide), book);
+                        let odd = _mm512_permutexvar_ps(wide, book);
+                        for j in 0..M {
+                            acc[i][j][0] = _mm512_fmadd_ps(even, xv[j][0], acc[i][j][0]);
+                            acc[i][j][1] = _mm512_fmadd_ps(odd, xv[j][1], acc[i][j][1]);
+                        }
                     }
                 }
-                let s = _mm512_set1_ps(scale);
-                for j in 0..M {
-                    total[j] = _mm512_fmadd_ps(_mm512_add_ps(acc[j][0], acc[j][1]), s, total[j]);
+                for i in 0..R {
+                    let s = _mm512_set1_ps(scales[i][b]);
+                    for j in 0..M {
+                        total[i][j][0] = _mm512_fmadd_ps(acc[i][j][0], s, total[i][j][0]);
+                        total[i][j][1] = _mm512_fmadd_ps(acc[i][j][1], s, total[i][j][1]);
+                    }
                 }
             }
-            for j in 0..M {
-                tile[(r - r0) * m + j0 + j] = _mm512_reduce_add_ps(total[j]);
+            for i in 0..R {
+                for j in 0..M {
+                    tile[(r + i - r0) * m + j0 + j] =
+                        _mm512_reduce_add_ps(_mm512_add_ps(total[i][j][0], total[i][j][1]));
+                }
             }
         }
     }
