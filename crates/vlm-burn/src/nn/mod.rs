@@ -14,11 +14,13 @@ pub mod mlp;
 pub mod mrope;
 pub mod norm;
 pub mod rope;
+pub mod row_attention;
 
-pub use attention::{AttentionMask, attend, attend_row};
+pub use attention::{AttentionMask, attend};
 pub use heads::{merge_heads, split_heads, to_vec};
 pub use kv_cache::{KvCache, KvRows, LayerCache};
 pub use linear::Linear;
 pub use mlp::{Activation, GatedMlp, PlainMlp};
 pub use norm::{LayerNorm, RmsNorm, RmsNormKind};
 pub use rope::{RopeAngles, RowAngles};
+pub use row_attention::attend_row;
