@@ -104,7 +104,13 @@ mod avx512 {
                 *a = _mm512_fmadd_ps(unsafe { _mm512_loadu_ps(row.as_ptr().add(c)) }, xv, *a);
             }
         }
-        std::array::from_fn(|i| _mm512_reduce_add_ps(acc[i]) + tail(&rows[i][whole..], &x[whole..]))
+        // A loop, not `array::from_fn`: its closure could not be inlined through `from_fn`, which
+        // lacks the target features.
+        let mut sums = [0.0; N];
+        for ((sum, a), row) in sums.iter_mut().zip(acc).zip(rows) {
+            *sum = _mm512_reduce_add_ps(a) + tail(&row[whole..], &x[whole..]);
+        }
+        sums
     }
 
     fn tail(w: &[f32], x: &[f32]) -> f32 {

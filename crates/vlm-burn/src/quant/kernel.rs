@@ -540,7 +540,15 @@ mod avx2 {
             // SAFETY: `bytes` is 16 bytes, one unaligned 128-bit load.
             let v = unsafe { _mm256_broadcastsi128_si256(_mm_loadu_si128(bytes.as_ptr().cast())) };
             let codes = _mm256_and_si256(_mm256_srlv_epi32(v, self.shifts), self.low_nibble);
-            let b: [__m256i; 4] = std::array::from_fn(|p| _mm256_shuffle_epi8(self.planes[p], codes));
+            // Not `array::from_fn`: its closure could not be inlined through `from_fn`, which lacks
+            // the target features.
+            let p = &self.planes;
+            let b = [
+                _mm256_shuffle_epi8(p[0], codes),
+                _mm256_shuffle_epi8(p[1], codes),
+                _mm256_shuffle_epi8(p[2], codes),
+                _mm256_shuffle_epi8(p[3], codes),
+            ];
             let lo01 = _mm256_unpacklo_epi8(b[0], b[1]);
             let hi01 = _mm256_unpackhi_epi8(b[0], b[1]);
             let lo23 = _mm256_unpacklo_epi8(b[2], b[3]);
@@ -762,46 +770,50 @@ mod avx512 {
         let book = unsafe { _mm512_loadu_ps(NF4_CODEBOOK.as_ptr()) };
         let xs: [&[f32]; M] = std::array::from_fn(|j| &xp[(j0 + j) * cols..(j0 + j + 1) * cols]);
         for r in (r0..r1).step_by(R) {
-            let rows: [&[u8]; R] = std::array::from_fn(|i| &w.packed[(r + i) * cols / 2..(r + i + 1) * cols / 2]);
-            let scales: [&[f32]; R] =
-                std::array::from_fn(|i| &w.absmax[(r + i) * blocks_per_row..(r + i + 1) * blocks_per_row]);
+            let rows = &w.packed[r * cols / 2..(r + R) * cols / 2];
+            let scales = &w.absmax[r * blocks_per_row..(r + R) * blocks_per_row];
             let mut total = [[[_mm512_setzero_ps(); 2]; M]; R];
             for b in 0..blocks_per_row {
                 let mut acc = [[[_mm512_setzero_ps(); 2]; M]; R];
                 for g in 0..bs / 32 {
                     let off = b * bs + g * 32;
-                    // SAFETY: rows hold whole blocks of a multiple of 32 codes, so
-                    // off + 32 <= cols = xs[j].len(); each load reads 16 floats.
-                    let xv: [[__m512; 2]; M] = std::array::from_fn(|j| unsafe {
-                        let p = xs[j].as_ptr().add(off);
-                        [_mm512_loadu_ps(p), _mm512_loadu_ps(p.add(16))]
-                    });
-                    for i in 0..R {
-                        // SAFETY: off / 2 + 16 <= cols / 2 = rows[i].len(); one 128-bit load.
-                        let bytes = unsafe { _mm_loadu_si128(rows[i].as_ptr().add(off / 2).cast()) };
+                    // A loop, not `array::from_fn`: its closure could not be inlined through
+                    // `from_fn`, which lacks the target features.
+                    let mut xv = [[_mm512_setzero_ps(); 2]; M];
+                    for (v, x) in xv.iter_mut().zip(&xs) {
+                        // SAFETY: rows hold whole blocks of a multiple of 32 codes, so
+                        // off + 32 <= cols = x.len(); each load reads 16 floats.
+                        *v = unsafe {
+                            let p = x.as_ptr().add(off);
+                            [_mm512_loadu_ps(p), _mm512_loadu_ps(p.add(16))]
+                        };
+                    }
+                    for (i, row_acc) in acc.iter_mut().enumerate() {
+                        // SAFETY: off / 2 + 16 <= cols / 2, so the 16 bytes lie in row i of
+                        // `rows` (R rows of cols / 2 bytes); one unaligned 128-bit load.
+                        let bytes = unsafe { _mm_loadu_si128(rows.as_ptr().add(i * cols / 2 + off / 2).cast()) };
                         let wide = _mm512_cvtepu8_epi32(bytes);
                         // vpermps reads only the low 4 bits of an index: the odd (low) nibbles
                         // need no mask.
                         let even = _mm512_permutexvar_ps(_mm512_srli_epi32::<4>(wide), book);
                         let odd = _mm512_permutexvar_ps(wide, book);
-                        for j in 0..M {
-                            acc[i][j][0] = _mm512_fmadd_ps(even, xv[j][0], acc[i][j][0]);
-                            acc[i][j][1] = _mm512_fmadd_ps(odd, xv[j][1], acc[i][j][1]);
+                        for (a, x) in row_acc.iter_mut().zip(&xv) {
+                            a[0] = _mm512_fmadd_ps(even, x[0], a[0]);
+                            a[1] = _mm512_fmadd_ps(odd, x[1], a[1]);
                         }
                     }
                 }
-                for i in 0..R {
-                    let s = _mm512_set1_ps(scales[i][b]);
-                    for j in 0..M {
-                        total[i][j][0] = _mm512_fmadd_ps(acc[i][j][0], s, total[i][j][0]);
-                        total[i][j][1] = _mm512_fmadd_ps(acc[i][j][1], s, total[i][j][1]);
+                for (i, (row_total, row_acc)) in total.iter_mut().zip(&acc).enumerate() {
+                    let s = _mm512_set1_ps(scales[i * blocks_per_row + b]);
+                    for (t, a) in row_total.iter_mut().zip(row_acc) {
+                        t[0] = _mm512_fmadd_ps(a[0], s, t[0]);
+                        t[1] = _mm512_fmadd_ps(a[1], s, t[1]);
                     }
                 }
             }
-            for i in 0..R {
-                for j in 0..M {
-                    tile[(r + i - r0) * m + j0 + j] =
-                        _mm512_reduce_add_ps(_mm512_add_ps(total[i][j][0], total[i][j][1]));
+            for (i, row_total) in total.iter().enumerate() {
+                for (j, t) in row_total.iter().enumerate() {
+                    tile[(r + i - r0) * m + j0 + j] = _mm512_reduce_add_ps(_mm512_add_ps(t[0], t[1]));
                 }
             }
         }
