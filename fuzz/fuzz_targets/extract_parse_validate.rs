@@ -22,14 +22,14 @@ fn validator() -> &'static Validator {
 
 fn round_trip(text: &str) {
     let registry = validator().registry();
-    let Ok(doc) = parse(text, registry) else { return };
+    let Ok(doc) = parse(text, registry).map(|doc| doc.to_owned_tree()) else { return };
     for layout in [Layout::V4, Layout::V3] {
         let first = to_xml(&doc, layout);
         let reparsed = match parse(&first, registry) {
             Ok(reparsed) => reparsed,
             Err(e) => panic!("{layout:?} output does not parse: {e}\ninput: {text:?}\noutput: {first:?}"),
         };
-        let second = to_xml(&reparsed, layout);
+        let second = to_xml(&reparsed.to_owned_tree(), layout);
         assert_eq!(first, second, "{layout:?} writing is not idempotent\ninput: {text:?}");
     }
 }

@@ -80,10 +80,8 @@ fn teacher_answers_are_accepted_under_the_tiny_smolvlm2_tokenizer() {
 fn keeps_to_its_prompt(record: &serde_json::Value, spec: &ConstraintSpec) -> bool {
     let xml = record["xml"].as_str().unwrap();
     let Ok(doc) = bt_core::parse(xml, &Registry::pal_v1()) else { return false };
-    let declared_as_written = doc.trees().flat_map(|t| t.walk()).all(|node| match spec.declaration(&node.id) {
-        Some(signature) => {
-            node.attributes.iter().map(|a| a.name.as_str()).eq(signature.param_names().iter().map(String::as_str))
-        }
+    let declared_as_written = doc.trees().flat_map(|t| t.walk()).all(|node| match spec.declaration(node.id()) {
+        Some(signature) => node.attributes().map(|a| a.name).eq(signature.param_names().iter().map(String::as_str)),
         None => true,
     });
     declared_as_written && !record["scene_analysis"].as_str().unwrap().contains(": \"[")

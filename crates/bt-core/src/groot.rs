@@ -37,11 +37,11 @@ pub enum GrootError {
 /// action and condition of `registry`'s library that its trees use.
 pub fn to_groot(text: &str, registry: &Registry) -> Result<String, GrootError> {
     let parsed = xml::parse(text).map_err(ParseError::from)?;
-    let root = parsed.root_element().ok_or(ParseError::MissingRoot)?.clone();
     let document = Document::from_xml(parsed, registry)?;
+    let root = document.root_element();
     let used = used_primitives(&document, registry);
 
-    let models: Vec<&XmlElement> = root.child_elements().filter(|e| e.name == "TreeNodesModel").collect();
+    let models: Vec<XmlElement> = root.child_elements().filter(|e| e.name == "TreeNodesModel").collect();
     if models.len() > 1 {
         return Err(GrootError::MultipleModels);
     }
@@ -62,10 +62,10 @@ pub fn to_groot(text: &str, registry: &Registry) -> Result<String, GrootError> {
         }
         None => {
             let at = root
-                .children
-                .iter()
-                .rfind(|c| matches!(c, XmlNode::Element(_) | XmlNode::Comment { .. }))
-                .map_or(root.span.end, |c| node_end(text, c));
+                .children()
+                .filter(|c| matches!(c, XmlNode::Element(_) | XmlNode::Comment { .. }))
+                .last()
+                .map_or(root.span.end, |c| node_end(text, &c));
             let model = style.model(&style.child, &[], &used);
             edits.push((at..at, format!("{}{}{model}", style.newline, style.child)));
         }
@@ -89,7 +89,7 @@ fn used_primitives<'r>(document: &Document, registry: &'r Registry) -> Vec<&'r N
     let ids: BTreeSet<&str> = document
         .trees()
         .flat_map(|tree| tree.walk())
-        .map(|node| node.id.as_str())
+        .map(|node| node.id())
         .filter(|id| library.primitives.contains_key(*id) || library.conditions.contains_key(*id))
         .collect();
     ids.into_iter().filter_map(|id| registry.get(id)).collect()
@@ -106,14 +106,13 @@ fn format_edit(root: &XmlElement) -> (std::ops::Range<usize>, String) {
 /// The source text of the entries of an existing model that are not replaced.
 fn kept_entries<'t>(text: &'t str, model: &XmlElement, used: &[&NodeManifest]) -> Vec<&'t str> {
     model
-        .children
-        .iter()
+        .children()
         .filter(|child| match child {
             XmlNode::Element(e) => !used.iter().any(|m| e.attribute("ID") == Some(m.id.as_str())),
             XmlNode::Comment { .. } => true,
             _ => false,
         })
-        .map(|child| &text[node_start(child)..node_end(text, child)])
+        .map(|child| &text[node_start(&child)..node_end(text, &child)])
         .collect()
 }
 
@@ -130,8 +129,8 @@ impl Style {
     fn of(text: &str, root: &XmlElement) -> Self {
         let newline = if text.contains("\r\n") { "\r\n" } else { "\n" };
         let root_indent = line_indent(text, root.span.start).unwrap_or("");
-        let first_child = root.children.iter().find(|c| matches!(c, XmlNode::Element(_) | XmlNode::Comment { .. }));
-        let child_indent = first_child.and_then(|c| line_indent(text, node_start(c)));
+        let first_child = root.children().find(|c| matches!(c, XmlNode::Element(_) | XmlNode::Comment { .. }));
+        let child_indent = first_child.and_then(|c| line_indent(text, node_start(&c)));
         let unit = match child_indent.and_then(|c| c.strip_prefix(root_indent)) {
             Some(unit) if !unit.is_empty() => unit.to_owned(),
             _ => "  ".to_owned(),
@@ -214,7 +213,7 @@ fn element_end(text: &str, element: &XmlElement) -> usize {
     if is_self_closing(text, element) {
         return element.span.end;
     }
-    let after = element.children.last().map_or(element.span.end, |c| node_end(text, c)).max(element.span.end);
+    let after = element.children().last().map_or(element.span.end, |c| node_end(text, &c)).max(element.span.end);
     // Text never holds a raw '<' (CDATA is a node of its own), so the next '<' opens the end tag.
     let close = text[after..].find('<').map_or(text.len(), |i| after + i);
     text[close..].find('>').map_or(text.len(), |i| close + i + 1)

@@ -176,7 +176,7 @@ pub enum LayoutError {
 /// not name one.
 pub fn layout_document(document: &Document) -> Result<TreeLayout, LayoutError> {
     let tree = document.main_tree().or_else(|| document.trees().next()).ok_or(LayoutError::NoTree)?;
-    layout_tree(document, tree)
+    layout_tree(document, &tree)
 }
 
 /// Lays out `tree`, expanding its subtrees from `document`.
@@ -199,7 +199,7 @@ struct Item {
 
 /// The boxes of `tree`, depth first in document order (every child after its parent).
 fn collect(document: &Document, tree: &BehaviorTree) -> Result<Vec<Item>, LayoutError> {
-    let title = tree.id.as_deref().map_or_else(|| "BehaviorTree".to_owned(), label);
+    let title = tree.id.map_or_else(|| "BehaviorTree".to_owned(), label);
     let mut items = vec![Item {
         kind: BoxKind::Tree,
         title,
@@ -207,24 +207,24 @@ fn collect(document: &Document, tree: &BehaviorTree) -> Result<Vec<Item>, Layout
         parent: None,
         depth: 0,
         children: Vec::new(),
-        expands: tree.id.clone(),
+        expands: tree.id.map(Into::into),
     }];
-    let mut stack: Vec<(usize, &Node)> = tree.nodes().map(|n| (0, n)).collect();
+    let mut stack: Vec<(usize, Node)> = tree.nodes().map(|n| (0, n)).collect();
     stack.reverse();
     while let Some((parent, node)) = stack.pop() {
         if items.len() == MAX_BOXES {
             return Err(LayoutError::TooLarge);
         }
         let index = items.len();
-        let kind = BoxKind::of(node.kind);
+        let kind = BoxKind::of(node.kind());
         let expanded = match kind {
-            BoxKind::SubTree => document.tree(&node.id).filter(|_| !expanding(&items, parent, &node.id)),
+            BoxKind::SubTree => document.tree(node.id()).filter(|_| !expanding(&items, parent, node.id())),
             _ => None,
         };
         // A SubTree's type is `SubTree` and its key port the ID of the tree it runs.
         let (title, detail) = match kind {
-            BoxKind::SubTree => ("SubTree".to_owned(), Some(label(&format!("ID={}", node.id)))),
-            _ => (label(&node.id), key_port(node)),
+            BoxKind::SubTree => ("SubTree".to_owned(), Some(label(&format!("ID={}", node.id())))),
+            _ => (label(node.id()), key_port(&node)),
         };
         items.push(Item {
             kind,
@@ -233,10 +233,10 @@ fn collect(document: &Document, tree: &BehaviorTree) -> Result<Vec<Item>, Layout
             parent: Some(parent),
             depth: items[parent].depth + 1,
             children: Vec::new(),
-            expands: expanded.map(|_| node.id.clone()),
+            expands: expanded.map(|_| node.id().into()),
         });
         items[parent].children.push(index);
-        let children: Vec<&Node> = match expanded {
+        let children: Vec<Node> = match expanded {
             Some(subtree) => subtree.nodes().collect(),
             None => node.nodes().collect(),
         };
@@ -260,11 +260,7 @@ fn expanding(items: &[Item], mut at: usize, id: &str) -> bool {
 
 /// The label of the node's key port: `obj`, else its first attribute other than `name`.
 fn key_port(node: &Node) -> Option<String> {
-    let attribute = node
-        .attributes
-        .iter()
-        .find(|a| a.name == "obj")
-        .or_else(|| node.attributes.iter().find(|a| a.name != "name"))?;
+    let attribute = node.attributes().named("obj").or_else(|| node.attributes().find(|a| a.name != "name"))?;
     Some(label(&format!("{}={}", attribute.name, attribute.value)))
 }
 

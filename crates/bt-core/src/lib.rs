@@ -5,7 +5,8 @@
 //! * [`xml`]: a tinyxml2-compatible XML reader (BT.CPP's parser, leniencies included) with byte
 //!   spans, and writers for canonical v4 and the dataset's v3 layout.
 //! * [`tree`]: the typed model, document → `<BehaviorTree>`s → nodes (control, decorator,
-//!   action, condition, subtree), attributes in source order.
+//!   action, condition, subtree), attributes in source order: views into the flat parsed XML.
+//! * [`owned`]: owned trees without spans, to build or edit documents in code and write them.
 //! * [`registry`], [`builtins`], [`library`]: the node types a BT.CPP factory knows, BT.CPP 4.8.2's
 //!   builtins plus a primitive library loaded from JSON (PAL v1 embedded by default).
 //! * [`instantiate`]: BT.CPP's instantiation rules: main tree, SubTree remapping and blackboard
@@ -21,9 +22,9 @@
 //! let doc = parse(r#"<root BTCPP_format="4"><BehaviorTree ID="Main">
 //!     <Sequence><NAVIGATE_TO obj="table"/><GRASP obj="cup"/></Sequence>
 //! </BehaviorTree></root>"#, &registry)?;
-//! let ids: Vec<&str> = doc.main_tree().unwrap().walk().map(|n| n.id.as_str()).collect();
+//! let ids: Vec<&str> = doc.main_tree().unwrap().walk().map(|n| n.id()).collect();
 //! assert_eq!(ids, ["Sequence", "NAVIGATE_TO", "GRASP"]);
-//! assert!(to_xml(&doc, Layout::V3).contains(r#"<Action ID="GRASP" obj="cup"/>"#));
+//! assert!(to_xml(&doc.to_owned_tree(), Layout::V3).contains(r#"<Action ID="GRASP" obj="cup"/>"#));
 //! # Ok::<(), bt_core::ParseError>(())
 //! ```
 //!
@@ -43,6 +44,7 @@ pub mod kind;
 pub mod layout;
 pub mod library;
 pub mod manifest;
+pub mod owned;
 pub mod prompt;
 pub mod registry;
 pub mod span;

@@ -3,51 +3,29 @@
 //! The model keeps what BT.CPP looks at and what a writer needs to reproduce a file: attributes in
 //! source order with byte spans, comments, the explicit (`<Action ID="GRASP">`) or compact
 //! (`<GRASP>`) form of each node, and the root's other children (`<TreeNodesModel>`, `<include>`)
-//! as raw XML. Text content is dropped, as BT.CPP drops it.
+//! as XML. Text content is dropped, as BT.CPP drops it.
+//!
+//! A [`Document`] is its parsed [`XmlDocument`] plus eight bytes per node (its form, its registered
+//! category and where its `ID` is); [`Node`], [`BehaviorTree`], [`Comment`] and the attributes are
+//! views into it, made
+//! as they are visited, so a parsed tree is never held twice. Trees built or edited in code are
+//! [`crate::owned`] trees, which [`Document::to_owned_tree`] makes from a parsed one.
 
-use crate::Text;
 use crate::kind::NodeKind;
+use crate::owned;
 use crate::registry::Registry;
 use crate::span::Span;
-use crate::xml::{self, XmlAttribute, XmlDocument, XmlElement, XmlError, XmlNode};
+use crate::xml::{self, Attributes, EntryKind, Nodes, XmlAttribute, XmlDocument, XmlElement, XmlError, XmlNode};
+use std::fmt;
 
 /// A name/value attribute with spans into the input.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Attribute {
-    /// Name as written.
-    pub name: Text,
-    /// Value after entity processing.
-    pub value: Text,
-    /// Span of the name (empty for built trees).
-    pub name_span: Span,
-    /// Span of the value inside its quotes.
-    pub value_span: Span,
-}
-
-impl Attribute {
-    /// An attribute with no source position.
-    pub fn new(name: impl Into<Text>, value: impl Into<Text>) -> Self {
-        Self { name: name.into(), value: value.into(), name_span: Span::default(), value_span: Span::default() }
-    }
-}
-
-impl From<&XmlAttribute> for Attribute {
-    fn from(a: &XmlAttribute) -> Self {
-        Self { name: a.name.clone(), value: a.value.clone(), name_span: a.name_span, value_span: a.value_span }
-    }
-}
-
-impl From<XmlAttribute> for Attribute {
-    fn from(a: XmlAttribute) -> Self {
-        Self { name: a.name, value: a.value, name_span: a.name_span, value_span: a.value_span }
-    }
-}
+pub type Attribute<'a> = xml::XmlAttribute<'a>;
 
 /// A comment, without its delimiters.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Comment {
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Comment<'a> {
     /// Comment text (`" Grasp cup "` for `<!-- Grasp cup -->`).
-    pub text: Text,
+    pub text: &'a str,
     /// Span of the whole comment.
     pub span: Span,
 }
@@ -61,70 +39,54 @@ pub enum NodeForm {
     Explicit(NodeKind),
 }
 
-/// One node of a tree.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Node {
-    /// The node type named: the `ID` of an explicit tag (empty when missing), otherwise the tag.
-    pub id: Text,
-    /// The form it was written in.
-    pub form: NodeForm,
-    /// The registered category of `id`; `None` when the registry does not know it.
-    pub kind: Option<NodeKind>,
-    /// Attributes in source order; for the explicit form the `ID` attribute is not among them.
-    pub attributes: Vec<Attribute>,
-    /// Children in source order (a boxed slice, so that a node is no larger than the XML node it
-    /// is built from and a parsed tree is converted in place).
-    pub children: Box<[Child]>,
-    /// Span of the start tag.
-    pub span: Span,
-    /// Span of the `ID` value (explicit form) or of the tag name (compact form).
-    pub id_span: Span,
+/// One node of a tree: a handle (a reference and an index, so that a stack of nodes stays small)
+/// whose accessors read the parsed document.
+#[derive(Clone, Copy)]
+pub struct Node<'a> {
+    doc: &'a Document<'a>,
+    index: u32,
 }
 
 /// A child of a node or tree: a node or a comment.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Child {
+#[derive(Debug, Clone, Copy)]
+pub enum Child<'a> {
     /// A node.
-    Node(Node),
+    Node(Node<'a>),
     /// A comment.
-    Comment(Comment),
+    Comment(Comment<'a>),
 }
 
 /// A `<BehaviorTree>`.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct BehaviorTree {
+#[derive(Clone, Copy)]
+pub struct BehaviorTree<'a> {
     /// Its `ID`, if written.
-    pub id: Option<Text>,
-    /// All its attributes, `ID` included, in source order.
-    pub attributes: Vec<Attribute>,
-    /// Children (BT.CPP requires exactly one node).
-    pub children: Vec<Child>,
+    pub id: Option<&'a str>,
     /// Span of the start tag.
     pub span: Span,
+    element: XmlElement<'a>,
+    doc: &'a Document<'a>,
 }
 
 /// A child of `<root>`.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum RootItem {
+#[derive(Debug, Clone, Copy)]
+pub enum RootItem<'a> {
     /// A `<BehaviorTree>`.
-    Tree(BehaviorTree),
+    Tree(BehaviorTree<'a>),
     /// A comment.
-    Comment(Comment),
+    Comment(Comment<'a>),
     /// Any other element (`<TreeNodesModel>`, `<include>`, unknown), kept as XML.
-    Other(XmlElement),
+    Other(XmlElement<'a>),
 }
 
 /// A whole BT.CPP XML document.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Document {
-    /// The first top-level element's tag (BT.CPP requires `root`).
-    pub root_tag: Text,
-    /// Attributes of the root element in source order.
-    pub root_attributes: Vec<Attribute>,
-    /// Span of the root's start tag.
-    pub root_span: Span,
-    /// The root's children in source order.
-    pub items: Vec<RootItem>,
+pub struct Document<'t> {
+    xml: XmlDocument<'t>,
+    /// What the model knows of each stored node, by the node's index (a default for what is not
+    /// a tree's node).
+    nodes: Vec<NodeInfo>,
+    /// Where the root element is stored.
+    root: u32,
 }
 
 /// Why a text is not a document at all.
@@ -149,45 +111,92 @@ impl ParseError {
 }
 
 /// Parses BT.CPP XML as BehaviorTree.CPP 4.8.2 reads it, classifying nodes with `registry`.
-pub fn parse(text: &str, registry: &Registry) -> Result<Document, ParseError> {
+pub fn parse<'t>(text: &'t str, registry: &Registry) -> Result<Document<'t>, ParseError> {
     let xml = xml::parse(text)?;
     Document::from_xml(xml, registry)
 }
 
-impl Document {
-    /// Builds the typed model from a parsed XML document, taking its strings.
-    pub fn from_xml(xml: XmlDocument, registry: &Registry) -> Result<Self, ParseError> {
-        let root = xml.nodes.into_iter().find_map(|n| match n {
-            XmlNode::Element(e) => Some(e),
-            _ => None,
-        });
-        let root = root.ok_or(ParseError::MissingRoot)?;
-        let items = root
-            .children
-            .into_iter()
-            .filter_map(|child| match child {
-                XmlNode::Element(e) if e.name == "BehaviorTree" => Some(RootItem::Tree(BehaviorTree {
-                    id: e.attribute("ID").map(Text::from),
-                    span: e.span,
-                    children: children(e.children, registry),
-                    attributes: e.attributes.into_iter().map(Attribute::from).collect(),
-                })),
-                XmlNode::Element(e) => Some(RootItem::Other(e)),
-                XmlNode::Comment { text, span } => Some(RootItem::Comment(Comment { text, span })),
-                _ => None,
-            })
-            .collect();
-        Ok(Self {
-            root_tag: root.name,
-            root_attributes: root.attributes.into_iter().map(Attribute::from).collect(),
-            root_span: root.span,
-            items,
-        })
+/// What the typed model adds to a stored node: 8 bytes, worked out once when the document is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct NodeInfo {
+    /// The registered category of the node's type.
+    kind: Option<NodeKind>,
+    /// The form it is written in.
+    form: NodeForm,
+    /// The index of the explicit form's `ID` attribute, or [`NO_ID`].
+    id_attribute: u32,
+}
+
+/// No `ID` attribute (or not the explicit form).
+const NO_ID: u32 = u32::MAX;
+
+impl NodeInfo {
+    /// Classifies `element` with `registry`.
+    fn of(element: &XmlElement<'_>, registry: &Registry) -> Self {
+        let Some(explicit) = NodeKind::from_explicit_tag(element.name) else {
+            let kind = registry.get(element.name).map(|m| m.kind);
+            return Self { kind, form: NodeForm::Compact, id_attribute: NO_ID };
+        };
+        let doc = element.document();
+        let id_attribute = doc.attribute_range(element.index()).find(|&i| doc.attribute(i).name == "ID");
+        let kind = match explicit {
+            NodeKind::SubTree => Some(NodeKind::SubTree),
+            _ => registry.get(id_attribute.map_or("", |i| doc.attribute(i).value)).map(|m| m.kind),
+        };
+        Self { kind, form: NodeForm::Explicit(explicit), id_attribute: id_attribute.unwrap_or(NO_ID) }
+    }
+}
+
+impl Default for NodeInfo {
+    fn default() -> Self {
+        Self { kind: None, form: NodeForm::Compact, id_attribute: NO_ID }
+    }
+}
+
+impl<'t> Document<'t> {
+    /// Builds the typed model on a parsed XML document, classifying every node with `registry`.
+    pub fn from_xml(xml: XmlDocument<'t>, registry: &Registry) -> Result<Self, ParseError> {
+        let root = xml.root_element().map(|e| e.index()).ok_or(ParseError::MissingRoot)?;
+        let mut nodes = vec![NodeInfo::default(); xml.len() as usize];
+        for tree in xml.element(root).child_elements().filter(|e| e.name == "BehaviorTree") {
+            let end = xml.entry(tree.index()).end;
+            for index in tree.index() + 1..end {
+                if xml.entry(index).kind == EntryKind::Element {
+                    nodes[index as usize] = NodeInfo::of(&xml.element(index), registry);
+                }
+            }
+        }
+        Ok(Self { xml, nodes, root })
+    }
+
+    /// The same document owning its text.
+    pub fn into_owned(self) -> Document<'static> {
+        Document { xml: self.xml.into_owned(), nodes: self.nodes, root: self.root }
+    }
+
+    /// The root element (BT.CPP requires `<root>`).
+    pub fn root_element(&self) -> XmlElement<'_> {
+        self.xml.element(self.root)
+    }
+
+    /// The first top-level element's tag.
+    pub fn root_tag(&self) -> &str {
+        self.root_element().name
+    }
+
+    /// Span of the root's start tag.
+    pub fn root_span(&self) -> Span {
+        self.root_element().span
+    }
+
+    /// Attributes of the root element in source order.
+    pub fn root_attributes(&self) -> Attributes<'_> {
+        self.root_element().attributes()
     }
 
     /// The value of root attribute `name`.
     pub fn root_attribute(&self, name: &str) -> Option<&str> {
-        self.root_attributes.iter().find(|a| a.name == name).map(|a| a.value.as_str())
+        self.root_element().attribute(name)
     }
 
     /// `main_tree_to_execute`, if given.
@@ -195,21 +204,33 @@ impl Document {
         self.root_attribute("main_tree_to_execute")
     }
 
+    /// The root's children in source order (text and other XML nodes left out).
+    pub fn items(&self) -> impl Iterator<Item = RootItem<'_>> {
+        self.root_element().children().filter_map(move |child| match child {
+            XmlNode::Element(e) if e.name == "BehaviorTree" => {
+                Some(RootItem::Tree(BehaviorTree { id: e.attribute("ID"), span: e.span, element: e, doc: self }))
+            }
+            XmlNode::Element(e) => Some(RootItem::Other(e)),
+            XmlNode::Comment { text, span } => Some(RootItem::Comment(Comment { text, span })),
+            _ => None,
+        })
+    }
+
     /// The `<BehaviorTree>`s in source order.
-    pub fn trees(&self) -> impl Iterator<Item = &BehaviorTree> {
-        self.items.iter().filter_map(|item| match item {
+    pub fn trees(&self) -> impl Iterator<Item = BehaviorTree<'_>> {
+        self.items().filter_map(|item| match item {
             RootItem::Tree(tree) => Some(tree),
             _ => None,
         })
     }
 
     /// The tree BT.CPP would register under `id` (the last one with that ID wins).
-    pub fn tree(&self, id: &str) -> Option<&BehaviorTree> {
-        self.trees().filter(|t| t.id.as_deref() == Some(id)).last()
+    pub fn tree(&self, id: &str) -> Option<BehaviorTree<'_>> {
+        self.trees().filter(|t| t.id == Some(id)).last()
     }
 
     /// The tree BT.CPP would execute: the one named by `main_tree_to_execute`, or the only tree.
-    pub fn main_tree(&self) -> Option<&BehaviorTree> {
+    pub fn main_tree(&self) -> Option<BehaviorTree<'_>> {
         match self.main_tree_to_execute() {
             Some(id) => self.tree(id),
             None => {
@@ -220,65 +241,112 @@ impl Document {
         }
     }
 
-    /// A copy with every span set to zero, for comparing structure.
-    pub fn without_spans(&self) -> Self {
-        let mut copy = self.clone();
-        copy.root_span = Span::default();
-        copy.root_attributes.iter_mut().for_each(clear_attribute);
-        for item in &mut copy.items {
-            match item {
-                RootItem::Tree(tree) => {
-                    tree.span = Span::default();
-                    tree.attributes.iter_mut().for_each(clear_attribute);
-                    tree.children.iter_mut().for_each(clear_child);
-                }
-                RootItem::Comment(comment) => comment.span = Span::default(),
-                RootItem::Other(_) => {}
-            }
+    /// An owned copy of the document without spans, to edit or compare.
+    pub fn to_owned_tree(&self) -> owned::Document {
+        owned::Document {
+            root_tag: self.root_tag().into(),
+            root_attributes: self.root_attributes().map(owned::Attribute::from).collect(),
+            items: self
+                .items()
+                .map(|item| match item {
+                    RootItem::Tree(tree) => owned::RootItem::Tree(owned::BehaviorTree {
+                        id: tree.id.map(Into::into),
+                        attributes: tree.attributes().map(owned::Attribute::from).collect(),
+                        children: tree.children().map(owned_child).collect(),
+                    }),
+                    RootItem::Comment(comment) => owned::RootItem::Comment(comment.into()),
+                    RootItem::Other(element) => owned::RootItem::Other(owned_element(&element)),
+                })
+                .collect(),
         }
-        copy
+    }
+
+    /// The node stored at `index` (an element inside a `<BehaviorTree>`).
+    fn node(&self, index: u32) -> Node<'_> {
+        Node { doc: self, index }
     }
 }
 
-fn clear_attribute(a: &mut Attribute) {
-    a.name_span = Span::default();
-    a.value_span = Span::default();
+/// Nodes and comments among XML `nodes`.
+fn children<'a>(doc: &'a Document<'a>, nodes: Nodes<'a>) -> impl Iterator<Item = Child<'a>> + use<'a> {
+    nodes.filter_map(move |child| match child {
+        XmlNode::Element(e) => Some(Child::Node(doc.node(e.index()))),
+        XmlNode::Comment { text, span } => Some(Child::Comment(Comment { text, span })),
+        _ => None,
+    })
 }
 
-fn clear_child(child: &mut Child) {
+fn owned_child(child: Child<'_>) -> owned::Child {
     match child {
-        Child::Comment(c) => c.span = Span::default(),
-        Child::Node(n) => {
-            n.span = Span::default();
-            n.id_span = Span::default();
-            n.attributes.iter_mut().for_each(clear_attribute);
-            n.children.iter_mut().for_each(clear_child);
-        }
+        Child::Node(node) => owned::Child::Node(owned::Node {
+            id: node.id().into(),
+            form: node.form(),
+            kind: node.kind(),
+            attributes: node.attributes().map(owned::Attribute::from).collect(),
+            children: node.children().map(owned_child).collect(),
+        }),
+        Child::Comment(comment) => owned::Child::Comment(comment.into()),
     }
 }
 
-impl BehaviorTree {
+fn owned_element(element: &XmlElement<'_>) -> owned::Element {
+    owned::Element {
+        name: element.name.into(),
+        attributes: element.attributes().map(owned::Attribute::from).collect(),
+        children: element
+            .children()
+            .filter_map(|child| match child {
+                XmlNode::Element(e) => Some(owned::ElementChild::Element(owned_element(&e))),
+                XmlNode::Comment { text, span } => Some(owned::ElementChild::Comment(Comment { text, span }.into())),
+                _ => None,
+            })
+            .collect(),
+    }
+}
+
+impl<'a> BehaviorTree<'a> {
+    /// All its attributes, `ID` included, in source order.
+    pub fn attributes(&self) -> Attributes<'a> {
+        self.element.attributes()
+    }
+
+    /// The value of attribute `name`.
+    pub fn attribute(&self, name: &str) -> Option<&'a str> {
+        self.element.attribute(name)
+    }
+
+    /// Children in source order (BT.CPP requires exactly one node).
+    pub fn children(&self) -> impl Iterator<Item = Child<'a>> + use<'a> {
+        children(self.doc, self.element.children())
+    }
+
     /// The tree's nodes (not comments).
-    pub fn nodes(&self) -> impl Iterator<Item = &Node> {
-        self.children.iter().filter_map(Child::as_node)
+    pub fn nodes(&self) -> NodeRun<'a> {
+        NodeRun::children(self.doc, self.element.index())
     }
 
     /// The tree's single top node, when it has exactly one.
-    pub fn top(&self) -> Option<&Node> {
+    pub fn top(&self) -> Option<Node<'a>> {
         let mut nodes = self.nodes();
         let first = nodes.next();
         if nodes.next().is_none() { first } else { None }
     }
 
     /// Every node of the tree, depth first, parents before children.
-    pub fn walk(&self) -> Walk<'_> {
-        Walk { stack: self.nodes().collect::<Vec<_>>().into_iter().rev().collect() }
+    pub fn walk(&self) -> Walk<'a> {
+        Walk { stack: vec![self.nodes()] }
     }
 }
 
-impl Child {
+impl fmt::Debug for BehaviorTree<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("BehaviorTree").field("id", &self.id).field("span", &self.span).finish_non_exhaustive()
+    }
+}
+
+impl<'a> Child<'a> {
     /// The node, if this child is one.
-    pub fn as_node(&self) -> Option<&Node> {
+    pub fn as_node(self) -> Option<Node<'a>> {
         match self {
             Child::Node(n) => Some(n),
             Child::Comment(_) => None,
@@ -286,97 +354,155 @@ impl Child {
     }
 }
 
-impl Node {
-    /// A compact-form node with no position, classified by `registry`.
-    pub fn compact(id: &str, registry: &Registry) -> Self {
-        Self {
-            id: id.into(),
-            form: NodeForm::Compact,
-            kind: registry.get(id).map(|m| m.kind),
-            attributes: Vec::new(),
-            children: Box::default(),
-            span: Span::default(),
-            id_span: Span::default(),
+impl<'a> Node<'a> {
+    fn element(&self) -> XmlElement<'a> {
+        self.doc.xml.element(self.index)
+    }
+
+    fn info(&self) -> NodeInfo {
+        self.doc.nodes[self.index as usize]
+    }
+
+    /// The explicit form's `ID` attribute.
+    fn id_attribute(&self) -> Option<XmlAttribute<'a>> {
+        let index = self.info().id_attribute;
+        (index != NO_ID).then(|| self.doc.xml.attribute(index))
+    }
+
+    /// The node type named: the `ID` of an explicit tag (empty when missing), otherwise the tag.
+    pub fn id(&self) -> &'a str {
+        match (self.info().form, self.id_attribute()) {
+            (_, Some(id)) => id.value,
+            (NodeForm::Explicit(_), None) => "",
+            (NodeForm::Compact, None) => self.element().name,
         }
+    }
+
+    /// Span of the `ID` value (explicit form) or of the tag name (compact form).
+    pub fn id_span(&self) -> Span {
+        self.id_attribute().map_or_else(|| self.element().name_span, |id| id.value_span)
+    }
+
+    /// The form it was written in.
+    pub fn form(&self) -> NodeForm {
+        self.info().form
+    }
+
+    /// The registered category of [`Node::id`]; `None` when the registry does not know it.
+    pub fn kind(&self) -> Option<NodeKind> {
+        self.info().kind
+    }
+
+    /// Span of the start tag.
+    pub fn span(&self) -> Span {
+        self.element().span
     }
 
     /// The tag this node is written with.
-    pub fn tag(&self) -> &str {
-        match self.form {
-            NodeForm::Compact => &self.id,
-            NodeForm::Explicit(kind) => kind.explicit_tag(),
-        }
+    pub fn tag(&self) -> &'a str {
+        self.element().name
+    }
+
+    /// Attributes in source order; for the explicit form the `ID` attribute is not among them.
+    pub fn attributes(&self) -> Attributes<'a> {
+        let id_attribute = self.info().id_attribute;
+        self.element().attributes().without((id_attribute != NO_ID).then_some(id_attribute))
     }
 
     /// The value of attribute `name`.
-    pub fn attribute(&self, name: &str) -> Option<&str> {
-        self.attributes.iter().find(|a| a.name == name).map(|a| a.value.as_str())
+    pub fn attribute(&self, name: &str) -> Option<&'a str> {
+        self.attributes().named(name).map(|a| a.value)
+    }
+
+    /// Children in source order.
+    pub fn children(&self) -> impl Iterator<Item = Child<'a>> + use<'a> {
+        children(self.doc, self.element().children())
     }
 
     /// The child nodes (not comments).
-    pub fn nodes(&self) -> impl Iterator<Item = &Node> {
-        self.children.iter().filter_map(Child::as_node)
+    pub fn nodes(&self) -> NodeRun<'a> {
+        NodeRun::children(self.doc, self.index)
+    }
+
+    /// This node alone, as a run of nodes.
+    pub fn alone(&self) -> NodeRun<'a> {
+        NodeRun { doc: self.doc, next: self.index, end: self.index + 1 }
     }
 
     /// This node and its descendants, depth first.
-    pub fn walk(&self) -> Walk<'_> {
-        Walk { stack: vec![self] }
+    pub fn walk(&self) -> Walk<'a> {
+        Walk { stack: vec![self.alone()] }
     }
 }
 
-/// Depth-first iterator over nodes, parents first (no recursion).
+impl fmt::Debug for Node<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Node")
+            .field("id", &self.id())
+            .field("form", &self.form())
+            .field("kind", &self.kind())
+            .field("span", &self.span())
+            .field("id_span", &self.id_span())
+            .finish()
+    }
+}
+
+/// Sibling nodes in source order (comments and text skipped): a node's children, or one node.
+#[derive(Clone)]
+pub struct NodeRun<'a> {
+    doc: &'a Document<'a>,
+    /// The next sibling's index.
+    next: u32,
+    /// The index just past the last sibling's descendants.
+    end: u32,
+}
+
+impl<'a> NodeRun<'a> {
+    /// The children of the element stored at `parent`.
+    fn children(doc: &'a Document<'a>, parent: u32) -> Self {
+        Self { doc, next: parent + 1, end: doc.xml.entry(parent).end }
+    }
+}
+
+impl<'a> Iterator for NodeRun<'a> {
+    type Item = Node<'a>;
+
+    fn next(&mut self) -> Option<Node<'a>> {
+        while self.next < self.end {
+            let index = self.next;
+            let entry = self.doc.xml.entry(index);
+            self.next = entry.end;
+            if entry.kind == EntryKind::Element {
+                return Some(self.doc.node(index));
+            }
+        }
+        None
+    }
+}
+
+/// Depth-first iterator over nodes, parents first (no recursion; memory grows with the depth,
+/// not the width).
 pub struct Walk<'a> {
-    stack: Vec<&'a Node>,
+    /// The siblings left at each level, innermost last.
+    stack: Vec<NodeRun<'a>>,
 }
 
 impl<'a> Iterator for Walk<'a> {
-    type Item = &'a Node;
+    type Item = Node<'a>;
 
-    fn next(&mut self) -> Option<&'a Node> {
-        let node = self.stack.pop()?;
-        let before = self.stack.len();
-        self.stack.extend(node.nodes());
-        self.stack[before..].reverse();
-        Some(node)
-    }
-}
-
-/// The typed children of XML `nodes`, built in `nodes`' own allocation (a [`Child`] is no larger
-/// than an [`XmlNode`], which the test below holds), so a large tree is never held twice.
-fn children(nodes: Vec<XmlNode>, registry: &Registry) -> Vec<Child> {
-    nodes
-        .into_iter()
-        .filter_map(|child| match child {
-            XmlNode::Element(e) => Some(Child::Node(node(e, registry))),
-            XmlNode::Comment { text, span } => Some(Child::Comment(Comment { text, span })),
-            _ => None,
-        })
-        .collect()
-}
-
-fn node(mut element: XmlElement, registry: &Registry) -> Node {
-    let explicit = NodeKind::from_explicit_tag(&element.name);
-    let (id, id_span, form) = match explicit {
-        Some(kind) => {
-            // The explicit form's ID becomes the node's id; it is not kept among the attributes.
-            let id = element.attributes.iter().position(|a| a.name == "ID").map(|i| element.attributes.remove(i));
-            let (id, span) = id.map_or((Text::default(), element.name_span), |a| (a.value, a.value_span));
-            (id, span, NodeForm::Explicit(kind))
+    fn next(&mut self) -> Option<Node<'a>> {
+        loop {
+            let level = self.stack.last_mut()?;
+            match level.next() {
+                Some(node) => {
+                    self.stack.push(node.nodes());
+                    return Some(node);
+                }
+                None => {
+                    self.stack.pop();
+                }
+            }
         }
-        None => (element.name, element.name_span, NodeForm::Compact),
-    };
-    let kind = match explicit {
-        Some(NodeKind::SubTree) => Some(NodeKind::SubTree),
-        _ => registry.get(&id).map(|m| m.kind),
-    };
-    Node {
-        id,
-        form,
-        kind,
-        attributes: element.attributes.into_iter().map(Attribute::from).collect(),
-        children: children(element.children, registry).into_boxed_slice(),
-        span: element.span,
-        id_span,
     }
 }
 
@@ -407,8 +533,8 @@ mod tests {
         let registry = Registry::pal_v1();
         let doc = parse(DATASET_TREE, &registry).unwrap();
         let main = doc.main_tree().unwrap();
-        assert_eq!(main.id.as_deref(), Some("MainTree"));
-        let ids: Vec<_> = main.walk().map(|n| (n.id.as_str(), n.kind)).collect();
+        assert_eq!(main.id, Some("MainTree"));
+        let ids: Vec<_> = main.walk().map(|n| (n.id(), n.kind())).collect();
         assert_eq!(
             ids,
             [
@@ -418,19 +544,37 @@ mod tests {
             ]
         );
         let nav = main.walk().nth(1).unwrap();
-        assert_eq!(nav.form, NodeForm::Explicit(NodeKind::Action));
-        assert_eq!(nav.attributes.len(), 1);
-        assert_eq!(&DATASET_TREE[nav.id_span.start..nav.id_span.end], "NAVIGATE_TO");
+        assert_eq!(nav.form(), NodeForm::Explicit(NodeKind::Action));
+        assert_eq!(nav.attributes().map(|a| a.name).collect::<Vec<_>>(), ["obj"]);
+        assert_eq!(nav.attributes().len(), 1);
+        assert_eq!(&DATASET_TREE[nav.id_span().start..nav.id_span().end], "NAVIGATE_TO");
+        let sequence = main.top().unwrap();
+        let children: Vec<_> = sequence.children().map(|c| c.as_node().map(|n| n.id())).collect();
+        assert_eq!(children, [None, Some("NAVIGATE_TO"), Some("PLACE_ON_TOP")]);
+        assert_eq!(sequence.walk().count(), 3);
+        assert_eq!((nav.children().count(), nav.walk().count()), (0, 1));
     }
 
     #[test]
-    fn a_typed_node_fits_in_the_xml_node_it_replaces() {
-        use std::mem::{align_of, size_of};
-        assert!(size_of::<Child>() <= size_of::<XmlNode>() && align_of::<Child>() == align_of::<XmlNode>());
-        assert_eq!(
-            (size_of::<Attribute>(), align_of::<Attribute>()),
-            (size_of::<XmlAttribute>(), align_of::<XmlAttribute>())
-        );
+    fn a_node_costs_eight_bytes_besides_its_xml_and_its_handle_two_words() {
+        use std::mem::size_of;
+        let registry = Registry::pal_v1();
+        let doc = parse(DATASET_TREE, &registry).unwrap();
+        assert_eq!(doc.nodes.len(), doc.xml.len() as usize);
+        assert_eq!(size_of::<NodeInfo>(), 8);
+        assert_eq!(size_of::<Node>(), 2 * size_of::<usize>());
+    }
+
+    #[test]
+    fn a_walk_of_a_wide_tree_holds_one_iterator_per_level() {
+        let registry = Registry::pal_v1();
+        let text =
+            format!("<root><BehaviorTree><Sequence>{}</Sequence></BehaviorTree></root>", "<GRASP/>".repeat(1000));
+        let doc = parse(&text, &registry).unwrap();
+        let mut walk = doc.main_tree().unwrap().walk();
+        assert_eq!(walk.nth(500).map(|n| n.id()), Some("GRASP"));
+        assert_eq!(walk.stack.len(), 3);
+        assert_eq!(walk.count(), 500);
     }
 
     #[test]

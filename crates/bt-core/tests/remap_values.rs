@@ -47,10 +47,10 @@ fn resolve(xml: &str, key: &str) -> Option<String> {
     let mut blackboards = Blackboards::new(main);
     let mut scope = ScopeId::MAIN;
     let mut node = tree.top().expect("one top node");
-    while node.kind == Some(NodeKind::SubTree) {
-        let call = SubtreeCall::parse(node, &[]).expect("a valid SubTree");
-        scope = blackboards.enter(scope, node.id.as_str(), &call, str::to_owned).expect("no cycle");
-        node = trees.get(&node.id).and_then(|t| t.top()).expect("the SubTree's tree");
+    while node.kind() == Some(NodeKind::SubTree) {
+        let call = SubtreeCall::parse(&node, &[]).expect("a valid SubTree");
+        scope = blackboards.enter(scope, node.id(), &call, str::to_owned).expect("no cycle");
+        node = trees.get(node.id()).and_then(|t| t.top()).expect("the SubTree's tree");
     }
     blackboards.get(scope, key).cloned()
 }

@@ -1,6 +1,6 @@
 //! Round trips of the typed model through the writer and the tinyxml2-compatible reader.
 //!
-//! * Property tests: a random [`Document`] written in a layout and read back is the same document,
+//! * Property tests: a random owned [`Document`] written in a layout and read back is the same document,
 //!   and writing is idempotent (write → parse → write gives the same text), for both layouts.
 //! * The teacher corpus (`data/reference/teacher_corpus.jsonl`) round-trips byte for byte through
 //!   the v3 layout (three records up to whitespace the model does not keep, see the test).
@@ -14,8 +14,8 @@
 //!   (the writer used to write it raw, and it came back as `\n`);
 //! * `-->` inside comment text: it would close the comment (a lone `--`, or text ending in `-`, is
 //!   fine for tinyxml2 and is generated);
-//! * `RootItem::Other` (`<TreeNodesModel>`…): it is kept as raw XML with spans and text nodes that
-//!   `without_spans` does not clear, so structural equality does not apply to it.
+//! * `RootItem::Other` (`<TreeNodesModel>`…): the writer re-indents it, so it is left to the
+//!   Groot tests.
 //!
 //! * Groot2 conversion ([`bt_core::groot::to_groot`]) of the teacher corpus and of the hand-written
 //!   documents in `tests/fixtures/groot`: the converted document has the original's trees,
@@ -31,8 +31,9 @@
 use bt_core::groot::to_groot;
 use bt_core::kind::NodeKind;
 use bt_core::layout::layout_document;
+use bt_core::owned::{Attribute, BehaviorTree, Child, Comment, Document, Node, RootItem};
 use bt_core::xml::write::{Layout, layout_form, to_xml};
-use bt_core::{Attribute, BehaviorTree, Child, Comment, Document, Node, NodeForm, Registry, RootItem, Span, parse};
+use bt_core::{NodeForm, Registry, parse};
 use proptest::prelude::*;
 use proptest::sample::select;
 use std::collections::HashSet;
@@ -142,7 +143,7 @@ fn comment() -> impl Strategy<Value = Comment> {
         while text.contains("-->") {
             text = text.replace("-->", "->");
         }
-        Comment { text: text.into(), span: Span::default() }
+        Comment { text: text.into() }
     })
 }
 
@@ -152,7 +153,7 @@ fn tree_id() -> impl Strategy<Value = String> {
 
 /// A node as the model holds it; its form is set per layout by [`set_forms`].
 fn node(id: String, attributes: Vec<Attribute>, children: Vec<Child>) -> Node {
-    Node { attributes, children: children.into(), ..Node::compact(&id, registry()) }
+    Node { attributes, children, ..Node::compact(&id, registry()) }
 }
 
 /// A `<SubTree ID="id">` reference (its kind does not come from the registry).
@@ -221,7 +222,7 @@ fn tree() -> impl Strategy<Value = BehaviorTree> {
     (prop::option::weighted(0.9, tree_id()), attributes(2, false), tree_children()).prop_map(|(id, extra, children)| {
         let mut attributes: Vec<Attribute> = id.iter().map(|id| Attribute::new("ID", id.clone())).collect();
         attributes.extend(extra);
-        BehaviorTree { id: id.map(Into::into), attributes, children, span: Span::default() }
+        BehaviorTree { id: id.map(Into::into), attributes, children }
     })
 }
 
@@ -279,15 +280,15 @@ impl Skeleton {
                 set_forms(&mut tree.children, layout);
             }
         }
-        Document { root_tag: "root".into(), root_attributes, root_span: Span::default(), items }
+        Document { root_tag: "root".into(), root_attributes, items }
     }
 }
 
 fn check_round_trip(doc: &Document, layout: Layout) -> Result<(), TestCaseError> {
     let text = to_xml(doc, layout);
     let parsed = parse(&text, registry()).map_err(|e| TestCaseError::fail(format!("{e}\n{text}")))?;
-    prop_assert_eq!(&parsed.without_spans(), doc, "text:\n{}", text);
-    prop_assert_eq!(to_xml(&parsed, layout), text);
+    prop_assert_eq!(&parsed.to_owned_tree(), doc, "text:\n{}", text);
+    prop_assert_eq!(to_xml(&parsed.to_owned_tree(), layout), text);
     Ok(())
 }
 
@@ -309,8 +310,8 @@ proptest! {
     fn layouts_convert_into_each_other(skeleton in skeleton()) {
         let (v4, v3) = (skeleton.document(Layout::V4), skeleton.document(Layout::V3));
         let (v4_text, v3_text) = (to_xml(&v4, Layout::V4), to_xml(&v3, Layout::V3));
-        prop_assert_eq!(to_xml(&parse(&v4_text, registry()).unwrap(), Layout::V3), v3_text.clone());
-        prop_assert_eq!(to_xml(&parse(&v3_text, registry()).unwrap(), Layout::V4), v4_text);
+        prop_assert_eq!(to_xml(&parse(&v4_text, registry()).unwrap().to_owned_tree(), Layout::V3), v3_text.clone());
+        prop_assert_eq!(to_xml(&parse(&v3_text, registry()).unwrap().to_owned_tree(), Layout::V4), v4_text);
     }
 
     /// Random documents in either layout convert to Groot files as the corpus does.
@@ -325,7 +326,8 @@ proptest! {
     /// the first, each from a box drawn before it.
     #[test]
     fn random_trees_lay_out_without_overlap(skeleton in skeleton()) {
-        let layout = layout_document(&skeleton.document(Layout::V4)).unwrap();
+        let text = to_xml(&skeleton.document(Layout::V4), Layout::V4);
+        let layout = layout_document(&parse(&text, registry()).unwrap()).unwrap();
         for (i, a) in layout.boxes.iter().enumerate() {
             prop_assert!(a.x >= 0.0 && a.y >= 0.0 && a.x + a.width <= layout.width && a.y + a.height <= layout.height);
             for b in &layout.boxes[i + 1..] {
@@ -342,7 +344,7 @@ fn hand_picked_values_round_trip() {
     let skeleton = Skeleton {
         main_tree_to_execute: Some("Main \"&\" <tree>".into()),
         items: vec![
-            RootItem::Comment(Comment { text: " a -- b -".into(), span: Span::default() }),
+            RootItem::Comment(Comment { text: " a -- b -".into() }),
             RootItem::Tree(BehaviorTree {
                 id: Some("Main \"&\" <tree>".into()),
                 attributes: vec![Attribute::new("ID", "Main \"&\" <tree>")],
@@ -350,7 +352,7 @@ fn hand_picked_values_round_trip() {
                     "Sequence".into(),
                     vec![Attribute::new("name", "&#0; &amp; &#x41; &foo; ' \"\n\t\r\r\n\u{feff}\u{7f}\u{1}")],
                     vec![
-                        Child::Comment(Comment { text: Default::default(), span: Span::default() }),
+                        Child::Comment(Comment::default()),
                         Child::Node(node("GRASP".into(), vec![Attribute::new("obj", "")], Vec::new())),
                         Child::Node(subtree("Sub".into(), vec![Attribute::new("_autoremap", "true")])),
                         Child::Node(Node {
@@ -360,7 +362,6 @@ fn hand_picked_values_round_trip() {
                         Child::Node(node("GRASP".into(), vec![Attribute::new("ID", "own")], Vec::new())),
                     ],
                 ))],
-                span: Span::default(),
             }),
         ],
     };
@@ -385,17 +386,17 @@ fn teacher_corpus_round_trips_byte_for_byte_in_v3() {
         let record: serde_json::Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("line {number}: {e}"));
         let xml = record["conformance_xml"].as_str().unwrap_or_else(|| panic!("line {number}: no conformance_xml"));
         let doc = parse(xml, registry()).unwrap_or_else(|e| panic!("line {number}: {e}"));
-        let written = to_xml(&doc, Layout::V3);
+        let written = to_xml(&doc.to_owned_tree(), Layout::V3);
         if written != xml {
             let without_blank_lines: Vec<&str> = xml.lines().filter(|l| !l.trim().is_empty()).collect();
             assert_eq!(written, without_blank_lines.join("\n"), "line {number} does not round-trip");
             not_exact.push(number);
         }
-        assert_eq!(parse(&written, registry()).unwrap().without_spans(), doc.without_spans(), "line {number}");
-        assert_eq!(doc.root_attributes.first().map(|a| a.name.as_str()), Some("main_tree_to_execute"));
+        assert_eq!(parse(&written, registry()).unwrap().to_owned_tree(), doc.to_owned_tree(), "line {number}");
+        assert_eq!(doc.root_attributes().next().map(|a| a.name), Some("main_tree_to_execute"));
         for tree in doc.trees() {
             for node in tree.walk() {
-                assert_eq!(node.form, layout_form(node.kind, Layout::V3), "line {number}: {}", node.id);
+                assert_eq!(node.form(), layout_form(node.kind(), Layout::V3), "line {number}: {}", node.id());
             }
         }
         count += 1;
@@ -412,12 +413,12 @@ fn assert_groot_round_trip(xml: &str, what: &str) -> String {
     assert_eq!(to_groot(&groot, registry()).as_ref(), Ok(&groot), "{what}: a second conversion changes the text");
 
     let is_model = |item: &RootItem| matches!(item, RootItem::Other(e) if e.name == "TreeNodesModel");
-    let without_model = |doc: &Document| -> Vec<RootItem> {
-        doc.without_spans().items.into_iter().filter(|item| !is_model(item)).collect()
+    let without_model = |doc: &bt_core::Document| -> Vec<RootItem> {
+        doc.to_owned_tree().items.into_iter().filter(|item| !is_model(item)).collect()
     };
     assert_eq!(without_model(&converted), without_model(&original), "{what}: the trees or comments changed");
-    let others = |doc: &Document| -> Vec<(String, String)> {
-        let attributes = doc.root_attributes.iter().filter(|a| a.name != "BTCPP_format");
+    let others = |doc: &bt_core::Document| -> Vec<(String, String)> {
+        let attributes = doc.root_attributes().filter(|a| a.name != "BTCPP_format");
         attributes.map(|a| (a.name.to_string(), a.value.to_string())).collect()
     };
     assert_eq!(others(&converted), others(&original), "{what}: root attributes");
@@ -427,11 +428,17 @@ fn assert_groot_round_trip(xml: &str, what: &str) -> String {
     let used: std::collections::BTreeSet<&str> = original
         .trees()
         .flat_map(|tree| tree.walk())
-        .map(|node| node.id.as_str())
+        .map(|node| node.id())
         .filter(|id| library.primitives.contains_key(*id) || library.conditions.contains_key(*id))
         .collect();
-    let models: Vec<_> = converted.items.iter().filter(|item| is_model(item)).collect();
-    let [RootItem::Other(model)] = models.as_slice() else { panic!("{what}: not exactly one <TreeNodesModel>") };
+    let models: Vec<_> = converted
+        .items()
+        .filter_map(|item| match item {
+            bt_core::RootItem::Other(e) if e.name == "TreeNodesModel" => Some(e),
+            _ => None,
+        })
+        .collect();
+    let [model] = models.as_slice() else { panic!("{what}: not exactly one <TreeNodesModel>") };
     for id in &used {
         let (tag, spec) = match library.primitives.get(*id) {
             Some(spec) => ("Action", spec),

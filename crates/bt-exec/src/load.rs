@@ -293,7 +293,7 @@ pub fn load_text(text: &str, mode: ExecMode) -> Result<Program, LoadError> {
     let xml = bt_core::xml::parse(text).map_err(ParseError::from)?;
     if mode == ExecMode::Reference {
         let mut elements = 0;
-        for node in &xml.nodes {
+        for node in xml.nodes() {
             match node {
                 XmlNode::Text { text, .. } if !text.trim().is_empty() => {
                     let shown: String = text.trim().chars().take(40).collect();
@@ -302,7 +302,7 @@ pub fn load_text(text: &str, mode: ExecMode) -> Result<Program, LoadError> {
                 XmlNode::Element(e) => {
                     elements += 1;
                     if elements > 1 {
-                        return Err(LoadError::ExtraRootElement(e.name.clone()));
+                        return Err(LoadError::ExtraRootElement(e.name.into()));
                     }
                 }
                 _ => {}
@@ -315,8 +315,8 @@ pub fn load_text(text: &str, mode: ExecMode) -> Result<Program, LoadError> {
 
 /// Loads `doc` for `mode`: picks the main tree, classifies every node, expands `SubTree`s.
 pub fn load(doc: &Document, mode: ExecMode) -> Result<Program, LoadError> {
-    if doc.root_tag != "root" {
-        return Err(LoadError::RootTag(doc.root_tag.clone()));
+    if doc.root_tag() != "root" {
+        return Err(LoadError::RootTag(doc.root_tag().into()));
     }
     let trees = Trees::new(doc);
     let (main, tree) = match mode {
@@ -329,7 +329,7 @@ pub fn load(doc: &Document, mode: ExecMode) -> Result<Program, LoadError> {
             MainTreeError::NotSpecified => LoadError::NoMainTreeChosen,
         })?,
     };
-    let top = tree_top(tree, mode)?;
+    let top = tree_top(&tree, mode)?;
     Loader {
         doc,
         trees,
@@ -344,8 +344,8 @@ pub fn load(doc: &Document, mode: ExecMode) -> Result<Program, LoadError> {
 }
 
 /// The node a tree runs: the first node (Reference) or its only node (BtCpp).
-fn tree_top(tree: &BehaviorTree, mode: ExecMode) -> Result<&Node, LoadError> {
-    let name = || tree.id.clone().unwrap_or_default();
+fn tree_top<'d>(tree: &BehaviorTree<'d>, mode: ExecMode) -> Result<Node<'d>, LoadError> {
+    let name = || tree.id.unwrap_or_default().into();
     match mode {
         ExecMode::Reference => tree.nodes().next().ok_or_else(|| LoadError::TreeChildren {
             tree: name(),
@@ -362,7 +362,7 @@ fn tree_top(tree: &BehaviorTree, mode: ExecMode) -> Result<&Node, LoadError> {
 
 /// A node waiting to be built.
 struct Work<'d> {
-    node: &'d Node,
+    node: Node<'d>,
     parent: Option<usize>,
     path: Text,
     /// The blackboard of the tree instance the node belongs to.
@@ -378,7 +378,7 @@ enum Class {
 }
 
 struct Loader<'d> {
-    doc: &'d Document,
+    doc: &'d Document<'d>,
     trees: Trees<'d>,
     mode: ExecMode,
     nodes: Vec<ProgramNode>,
@@ -391,31 +391,31 @@ struct Loader<'d> {
 }
 
 impl<'d> Loader<'d> {
-    fn build(mut self, top: &'d Node) -> Result<Program, LoadError> {
+    fn build(mut self, top: Node<'d>) -> Result<Program, LoadError> {
         let mut stack = vec![Work { node: top, parent: None, path: Text::from("0"), scope: ScopeId::MAIN, depth: 0 }];
         while let Some(work) = stack.pop() {
             if work.depth >= MAX_PROGRAM_DEPTH {
                 return Err(LoadError::TooLarge("4096 levels"));
             }
-            match self.classify(work.node, &work.path)? {
+            match self.classify(&work.node, &work.path)? {
                 Class::SubTree => stack.push(self.expand(work)?),
                 Class::Node(kind, category) => {
                     if self.nodes.len() >= MAX_PROGRAM_NODES {
                         return Err(LoadError::TooLarge("100000 nodes"));
                     }
-                    let children: Vec<&'d Node> = work.node.nodes().collect();
-                    let take = self.check_arity(work.node, &work.path, category, children.len())?;
-                    let kind = self.resolve_ports(work.node, &work.path, kind, work.scope, take)?;
+                    let children: Vec<Node<'d>> = work.node.nodes().collect();
+                    let take = self.check_arity(&work.node, &work.path, category, children.len())?;
+                    let kind = self.resolve_ports(&work.node, &work.path, kind, work.scope, take)?;
                     let params = match kind {
-                        NodeType::Leaf(_) => self.params(work.node, work.scope),
+                        NodeType::Leaf(_) => self.params(&work.node, work.scope),
                         _ => Vec::new(),
                     };
                     let params_bytes: usize = params.iter().map(|(k, v)| k.len() + v.len()).sum();
-                    self.account(work.node.id.len() + work.path.len() + params_bytes)?;
+                    self.account(work.node.id().len() + work.path.len() + params_bytes)?;
                     let index = self.nodes.len();
                     self.nodes.push(ProgramNode {
                         kind,
-                        id: work.node.id.clone(),
+                        id: work.node.id().into(),
                         params: params.into(),
                         path: Arc::from(work.path.as_str()),
                         children: Vec::new(),
@@ -459,7 +459,7 @@ impl<'d> Loader<'d> {
 
     /// How many children to build; errors when the count is wrong for the mode.
     fn check_arity(&self, node: &Node, path: &str, category: NodeKind, found: usize) -> Result<usize, LoadError> {
-        let error = |expected| LoadError::Children { id: node.id.clone(), path: path.into(), found, expected };
+        let error = |expected| LoadError::Children { id: node.id().into(), path: path.into(), found, expected };
         match (category, self.mode) {
             (NodeKind::Action | NodeKind::Condition | NodeKind::SubTree, _) => Ok(0),
             (NodeKind::Decorator, ExecMode::Reference) if found >= 1 => Ok(1),
@@ -496,12 +496,12 @@ impl<'d> Loader<'d> {
         children: usize,
     ) -> Result<NodeType, LoadError> {
         let bad = |port: &'static str, value: Text| LoadError::BadPort {
-            id: node.id.clone(),
+            id: node.id().into(),
             path: path.into(),
             port,
             value,
         };
-        let missing = |port: &'static str| LoadError::MissingPort { id: node.id.clone(), path: path.into(), port };
+        let missing = |port: &'static str| LoadError::MissingPort { id: node.id().into(), path: path.into(), port };
         let int = |port: &'static str| -> Result<Option<i64>, LoadError> {
             match self.value(node, port, scope) {
                 None => Ok(None),
@@ -552,10 +552,9 @@ impl<'d> Loader<'d> {
             ExecMode::Reference => &["ID", "name"],
             ExecMode::BtCpp => &bt_core::builtins::RESERVED_ATTRIBUTES,
         };
-        node.attributes
-            .iter()
-            .filter(|a| !skip.contains(&a.name.as_str()))
-            .map(|a| (a.name.clone(), self.resolve(&a.name, &a.value, scope)))
+        node.attributes()
+            .filter(|a| !skip.contains(&a.name))
+            .map(|a| (a.name.into(), self.resolve(a.name, a.value, scope)))
             .collect()
     }
 
@@ -563,31 +562,30 @@ impl<'d> Loader<'d> {
     /// mode remaps as BT.CPP does ([`SubtreeCall::parse`]; `TreeNodesModel` defaults are not
     /// applied); Reference mode copies every attribute's value into the new scope.
     fn expand(&mut self, work: Work<'d>) -> Result<Work<'d>, LoadError> {
-        let id = &work.node.id;
+        let id = work.node.id();
         let (call, tree) = match self.mode {
             ExecMode::Reference => {
                 let remapping = work
                     .node
-                    .attributes
-                    .iter()
-                    .map(|a| (a.name.clone(), Remap::Literal(self.resolve(&a.name, &a.value, work.scope))));
+                    .attributes()
+                    .map(|a| (a.name.into(), Remap::Literal(self.resolve(a.name, a.value, work.scope))));
                 (SubtreeCall { autoremap: false, remapping: remapping.collect() }, self.doc.tree(id))
             }
             ExecMode::BtCpp => {
-                let call = SubtreeCall::parse(work.node, &[]).map_err(|error| LoadError::BadSubTree {
-                    id: id.clone(),
+                let call = SubtreeCall::parse(&work.node, &[]).map_err(|error| LoadError::BadSubTree {
+                    id: id.into(),
                     path: work.path.clone(),
                     reason: error.to_string(),
                 })?;
                 (call, self.trees.get(id))
             }
         };
-        let tree = tree.ok_or_else(|| LoadError::UndefinedSubTree { id: id.clone(), path: work.path.clone() })?;
+        let tree = tree.ok_or_else(|| LoadError::UndefinedSubTree { id: id.into(), path: work.path.clone() })?;
         self.expansions += 1;
         if self.expansions > MAX_PROGRAM_NODES {
             return Err(LoadError::TooLarge("100000 SubTree expansions"));
         }
-        let top = tree_top(tree, self.mode)?;
+        let top = tree_top(&tree, self.mode)?;
         self.env_entries += call.remapping.len();
         if self.env_entries > MAX_ENV_ENTRIES {
             return Err(LoadError::TooLarge("1000000 blackboard entries"));
@@ -598,7 +596,7 @@ impl<'d> Loader<'d> {
         self.account(bytes.sum())?;
         let scope = self
             .blackboards
-            .enter(work.scope, id.as_str(), &call, |value: &str| Text::from(value))
+            .enter(work.scope, id, &call, |value: &str| Text::from(value))
             .map_err(|cycle| LoadError::SubTreeCycle(cycle.trees.join(" -> ")))?;
         Ok(Work {
             node: top,
@@ -638,7 +636,7 @@ fn behaviour(id: &str) -> Option<NodeType> {
 fn classify_reference(node: &Node, path: &str) -> Result<Class, LoadError> {
     let tag = node.tag();
     let unrecognised = || LoadError::Unrecognised { tag: tag.into(), path: path.into() };
-    match node.form {
+    match node.form() {
         NodeForm::Explicit(NodeKind::Action) => Ok(Class::Node(NodeType::Leaf(LeafKind::Action), NodeKind::Action)),
         NodeForm::Explicit(NodeKind::SubTree) => Ok(Class::SubTree),
         NodeForm::Explicit(_) => Err(unrecognised()),
@@ -660,15 +658,15 @@ fn classify_reference(node: &Node, path: &str) -> Result<Class, LoadError> {
 /// BT.CPP dispatches on the registered node type: bt-core's builtin table, then the category the
 /// document's registry gave the node.
 fn classify_btcpp(node: &Node, path: &str) -> Result<Class, LoadError> {
-    let unsupported = |what| LoadError::Unsupported { id: node.id.clone(), path: path.into(), what };
-    if node.kind == Some(NodeKind::SubTree) {
+    let unsupported = |what| LoadError::Unsupported { id: node.id().into(), path: path.into(), what };
+    if node.kind() == Some(NodeKind::SubTree) {
         return Ok(Class::SubTree);
     }
-    if node.attributes.iter().any(|a| bt_core::builtins::SCRIPT_HOOKS.contains(&a.name.as_str())) {
+    if node.attributes().any(|a| bt_core::builtins::SCRIPT_HOOKS.contains(&a.name)) {
         return Err(unsupported("script hooks (_skipIf, _while, …)"));
     }
-    if let Some(manifest) = builtin(&node.id) {
-        return match (behaviour(&node.id), manifest.kind) {
+    if let Some(manifest) = builtin(node.id()) {
+        return match (behaviour(node.id()), manifest.kind) {
             (Some(kind), category) => Ok(Class::Node(kind, category)),
             (None, NodeKind::Action | NodeKind::Condition) => {
                 Err(unsupported("needs a runtime blackboard or scripting"))
@@ -676,11 +674,11 @@ fn classify_btcpp(node: &Node, path: &str) -> Result<Class, LoadError> {
             (None, _) => Err(unsupported("builtin not implemented by the symbolic executor")),
         };
     }
-    match node.kind {
+    match node.kind() {
         Some(NodeKind::Action) => Ok(Class::Node(NodeType::Leaf(LeafKind::Action), NodeKind::Action)),
         Some(NodeKind::Condition) => Ok(Class::Node(NodeType::Leaf(LeafKind::Condition), NodeKind::Condition)),
         Some(_) => Err(unsupported("builtin not implemented by the symbolic executor")),
-        None => Err(LoadError::UnknownNode { id: node.id.clone(), path: path.into() }),
+        None => Err(LoadError::UnknownNode { id: node.id().into(), path: path.into() }),
     }
 }
 

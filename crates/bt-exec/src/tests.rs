@@ -418,16 +418,16 @@ fn zero_tick_budget_runs_nothing() {
 
 #[test]
 fn deep_chains_load_and_run_on_a_small_stack() {
-    // bt-core's `Document::from_xml` and the drop of a `Document` recurse with the depth, so the
-    // documents are parsed (and dropped) on the test thread; loading and ticking, this module's
-    // work, run on a 512 KiB stack.
+    // The documents are parsed on the test thread; loading and ticking, this module's work, run
+    // on a 512 KiB stack.
     let depth = 495;
     let registry = bt_core::Registry::pal_v1();
-    let parse = |open: &str, leaf: &str, close: &str| {
-        bt_core::parse(&tree(&format!("{}{leaf}{}", open.repeat(depth), close.repeat(depth))), &registry).unwrap()
-    };
-    let inverters = parse("<Inverter>", "<AlwaysSuccess/>", "</Inverter>");
-    let sequences = parse("<Sequence>", "<GRASP/>", "</Sequence>");
+    let chain =
+        |open: &str, leaf: &str, close: &str| tree(&format!("{}{leaf}{}", open.repeat(depth), close.repeat(depth)));
+    let (inverters, sequences) =
+        (chain("<Inverter>", "<AlwaysSuccess/>", "</Inverter>"), chain("<Sequence>", "<GRASP/>", "</Sequence>"));
+    let inverters = bt_core::parse(&inverters, &registry).unwrap();
+    let sequences = bt_core::parse(&sequences, &registry).unwrap();
     std::thread::scope(|scope| {
         std::thread::Builder::new()
             .stack_size(512 * 1024)

@@ -226,7 +226,7 @@ pub fn box_paths(document: &Document, layout: &TreeLayout) -> Vec<String> {
     let mut paths = vec![String::new(); layout.boxes.len()];
     let Some(tree) = document.main_tree().or_else(|| document.trees().next()) else { return paths };
     // (box, its path, the nodes drawn under it, whether they are an expanded subtree's).
-    let mut stack: Vec<(usize, Vec<&Node>, Option<&str>)> = vec![(0, tree.nodes().collect(), None)];
+    let mut stack: Vec<(usize, Vec<Node>, Option<&str>)> = vec![(0, tree.nodes().collect(), None)];
     while let Some((parent, nodes, expanded)) = stack.pop() {
         for (i, (&child, node)) in children[parent].iter().zip(nodes).enumerate() {
             let path = match (parent, expanded) {
@@ -237,12 +237,12 @@ pub fn box_paths(document: &Document, layout: &TreeLayout) -> Vec<String> {
             if let Some(slot) = paths.get_mut(child) {
                 *slot = path;
             }
-            let drawn_subtree = (node.kind == Some(NodeKind::SubTree)
+            let drawn_subtree = (node.kind() == Some(NodeKind::SubTree)
                 && !children.get(child).is_none_or(Vec::is_empty))
-            .then(|| document.tree(&node.id))
+            .then(|| document.tree(node.id()))
             .flatten();
             match drawn_subtree {
-                Some(subtree) => stack.push((child, subtree.nodes().collect(), Some(node.id.as_str()))),
+                Some(subtree) => stack.push((child, subtree.nodes().collect(), Some(node.id()))),
                 None => stack.push((child, node.nodes().collect(), None)),
             }
         }

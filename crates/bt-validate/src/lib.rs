@@ -66,7 +66,7 @@ pub struct Checked {
     /// The tree judged (the answer itself when it is a bare tree); `None` when it has none.
     pub tree: Option<String>,
     /// The tree parsed, when it reads as a `<root>` document.
-    pub document: Option<Document>,
+    pub document: Option<Document<'static>>,
 }
 
 /// The verdicts and findings for one input.
@@ -140,7 +140,7 @@ impl Validator {
     pub fn check_model_output(&self, text: &str) -> Checked {
         if bt_core::extract::is_bare_tree(text) {
             let (report, document) = self.validate_parsed(text);
-            Checked { report, tree: Some(text.to_owned()), document }
+            Checked { report, tree: Some(text.to_owned()), document: document.map(Document::into_owned) }
         } else {
             self.check_extracted(text)
         }
@@ -171,6 +171,7 @@ impl Validator {
             }
             locate(text, &mut report.diagnostics);
         }
+        let document = document.map(Document::into_owned);
         Checked { report, tree: Some(tree.xml), document }
     }
 
@@ -180,7 +181,7 @@ impl Validator {
     }
 
     /// Validates one XML text and hands back its document (`None` when it does not parse).
-    fn validate_parsed(&self, text: &str) -> (Report, Option<Document>) {
+    fn validate_parsed<'t>(&self, text: &'t str) -> (Report, Option<Document<'t>>) {
         let mut diagnostics = Findings::default();
         let mut parsed = bt_core::xml::parse(text);
         // When the fast path cannot vouch for the text, the strict parser's tree and ours would

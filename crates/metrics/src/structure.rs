@@ -37,7 +37,7 @@
 //! assert_eq!(jaccard(&tree.actions, &["GRASP".to_owned()].into()), 0.5);
 //! ```
 
-use bt_core::xml::{XmlDocument, XmlNode};
+use bt_core::xml::{Nodes, XmlDocument};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 
@@ -139,13 +139,17 @@ impl TreeShape {
         let mut shape = TreeShape::default();
         let (mut trees, mut well_shaped) = (0usize, true);
         // An explicit stack: documents may nest thousands of levels.
-        let mut stack: Vec<&XmlNode> = doc.nodes.iter().rev().collect();
-        while let Some(node) = stack.pop() {
+        let mut stack: Vec<Nodes> = vec![doc.nodes()];
+        while let Some(level) = stack.last_mut() {
+            let Some(node) = level.next() else {
+                stack.pop();
+                continue;
+            };
             let Some(element) = node.as_element() else { continue };
-            let tag = element.name.as_str();
+            let tag = element.name;
             if tag == "BehaviorTree" {
                 trees += 1;
-                let children = element.children.iter().filter(|c| c.as_element().is_some()).count();
+                let children = element.child_elements().count();
                 well_shaped &= element.attribute("ID").is_some() && children == 1;
             }
             if tag == "Action" {
@@ -156,7 +160,7 @@ impl TreeShape {
                 shape.actions.insert(tag.to_owned());
             }
             shape.tags.insert(tag.to_owned());
-            stack.extend(element.children.iter().rev());
+            stack.push(element.children());
         }
         shape.reference_btcpp = trees > 0 && well_shaped;
         shape

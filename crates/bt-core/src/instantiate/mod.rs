@@ -15,7 +15,7 @@
 //!     <BehaviorTree ID="Pick"><GRASP obj="{target}"/></BehaviorTree></root>"#, &Registry::pal_v1())?;
 //! let trees = Trees::new(&doc);
 //! let (main, tree) = trees.main(&doc)?;
-//! let call = SubtreeCall::parse(tree.top().unwrap(), &[]).unwrap();
+//! let call = SubtreeCall::parse(&tree.top().unwrap(), &[]).unwrap();
 //! let mut blackboards = Blackboards::new(main);
 //! let pick = blackboards.enter(ScopeId::MAIN, "Pick", &call, str::to_owned)?;
 //! assert_eq!(blackboards.get(pick, "target").map(String::as_str), Some("cup"));
@@ -35,14 +35,14 @@ use std::borrow::Cow;
 
 /// The name BT.CPP registers the `index`-th `<BehaviorTree>` (0-based, source order) under: its
 /// `ID`, or `BehaviorTree_{index}` without one.
-pub fn tree_name(index: usize, tree: &BehaviorTree) -> Cow<'_, str> {
-    tree.id.as_deref().map_or_else(|| format!("BehaviorTree_{index}").into(), Cow::Borrowed)
+pub fn tree_name<'d>(index: usize, tree: &BehaviorTree<'d>) -> Cow<'d, str> {
+    tree.id.map_or_else(|| format!("BehaviorTree_{index}").into(), Cow::Borrowed)
 }
 
 /// A document's trees by registered name; for a repeated name the later tree.
 #[derive(Debug, Clone, Default)]
 pub struct Trees<'d> {
-    by_name: FxHashMap<Cow<'d, str>, &'d BehaviorTree>,
+    by_name: FxHashMap<Cow<'d, str>, BehaviorTree<'d>>,
 }
 
 /// Why no main tree can be chosen.
@@ -58,13 +58,13 @@ pub enum MainTreeError {
 
 impl<'d> Trees<'d> {
     /// Registers `doc`'s trees as BT.CPP does.
-    pub fn new(doc: &'d Document) -> Self {
-        let by_name = doc.trees().enumerate().map(|(index, tree)| (tree_name(index, tree), tree)).collect();
+    pub fn new(doc: &'d Document<'_>) -> Self {
+        let by_name = doc.trees().enumerate().map(|(index, tree)| (tree_name(index, &tree), tree)).collect();
         Self { by_name }
     }
 
     /// The tree registered as `name`.
-    pub fn get(&self, name: &str) -> Option<&'d BehaviorTree> {
+    pub fn get(&self, name: &str) -> Option<BehaviorTree<'d>> {
         self.by_name.get(name).copied()
     }
 
@@ -79,13 +79,13 @@ impl<'d> Trees<'d> {
     }
 
     /// Every registered tree with its name, in no particular order.
-    pub fn iter(&self) -> impl Iterator<Item = (&str, &'d BehaviorTree)> + '_ {
+    pub fn iter(&self) -> impl Iterator<Item = (&str, BehaviorTree<'d>)> + '_ {
         self.by_name.iter().map(|(name, tree)| (name.as_ref(), *tree))
     }
 
     /// The tree BT.CPP executes, with its name: the one `main_tree_to_execute` names (even an
     /// empty name), otherwise the only one.
-    pub fn main(&self, doc: &Document) -> Result<(Cow<'d, str>, &'d BehaviorTree), MainTreeError> {
+    pub fn main(&self, doc: &Document) -> Result<(Cow<'d, str>, BehaviorTree<'d>), MainTreeError> {
         let found = match doc.main_tree_to_execute() {
             Some(name) => self.by_name.get_key_value(name).ok_or_else(|| MainTreeError::NotFound(name.to_owned()))?,
             None if self.by_name.len() == 1 => self.by_name.iter().next().expect("one tree"),
@@ -103,7 +103,7 @@ mod tests {
     #[test]
     fn the_main_tree_is_named_or_the_only_one() {
         let registry = Registry::pal_v1();
-        let doc = |xml: &str| parse(xml, &registry).unwrap();
+        let doc = |xml: &'static str| parse(xml, &registry).unwrap();
         let two =
             doc("<root><BehaviorTree ID='A'><GRASP/></BehaviorTree><BehaviorTree ID='B'><CUT/></BehaviorTree></root>");
         assert_eq!(Trees::new(&two).main(&two).unwrap_err(), MainTreeError::NotSpecified);
@@ -114,7 +114,7 @@ mod tests {
         );
         let trees = Trees::new(&chosen);
         let (name, tree) = trees.main(&chosen).unwrap();
-        assert_eq!((name.as_ref(), tree.top().unwrap().id.as_str()), ("B", "OPEN"), "the later B replaces the earlier");
+        assert_eq!((name.as_ref(), tree.top().unwrap().id()), ("B", "OPEN"), "the later B replaces the earlier");
         assert_eq!(trees.len(), 2);
         let missing = doc("<root main_tree_to_execute=''><BehaviorTree ID='A'><GRASP/></BehaviorTree></root>");
         assert_eq!(Trees::new(&missing).main(&missing).unwrap_err(), MainTreeError::NotFound(String::new()));

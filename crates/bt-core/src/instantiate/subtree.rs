@@ -48,7 +48,7 @@ pub struct SubtreeCall {
 pub enum SubtreeError<'n> {
     /// `_autoremap` is not one of BT.CPP's bool spellings.
     #[error("convertFromString(): invalid bool conversion of _autoremap=\"{}\"", .0.value)]
-    BadAutoremap(&'n Attribute),
+    BadAutoremap(Attribute<'n>),
     /// A model port without default that the element neither remaps nor autoremaps.
     #[error(
         "In the <TreeNodesModel> the <Subtree ID=\"{tree}\"> is defining a mandatory port called [{port}], but you are not remapping it"
@@ -65,18 +65,18 @@ impl SubtreeCall {
     /// Reads `node`'s attributes as BT.CPP does, in order: `{=}` means `{port}`; `_autoremap` must
     /// be a bool; other attributes count only when [`is_port_name`]. Then every `model` port not
     /// remapped gets its default, unless `_autoremap` is on.
-    pub fn parse<'n>(node: &'n Node, model: &[ModelPort<'_>]) -> Result<Self, SubtreeError<'n>> {
+    pub fn parse<'n>(node: &Node<'n>, model: &[ModelPort<'_>]) -> Result<Self, SubtreeError<'n>> {
         let mut call = SubtreeCall::default();
-        for attribute in &node.attributes {
+        for attribute in node.attributes() {
             if attribute.name == "_autoremap" {
-                call.autoremap = parse_bool(&attribute.value).ok_or(SubtreeError::BadAutoremap(attribute))?;
-            } else if is_port_name(&attribute.name) {
+                call.autoremap = parse_bool(attribute.value).ok_or(SubtreeError::BadAutoremap(attribute))?;
+            } else if is_port_name(attribute.name) {
                 let remap = if attribute.value == "{=}" {
-                    Remap::Key(attribute.name.clone())
+                    Remap::Key(attribute.name.into())
                 } else {
-                    Remap::parse(&attribute.value)
+                    Remap::parse(attribute.value)
                 };
-                call.remapping.push((attribute.name.clone(), remap));
+                call.remapping.push((attribute.name.into(), remap));
             }
         }
         if call.autoremap {
@@ -88,7 +88,7 @@ impl SubtreeCall {
             }
             match port.default.filter(|d| !d.is_empty()) {
                 Some(default) => call.remapping.push((port.name.into(), Remap::parse(default))),
-                None => return Err(SubtreeError::UnmappedPort { tree: node.id.clone(), port: port.name.into() }),
+                None => return Err(SubtreeError::UnmappedPort { tree: node.id().into(), port: port.name.into() }),
             }
         }
         Ok(call)
@@ -100,17 +100,22 @@ mod tests {
     use super::*;
     use crate::{Registry, parse};
 
-    fn subtree(attributes: &str) -> Node {
+    /// What `f` makes of the `<SubTree ID='B' …/>` with `attributes`.
+    fn with_subtree<R>(attributes: &str, f: impl FnOnce(&Node) -> R) -> R {
         let xml = format!("<root><BehaviorTree ID='A'><SubTree ID='B' {attributes}/></BehaviorTree></root>");
         let doc = parse(&xml, &Registry::pal_v1()).unwrap();
-        doc.tree("A").unwrap().top().unwrap().clone()
+        f(&doc.tree("A").unwrap().top().unwrap())
+    }
+
+    fn call(attributes: &str, model: &[ModelPort<'_>]) -> Result<SubtreeCall, String> {
+        with_subtree(attributes, |node| SubtreeCall::parse(node, model).map_err(|e| e.to_string()))
     }
 
     #[test]
     fn attributes_become_keys_or_literals() {
-        let node =
-            subtree(r#"name="n" ID2="x" a="{=}" b="=" c=" {k} " d="{ k }" e="cup" _private="{p}" _autoremap="True""#);
-        let call = SubtreeCall::parse(&node, &[]).unwrap();
+        let call =
+            call(r#"name="n" ID2="x" a="{=}" b="=" c=" {k} " d="{ k }" e="cup" _private="{p}" _autoremap="True""#, &[])
+                .unwrap();
         assert!(call.autoremap);
         let key = |k: &str| Remap::Key(k.into());
         let literal = |v: &str| Remap::Literal(v.into());
@@ -130,10 +135,13 @@ mod tests {
     #[test]
     fn autoremap_must_be_a_bool() {
         for value in [" true", "yes", "", "{=}"] {
-            let node = subtree(&format!("_autoremap=\"{value}\""));
-            assert!(matches!(SubtreeCall::parse(&node, &[]), Err(SubtreeError::BadAutoremap(a)) if a.value == value));
+            let bad = with_subtree(
+                &format!("_autoremap=\"{value}\""),
+                |node| matches!(SubtreeCall::parse(node, &[]), Err(SubtreeError::BadAutoremap(a)) if a.value == value),
+            );
+            assert!(bad, "{value:?}");
         }
-        assert!(!SubtreeCall::parse(&subtree("_autoremap='FALSE'"), &[]).unwrap().autoremap);
+        assert!(!call("_autoremap='FALSE'", &[]).unwrap().autoremap);
     }
 
     #[test]
@@ -141,14 +149,11 @@ mod tests {
         let mandatory = [ModelPort { name: "target", default: None }];
         let defaulted = [ModelPort { name: "target", default: Some("{obj}") }];
         assert_eq!(
-            SubtreeCall::parse(&subtree(""), &mandatory).unwrap_err().to_string(),
+            call("", &mandatory).unwrap_err(),
             "In the <TreeNodesModel> the <Subtree ID=\"B\"> is defining a mandatory port called [target], but you are not remapping it"
         );
-        assert!(SubtreeCall::parse(&subtree("target='cup'"), &mandatory).is_ok());
-        assert_eq!(SubtreeCall::parse(&subtree("_autoremap='1'"), &mandatory).unwrap().remapping, []);
-        assert_eq!(
-            SubtreeCall::parse(&subtree(""), &defaulted).unwrap().remapping,
-            [("target".into(), Remap::Key("obj".into()))]
-        );
+        assert!(call("target='cup'", &mandatory).is_ok());
+        assert_eq!(call("_autoremap='1'", &mandatory).unwrap().remapping, []);
+        assert_eq!(call("", &defaulted).unwrap().remapping, [("target".into(), Remap::Key("obj".into()))]);
     }
 }

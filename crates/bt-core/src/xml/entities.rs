@@ -6,12 +6,13 @@
 
 const PREDEFINED: [(&str, char); 5] = [("quot", '"'), ("amp", '&'), ("apos", '\''), ("lt", '<'), ("gt", '>')];
 
-/// Decodes `raw` as tinyxml2 decodes an attribute value or a text node.
-pub(crate) fn decode(raw: &str) -> crate::Text {
+/// Decodes `raw` as tinyxml2 decodes an attribute value or a text node, appending the result to
+/// `out`; `false`, with `out` untouched, when `raw` holds nothing to decode.
+pub(crate) fn decode(raw: &str, out: &mut String) -> bool {
     if memchr::memchr2(b'&', b'\r', raw.as_bytes()).is_none() {
-        return raw.into();
+        return false;
     }
-    let mut out = crate::Text::with_capacity(raw.len());
+    out.reserve(raw.len());
     let mut rest = raw;
     while let Some(c) = rest.chars().next() {
         match c {
@@ -24,7 +25,7 @@ pub(crate) fn decode(raw: &str) -> crate::Text {
                     out.push(ch);
                     rest = &rest[consumed..];
                 }
-                Expansion::Nul => return out,
+                Expansion::Nul => return true,
                 Expansion::Literal => {
                     out.push('&');
                     rest = &rest[1..];
@@ -36,7 +37,7 @@ pub(crate) fn decode(raw: &str) -> crate::Text {
             }
         }
     }
-    out
+    true
 }
 
 enum Expansion {
@@ -88,7 +89,13 @@ fn character_reference(numeric: &str) -> Expansion {
 
 #[cfg(test)]
 mod tests {
-    use super::decode;
+    fn decode(raw: &str) -> String {
+        let mut out = String::new();
+        if !super::decode(raw, &mut out) {
+            out.push_str(raw);
+        }
+        out
+    }
 
     #[test]
     fn predefined_and_numeric_references() {

@@ -5,22 +5,60 @@
 
 use super::entities::decode;
 use super::simple;
-use super::{XmlAttribute, XmlDocument, XmlElement, XmlError, XmlErrorKind, XmlNode};
+use super::store::{AttributeEntry, Entry, EntryKind, Span32};
+use super::{XmlDocument, XmlError, XmlErrorKind};
 use crate::span::Span;
+use std::borrow::Cow;
 use std::collections::HashSet;
 
 /// tinyxml2's `TINYXML2_MAX_ELEMENT_DEPTH`: the parse fails when its nesting counter (the document
 /// counts one, each open element one more) reaches this value.
 pub const MAX_ELEMENT_DEPTH: usize = 500;
 
+/// About how many bytes of input a node (or an attribute) takes in a typical tree: the arrays
+/// start with room for that many, so that most documents are read without growing them.
+const BYTES_PER_NODE: usize = 32;
+
+/// The longest input parsed, in bytes (4 GiB - 1): spans are stored as 32-bit offsets.
+pub const MAX_INPUT_LEN: usize = u32::MAX as usize;
+
 /// Parses `text` as tinyxml2 does. Parsing stops at the first NUL byte, as tinyxml2 reads a C string.
-pub fn parse(text: &str) -> Result<XmlDocument, XmlError> {
+pub fn parse(text: &str) -> Result<XmlDocument<'_>, XmlError> {
+    check_len(text.len())?;
     let parsed_len = memchr::memchr(0, text.as_bytes()).unwrap_or(text.len());
-    let mut parser = Parser { src: &text[..parsed_len], pos: 0, simple: parsed_len == text.len(), max_attributes: 0 };
-    let nodes = parser.document()?;
-    let roots = nodes.iter().filter(|n| matches!(n, XmlNode::Element(_))).count();
-    let simple_subset = parser.simple && roots == 1;
-    Ok(XmlDocument { nodes, parsed_len, simple_subset, max_attributes: parser.max_attributes })
+    let mut parser = Parser {
+        src: &text[..parsed_len],
+        pos: 0,
+        simple: parsed_len == text.len(),
+        max_attributes: 0,
+        entries: Vec::with_capacity(parsed_len / BYTES_PER_NODE),
+        attributes: Vec::with_capacity(parsed_len / BYTES_PER_NODE),
+        decoded: String::new(),
+        roots: 0,
+    };
+    parser.document()?;
+    let simple_subset = parser.simple && parser.roots == 1;
+    Ok(XmlDocument {
+        source: Cow::Borrowed(parser.src),
+        entries: parser.entries,
+        attributes: parser.attributes,
+        decoded: parser.decoded,
+        parsed_len,
+        simple_subset,
+        max_attributes: parser.max_attributes,
+    })
+}
+
+/// Refuses an input too long for 32-bit spans.
+fn check_len(len: usize) -> Result<(), XmlError> {
+    if len > MAX_INPUT_LEN {
+        return Err(error(
+            XmlErrorKind::InputTooLarge,
+            format!("the input is {len} bytes, more than the {MAX_INPUT_LEN} bytes a document may have"),
+            Span::point(0),
+        ));
+    }
+    Ok(())
 }
 
 struct Parser<'a> {
@@ -30,6 +68,14 @@ struct Parser<'a> {
     simple: bool,
     /// The most attributes a tag read so far has.
     max_attributes: usize,
+    /// The document's nodes so far.
+    entries: Vec<Entry>,
+    /// The document's attributes so far.
+    attributes: Vec<AttributeEntry>,
+    /// Values and text that decoding changed.
+    decoded: String,
+    /// Top-level elements so far.
+    roots: usize,
 }
 
 /// How a tag ended.
@@ -41,6 +87,12 @@ enum Closing {
     Closed,
     /// `</x>`.
     EndTag,
+}
+
+/// A tag just read: its span and its name's.
+struct Tag {
+    span: Span,
+    name: Span32,
 }
 
 fn is_space(b: u8) -> bool {
@@ -111,7 +163,52 @@ impl<'a> Parser<'a> {
         &self.src[start..self.pos]
     }
 
-    fn document(&mut self) -> Result<Vec<XmlNode>, XmlError> {
+    /// The tag name of the element stored at `index`.
+    fn element_name(&self, index: u32) -> &'a str {
+        self.entries[index as usize].name.of(self.src)
+    }
+
+    /// Stores a node that has no children.
+    fn push(&mut self, kind: EntryKind, span: Span, name: Span32) -> u32 {
+        let index = self.entries.len() as u32;
+        self.entries.push(Entry {
+            span: Span32::new(span.start, span.end),
+            name,
+            first_attribute: self.attributes.len() as u32,
+            end: index + 1,
+            kind,
+        });
+        index
+    }
+
+    /// Where the text `raw` (a slice of the input) is found after decoding: in the input when
+    /// decoding leaves it as it is, otherwise in the side buffer.
+    /// `decode` appends the decoded text to the buffer and says so, or leaves it and says not.
+    fn decoded(&mut self, raw: &str, decode: impl FnOnce(&str, &mut String) -> bool) -> Result<Span32, Span32> {
+        let start = self.decoded.len();
+        if !decode(raw, &mut self.decoded) || self.decoded[start..] == *raw {
+            self.decoded.truncate(start);
+            Ok(self.span_of(raw))
+        } else {
+            Err(Span32::new(start, self.decoded.len()))
+        }
+    }
+
+    /// The span of `part`, a slice of the input.
+    fn span_of(&self, part: &str) -> Span32 {
+        let start = part.as_ptr() as usize - self.src.as_ptr() as usize;
+        Span32::new(start, start + part.len())
+    }
+
+    /// Stores a text node whose text as written is `raw`.
+    fn push_text(&mut self, span: Span, raw: &str, decode: impl FnOnce(&str, &mut String) -> bool) {
+        match self.decoded(raw, decode) {
+            Ok(name) => self.push(EntryKind::Text, span, name),
+            Err(name) => self.push(EntryKind::DecodedText, span, name),
+        };
+    }
+
+    fn document(&mut self) -> Result<(), XmlError> {
         self.skip_space();
         if self.rest().starts_with('\u{feff}') {
             self.pos += '\u{feff}'.len_utf8();
@@ -120,33 +217,34 @@ impl<'a> Parser<'a> {
         if self.pos == self.src.len() {
             return Err(error(XmlErrorKind::EmptyDocument, "the document is empty", Span::point(0)));
         }
-        let mut top: Vec<XmlNode> = Vec::new();
-        let mut open: Vec<XmlElement> = Vec::new();
+        // The open elements, innermost last.
+        let mut open: Vec<u32> = Vec::new();
+        // The kinds of the first and the last top-level node so far.
+        let mut top: Option<(EntryKind, EntryKind)> = None;
         loop {
             let before_space = self.pos;
             self.skip_space();
             let start = self.pos;
             if start == self.src.len() {
-                if let Some(innermost) = open.last() {
+                if let Some(&innermost) = open.last() {
                     return Err(error(
                         XmlErrorKind::Parsing,
-                        format!("element <{}> is never closed", innermost.name),
-                        innermost.span,
+                        format!("element <{}> is never closed", self.element_name(innermost)),
+                        self.entries[innermost as usize].span.get(),
                     ));
                 }
-                return Ok(top);
+                return Ok(());
             }
             let rest = self.rest();
-            let node = if rest.starts_with("<?") {
-                self.simple = false;
+            let kind = if rest.starts_with("<?") {
                 self.pos += 2;
-                self.until("?>").ok_or_else(|| {
+                let body = self.until("?>").ok_or_else(|| {
                     error(XmlErrorKind::ParsingDeclaration, "unterminated XML declaration", Span::point(start))
                 })?;
-                let well_located = open.is_empty()
-                    && (top.is_empty()
-                        || matches!(top.first(), Some(XmlNode::Declaration { .. }))
-                            && matches!(top.last(), Some(XmlNode::Declaration { .. })));
+                // A plain `<?xml version="1.0"?>` at the very start is well-formed XML.
+                self.simple &= start == 0 && simple::declaration(body.as_bytes());
+                let well_located =
+                    open.is_empty() && top.is_none_or(|(first, last)| first == EntryKind::Declaration && last == first);
                 let span = Span::new(start, self.pos);
                 if !well_located {
                     return Err(error(
@@ -155,63 +253,87 @@ impl<'a> Parser<'a> {
                         span,
                     ));
                 }
-                XmlNode::Declaration { span }
+                self.push(EntryKind::Declaration, span, Span32::new(start, start));
+                EntryKind::Declaration
             } else if rest.starts_with("<!--") {
                 self.pos += 4;
                 let text = self
                     .until("-->")
                     .ok_or_else(|| error(XmlErrorKind::ParsingComment, "unterminated comment", Span::point(start)))?;
                 self.simple &= simple::comment(text.as_bytes());
-                XmlNode::Comment { text: text.into(), span: Span::new(start, self.pos) }
+                let name = self.span_of(text);
+                self.push(EntryKind::Comment, Span::new(start, self.pos), name);
+                EntryKind::Comment
             } else if rest.starts_with("<![CDATA[") {
                 self.simple = false;
                 self.pos += 9;
                 let text = self.until("]]>").ok_or_else(|| {
                     error(XmlErrorKind::ParsingCData, "unterminated CDATA section", Span::point(start))
                 })?;
-                XmlNode::Text { text: text.replace("\r\n", "\n").into(), span: Span::new(start, self.pos) }
+                self.push_text(Span::new(start, self.pos), text, |raw, out| {
+                    let crlf = raw.contains("\r\n");
+                    if crlf {
+                        out.push_str(&raw.replace("\r\n", "\n"));
+                    }
+                    crlf
+                });
+                EntryKind::Text
             } else if rest.starts_with("<!") {
                 self.simple = false;
                 self.pos += 2;
                 self.until(">").ok_or_else(|| {
                     error(XmlErrorKind::ParsingUnknown, "unterminated <!…> construct", Span::point(start))
                 })?;
-                XmlNode::Unknown { span: Span::new(start, self.pos) }
+                self.push(EntryKind::Unknown, Span::new(start, self.pos), Span32::new(start, start));
+                EntryKind::Unknown
             } else if rest.starts_with('<') {
-                let (element, closing) = self.tag(start)?;
+                let first_attribute = self.attributes.len();
+                let (tag, closing) = self.tag(start)?;
                 match closing {
                     Closing::EndTag => {
+                        // An end tag's attributes belong to no element.
+                        self.attributes.truncate(first_attribute);
                         // A stray end tag at document level ends the parse without an error.
-                        let Some(mut finished) = open.pop() else {
+                        let Some(finished) = open.pop() else {
                             self.simple = false;
-                            return Ok(top);
+                            return Ok(());
                         };
-                        if finished.name != element.name {
+                        let (open_name, name) = (self.element_name(finished), tag.name.of(self.src));
+                        if open_name != name {
                             return Err(error(
                                 XmlErrorKind::MismatchedElement,
-                                format!("</{}> does not close <{}>", element.name, finished.name),
-                                element.span,
+                                format!("</{name}> does not close <{open_name}>"),
+                                tag.span,
                             ));
                         }
-                        // A finished element keeps no spare room (up to half its children's size).
-                        finished.children.shrink_to_fit();
-                        XmlNode::Element(finished)
+                        self.entries[finished as usize].end = self.entries.len() as u32;
+                        if !open.is_empty() {
+                            continue;
+                        }
+                        self.roots += 1;
+                        EntryKind::Element
                     }
-                    Closing::Closed => XmlNode::Element(element),
+                    Closing::Closed => {
+                        if !open.is_empty() {
+                            continue;
+                        }
+                        self.roots += 1;
+                        EntryKind::Element
+                    }
                     Closing::Open if self.pos == self.src.len() => {
                         return Err(error(
                             XmlErrorKind::MismatchedElement,
-                            format!("element <{}> is never closed", element.name),
-                            element.span,
+                            format!("element <{}> is never closed", tag.name.of(self.src)),
+                            tag.span,
                         ));
                     }
                     Closing::Open => {
-                        open.push(element);
+                        open.push(self.entries.len() as u32 - 1);
                         if open.len() + 1 >= MAX_ELEMENT_DEPTH {
                             return Err(error(
                                 XmlErrorKind::ElementDepthExceeded,
                                 format!("elements are nested {} deep", open.len()),
-                                open.last().map_or(Span::point(start), |e| e.span),
+                                tag.span,
                             ));
                         }
                         continue;
@@ -230,17 +352,19 @@ impl<'a> Parser<'a> {
                 let raw = &self.src[before_space..self.pos];
                 // Outside the root only whitespace is allowed, and whitespace makes no text node.
                 self.simple &= !open.is_empty() && simple::text(raw.as_bytes());
-                XmlNode::Text { text: decode(raw), span: Span::new(before_space, self.pos) }
+                self.push_text(Span::new(before_space, self.pos), raw, decode);
+                EntryKind::Text
             };
-            match open.last_mut() {
-                Some(parent) => parent.children.push(node),
-                None => top.push(node),
+            if open.is_empty() {
+                top = Some((top.map_or(kind, |(first, _)| first), kind));
             }
         }
     }
 
-    /// Parses a start, empty or end tag beginning at `start` (the `<`).
-    fn tag(&mut self, start: usize) -> Result<(XmlElement, Closing), XmlError> {
+    /// Parses a start, empty or end tag beginning at `start` (the `<`). A start or empty tag is
+    /// stored as an element with its attributes; an end tag's attributes are stored too (for the
+    /// duplicate check) and are the caller's to drop.
+    fn tag(&mut self, start: usize) -> Result<(Tag, Closing), XmlError> {
         self.pos += 1;
         self.skip_space();
         self.simple &= self.pos == start + 1;
@@ -255,14 +379,8 @@ impl<'a> Parser<'a> {
             return Err(error(XmlErrorKind::Parsing, "expected an element name after '<'", Span::point(start)));
         }
         self.simple &= simple::name(name);
+        let first_attribute = self.attributes.len();
         let mut seen = SeenNames::default();
-        let mut element = XmlElement {
-            name: name.into(),
-            attributes: Vec::new(),
-            children: Vec::new(),
-            span: Span::new(start, self.pos),
-            name_span: Span::new(name_start, self.pos),
-        };
         loop {
             let before_space = self.pos;
             self.skip_space();
@@ -270,29 +388,30 @@ impl<'a> Parser<'a> {
                 None => {
                     return Err(error(
                         XmlErrorKind::ParsingElement,
-                        format!("the tag <{}> is not closed", element.name),
+                        format!("the tag <{name}> is not closed"),
                         Span::new(start, self.pos),
                     ));
                 }
                 Some(b) if is_name_start(b) => {
                     // XML wants whitespace before every attribute; end tags take none.
                     self.simple &= self.pos > before_space && closing == Closing::Open;
+                    let at = self.pos;
                     let attribute = self.attribute().ok_or_else(|| {
                         error(
                             XmlErrorKind::ParsingAttribute,
-                            format!("malformed attribute in <{}>", element.name),
-                            Span::new(self.pos, self.pos),
+                            format!("malformed attribute in <{name}>"),
+                            Span::point(at),
                         )
                     })?;
-                    let attribute_name = &self.src[attribute.name_span.start..attribute.name_span.end];
-                    if !seen.insert(attribute_name, &element.attributes, self.src) {
+                    let attribute_name = attribute.name.of(self.src);
+                    if !seen.insert(attribute_name, &self.attributes[first_attribute..], self.src) {
                         return Err(error(
                             XmlErrorKind::ParsingAttribute,
-                            format!("duplicate attribute '{}' in <{}>", attribute.name, element.name),
-                            attribute.name_span,
+                            format!("duplicate attribute '{attribute_name}' in <{name}>"),
+                            attribute.name.get(),
                         ));
                     }
-                    element.attributes.push(attribute);
+                    self.attributes.push(attribute);
                 }
                 Some(b'>') => {
                     self.pos += 1;
@@ -307,24 +426,32 @@ impl<'a> Parser<'a> {
                 Some(_) => {
                     return Err(error(
                         XmlErrorKind::ParsingElement,
-                        format!("unexpected character in <{}>", element.name),
+                        format!("unexpected character in <{name}>"),
                         Span::point(self.pos),
                     ));
                 }
             }
         }
-        element.span.end = self.pos;
-        // Most tags have one or two attributes; the vector's growth would leave room for four.
-        element.attributes.shrink_to_fit();
-        self.max_attributes = self.max_attributes.max(element.attributes.len());
-        Ok((element, closing))
+        let tag = Tag { span: Span::new(start, self.pos), name: Span32::new(name_start, name_start + name.len()) };
+        self.max_attributes = self.max_attributes.max(self.attributes.len() - first_attribute);
+        if closing != Closing::EndTag {
+            let index = self.entries.len();
+            self.entries.push(Entry {
+                span: Span32::new(start, self.pos),
+                name: tag.name,
+                first_attribute: first_attribute as u32,
+                end: index as u32 + 1,
+                kind: EntryKind::Element,
+            });
+        }
+        Ok((tag, closing))
     }
 
     /// `name = "value"` or `name='value'`; `None` when malformed (the position is then meaningless).
-    fn attribute(&mut self) -> Option<XmlAttribute> {
+    fn attribute(&mut self) -> Option<AttributeEntry> {
         let name_start = self.pos;
         let name = self.name();
-        let name_span = Span::new(name_start, self.pos);
+        let name_span = Span32::new(name_start, self.pos);
         self.skip_space();
         if self.peek()? != b'=' {
             return None;
@@ -333,15 +460,13 @@ impl<'a> Parser<'a> {
         self.skip_space();
         let quote = self.peek().filter(|&q| q == b'"' || q == b'\'')?;
         self.pos += 1;
-        let value_start = self.pos;
         let raw = self.until(if quote == b'"' { "\"" } else { "'" })?;
         self.simple &= simple::name(name) && !raw.contains('<') && simple::text(raw.as_bytes());
-        Some(XmlAttribute {
-            name: name.into(),
-            value: decode(raw),
-            name_span,
-            value_span: Span::new(value_start, value_start + raw.len()),
-        })
+        let (value, decoded) = match self.decoded(raw, decode) {
+            Ok(value) => (value, None),
+            Err(decoded) => (self.span_of(raw), Some(decoded)),
+        };
+        Some(AttributeEntry::new(name_span, value, decoded))
     }
 }
 
@@ -359,12 +484,12 @@ const SCANNED_ATTRIBUTES: usize = 16;
 
 impl<'a> SeenNames<'a> {
     /// Records `name`; `false` when one of `earlier` (spans into `src`) already has it.
-    fn insert(&mut self, name: &'a str, earlier: &[XmlAttribute], src: &'a str) -> bool {
+    fn insert(&mut self, name: &'a str, earlier: &[AttributeEntry], src: &'a str) -> bool {
         if earlier.len() < SCANNED_ATTRIBUTES {
-            return !earlier.iter().any(|a| a.name == name);
+            return !earlier.iter().any(|a| a.name.of(src) == name);
         }
         if self.many.is_empty() {
-            self.many.extend(earlier.iter().map(|a| &src[a.name_span.start..a.name_span.end]));
+            self.many.extend(earlier.iter().map(|a| a.name.of(src)));
         }
         self.many.insert(name)
     }
@@ -373,6 +498,7 @@ impl<'a> SeenNames<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::xml::XmlNode;
 
     fn kind(text: &str) -> Option<XmlErrorKind> {
         parse(text).err().map(|e| e.kind)
@@ -385,18 +511,18 @@ mod tests {
         let root = doc.root_element().unwrap();
         assert_eq!(root.name, "root");
         assert_eq!(root.attribute("b"), Some("x & y"));
-        assert_eq!(&text[root.attributes[1].value_span.start..root.attributes[1].value_span.end], "x &amp; y");
+        let b = root.attributes().nth(1).unwrap();
+        assert_eq!(&text[b.value_span.start..b.value_span.end], "x &amp; y");
         assert_eq!(&text[root.span.start..root.span.end], "<root a=\"1\" b='x &amp; y'>");
         let comments: Vec<_> = root
-            .children
-            .iter()
+            .children()
             .filter_map(|n| match n {
-                XmlNode::Comment { text, .. } => Some(text.as_str()),
+                XmlNode::Comment { text, .. } => Some(text),
                 _ => None,
             })
             .collect();
         assert_eq!(comments, [" hi "]);
-        assert_eq!(root.child_elements().map(|e| e.name.as_str()).collect::<Vec<_>>(), ["A"]);
+        assert_eq!(root.child_elements().map(|e| e.name).collect::<Vec<_>>(), ["A"]);
     }
 
     #[test]
@@ -461,11 +587,41 @@ mod tests {
     }
 
     #[test]
-    fn finished_elements_keep_no_spare_capacity() {
-        let text = format!("<root>{}</root>", "<a x='1'/>".repeat(1000));
-        let doc = parse(&text).unwrap();
+    fn only_changed_values_are_copied() {
+        let text = "<root a='plain' b='x &amp; y' c='&foo;'>t&lt;u<![CDATA[v\r\nw]]><e/></root>";
+        let doc = parse(text).unwrap();
+        // Only `b`, the text and the CDATA section changed; `&foo;` is kept as written.
+        assert_eq!(doc.decoded, "x & yt<uv\nw");
         let root = doc.root_element().unwrap();
-        assert_eq!(root.children.capacity(), root.children.len());
-        assert!(root.child_elements().all(|a| a.attributes.capacity() == 1));
+        let values: Vec<_> = root.attributes().map(|a| a.value).collect();
+        assert_eq!(values, ["plain", "x & y", "&foo;"]);
+        let texts: Vec<_> = root
+            .children()
+            .filter_map(|n| match n {
+                XmlNode::Text { text, .. } => Some(text),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(texts, ["t<u", "v\nw"]);
+        assert_eq!((doc.entries.len(), doc.attributes.len()), (4, 3));
+    }
+
+    #[test]
+    fn a_plain_declaration_keeps_the_simple_subset() {
+        assert!(parse("<?xml version=\"1.0\"?>\n<root/>").unwrap().simple_subset);
+        assert!(!parse(" <?xml version=\"1.0\"?><root/>").unwrap().simple_subset);
+        assert!(!parse("<?xml version=\"1.1\"?><root/>").unwrap().simple_subset);
+        assert!(!parse("<?xml version=\"1.0\"?><?xml version=\"1.0\"?><root/>").unwrap().simple_subset);
+    }
+
+    #[test]
+    fn inputs_past_32_bit_spans_are_refused() {
+        assert!(check_len(MAX_INPUT_LEN).is_ok());
+        let e = check_len(MAX_INPUT_LEN + 1).unwrap_err();
+        assert_eq!(e.kind, XmlErrorKind::InputTooLarge);
+        assert_eq!(
+            e.to_string(),
+            "MMBT_ERROR_INPUT_TOO_LARGE: the input is 4294967296 bytes, more than the 4294967295 bytes a document may have"
+        );
     }
 }

@@ -1,4 +1,4 @@
-//! Serialising the tree model: canonical v4 XML and the v3 layout the dataset uses.
+//! Serialising owned trees ([`crate::owned`]): canonical v4 XML and the v3 layout the dataset uses.
 //!
 //! Both layouts indent by two spaces, put one element or comment per line, write empty elements
 //! as `<X/>` and keep comments and attribute order. They differ in the root and the node form:
@@ -13,9 +13,9 @@
 //! node with an `ID` attribute of its own stays compact, so that every output reads back as the
 //! same document.
 
-use super::{XmlElement, XmlNode};
 use crate::kind::NodeKind;
-use crate::tree::{Attribute, BehaviorTree, Child, Document, Node, NodeForm, RootItem};
+use crate::owned::{Attribute, BehaviorTree, Child, Document, Element, ElementChild, Node, RootItem};
+use crate::tree::NodeForm;
 use std::fmt::Write;
 
 /// Which XML layout to write.
@@ -146,20 +146,16 @@ fn open_node(out: &mut String, level: usize, node: &Node, layout: Layout) -> Str
     tag
 }
 
-fn write_element(out: &mut String, level: usize, element: &XmlElement) {
+fn write_element(out: &mut String, level: usize, element: &Element) {
     indent(out, level);
-    let attributes: Vec<_> = element.attributes.iter().map(Attribute::from).collect();
-    let children: Vec<_> =
-        element.children.iter().filter(|c| matches!(c, XmlNode::Element(_) | XmlNode::Comment { .. })).collect();
-    open_tag(out, &element.name, &attributes, children.is_empty());
-    for child in &children {
+    open_tag(out, &element.name, &element.attributes, element.children.is_empty());
+    for child in &element.children {
         match child {
-            XmlNode::Element(e) => write_element(out, level + 1, e),
-            XmlNode::Comment { text, .. } => write_comment(out, level + 1, text),
-            _ => {}
+            ElementChild::Element(e) => write_element(out, level + 1, e),
+            ElementChild::Comment(c) => write_comment(out, level + 1, &c.text),
         }
     }
-    if !children.is_empty() {
+    if !element.children.is_empty() {
         indent(out, level);
         let _ = write!(out, "</{}>", element.name);
     }
@@ -206,18 +202,18 @@ mod tests {
     fn the_dataset_layout_is_reproduced_byte_for_byte() {
         let registry = Registry::pal_v1();
         let doc = parse(V3, &registry).unwrap();
-        assert_eq!(to_xml(&doc, Layout::V3), V3);
+        assert_eq!(to_xml(&doc.to_owned_tree(), Layout::V3), V3);
     }
 
     #[test]
     fn v4_uses_the_compact_form_and_declares_the_format() {
         let registry = Registry::pal_v1();
         let doc = parse(V3, &registry).unwrap();
-        let v4 = to_xml(&doc, Layout::V4);
+        let v4 = to_xml(&doc.to_owned_tree(), Layout::V4);
         assert!(v4.starts_with("<root BTCPP_format=\"4\" main_tree_to_execute=\"MainTree\">"), "{v4}");
         assert!(v4.contains("<NAVIGATE_TO obj=\"table\"/>"), "{v4}");
         let back = parse(&v4, &registry).unwrap();
-        assert_eq!(to_xml(&back, Layout::V3), V3);
+        assert_eq!(to_xml(&back.to_owned_tree(), Layout::V3), V3);
     }
 
     #[test]
@@ -230,11 +226,11 @@ mod tests {
     /// Writes `text` in both layouts and checks that the output reads back and writes identically.
     fn assert_round_trips(text: &str) -> [String; 2] {
         let registry = Registry::pal_v1();
-        let doc = parse(text, &registry).unwrap();
+        let doc = parse(text, &registry).unwrap().to_owned_tree();
         [Layout::V4, Layout::V3].map(|layout| {
             let first = to_xml(&doc, layout);
             let again = parse(&first, &registry).unwrap_or_else(|e| panic!("{layout:?}: {e}\n{first}"));
-            assert_eq!(to_xml(&again, layout), first, "{layout:?}");
+            assert_eq!(to_xml(&again.to_owned_tree(), layout), first, "{layout:?}");
             first
         })
     }

@@ -18,7 +18,7 @@ use bt_core::instantiate::{
     Blackboards, MainTreeError, ModelPort, ScopeId, SubtreeCall, SubtreeError, Trees, tree_name,
 };
 use bt_core::manifest::{NodeManifest, Requirement};
-use bt_core::tree::{BehaviorTree, Document, Node, NodeForm};
+use bt_core::tree::{BehaviorTree, Document, Node, NodeForm, NodeRun};
 use bt_core::{NodeKind, PortType, Registry};
 use std::collections::HashSet;
 
@@ -51,14 +51,14 @@ pub fn check(doc: &Document, registry: &Registry, registered: &Registered, out: 
     // Unused trees: BT.CPP never instantiates them, so their problems are only warnings.
     let reached: HashSet<&str> = loader.blackboards.trees().collect();
     for (index, tree) in doc.trees().enumerate() {
-        let name = tree_name(index, tree);
-        let registered_here = trees.get(&name).is_some_and(|t| std::ptr::eq(t, tree));
+        let name = tree_name(index, &tree);
+        let registered_here = trees.get(&name).is_some_and(|t| t.span == tree.span);
         if !registered_here || reached.contains(name.as_ref()) {
             continue;
         }
         for node in tree.walk() {
             let mut problems = Findings::default();
-            node_checks(node, manifest_of(node, registry), &mut problems);
+            node_checks(&node, manifest_of(&node, registry), &mut problems);
             loader.out.extend(problems.into_iter().filter(Diagnostic::is_error).map(|d| {
                 let message = format!("in unused tree '{name}' (not checked by BT.CPP): {}", d.message);
                 Diagnostic {
@@ -76,8 +76,8 @@ pub fn check(doc: &Document, registry: &Registry, registered: &Registered, out: 
 fn main_tree_error(doc: &Document, trees: &Trees<'_>, error: MainTreeError) -> Diagnostic {
     match &error {
         MainTreeError::NotFound(name) => {
-            let attribute = doc.root_attributes.iter().find(|a| a.name == "main_tree_to_execute");
-            let span = attribute.map_or(doc.root_span, |a| a.value_span);
+            let attribute = doc.root_attributes().named("main_tree_to_execute");
+            let span = attribute.map_or(doc.root_span(), |a| a.value_span);
             let mut names: Vec<_> = trees.iter().map(|(name, _)| name).collect();
             names.sort_unstable();
             let help = if names.is_empty() {
@@ -93,7 +93,7 @@ fn main_tree_error(doc: &Document, trees: &Trees<'_>, error: MainTreeError) -> D
             } else {
                 "with several trees, say which one runs: <root main_tree_to_execute=\"…\">"
             };
-            Diagnostic::new(Code::MainTree, doc.root_span, error.to_string()).with_help(help)
+            Diagnostic::new(Code::MainTree, doc.root_span(), error.to_string()).with_help(help)
         }
     }
 }
@@ -102,7 +102,7 @@ fn main_tree_error(doc: &Document, trees: &Trees<'_>, error: MainTreeError) -> D
 struct Stop;
 
 struct Loader<'a, 'd> {
-    doc: &'a Document,
+    doc: &'a Document<'d>,
     registry: &'a Registry,
     registered: &'a Registered,
     trees: &'a Trees<'d>,
@@ -117,50 +117,56 @@ struct Loader<'a, 'd> {
 impl<'d> Loader<'_, 'd> {
     /// Instantiates `tree` depth first with an explicit stack, parents before children and each
     /// SubTree expanded where it is referenced, as BT.CPP does.
-    fn instantiate(&mut self, tree: &'d BehaviorTree) -> Result<(), Stop> {
-        let mut stack: Vec<(&'d Node, ScopeId)> = tree.top().map(|n| (n, ScopeId::MAIN)).into_iter().collect();
-        while let Some((node, scope)) = stack.pop() {
+    fn instantiate(&mut self, tree: BehaviorTree<'d>) -> Result<(), Stop> {
+        // The siblings left at each level with their scope, innermost last: memory grows with the
+        // depth, not the width.
+        let mut stack: Vec<(NodeRun<'d>, ScopeId)> =
+            tree.top().map(|n| (n.alone(), ScopeId::MAIN)).into_iter().collect();
+        while let Some((run, scope)) = stack.last_mut() {
+            let scope = *scope;
+            let Some(node) = run.next() else {
+                stack.pop();
+                continue;
+            };
             if let Some(budget) = &mut self.budget {
                 if *budget == 0 {
                     self.out.push(Diagnostic::new(
                         Code::TooLarge,
-                        node.span,
+                        node.span(),
                         format!("expanding the SubTrees creates more than {EXTRA_NODE_BUDGET} extra nodes; refusing to continue"),
                     ));
                     return Err(Stop);
                 }
                 *budget -= 1;
             }
-            let manifest = manifest_of(node, self.registry);
-            if !node_checks(node, manifest, self.out) {
+            let manifest = manifest_of(&node, self.registry);
+            if !node_checks(&node, manifest, self.out) {
                 return Err(Stop);
             }
             let Some(manifest) = manifest else {
                 // Only a SubTree has no manifest here: stage 5 guarantees every other node type.
-                debug_assert_eq!(node.form, NodeForm::Explicit(NodeKind::SubTree));
+                debug_assert_eq!(node.form(), NodeForm::Explicit(NodeKind::SubTree));
                 if self.budget.is_none() {
                     let document_nodes: usize = self.doc.trees().map(|t| t.walk().count()).sum();
                     self.budget = Some(document_nodes + EXTRA_NODE_BUDGET);
                 }
-                let (target, child_scope) = self.subtree(node, scope)?;
+                let (target, child_scope) = self.subtree(&node, scope)?;
                 if let Some(top) = target.top() {
-                    stack.push((top, child_scope));
+                    stack.push((top.alone(), child_scope));
                 }
                 continue;
             };
-            self.type_blackboard(node, manifest, scope)?;
-            tick::node_warnings(node, manifest, self.out);
-            let before = stack.len();
-            stack.extend(node.nodes().map(|child| (child, scope)));
-            stack[before..].reverse();
+            self.type_blackboard(&node, manifest, scope)?;
+            tick::node_warnings(&node, manifest, self.out);
+            stack.push((node.nodes(), scope));
         }
         Ok(())
     }
 
     /// Reads a SubTree's remapping (checked against its model), finds its target and opens the
     /// target's blackboard scope.
-    fn subtree(&mut self, node: &'d Node, parent: ScopeId) -> Result<(&'d BehaviorTree, ScopeId), Stop> {
-        let model: Vec<ModelPort<'_>> = self.registered.models.get(node.id.as_str()).map_or_else(Vec::new, |ports| {
+    fn subtree(&mut self, node: &Node<'d>, parent: ScopeId) -> Result<(BehaviorTree<'d>, ScopeId), Stop> {
+        let model: Vec<ModelPort<'_>> = self.registered.models.get(node.id()).map_or_else(Vec::new, |ports| {
             ports.iter().map(|p| ModelPort { name: &p.name, default: p.default.as_deref() }).collect()
         });
         let call = match SubtreeCall::parse(node, &model) {
@@ -171,7 +177,7 @@ impl<'d> Loader<'_, 'd> {
                         Diagnostic::new(Code::BadPortValue, attribute.value_span, error.to_string())
                     }
                     SubtreeError::UnmappedPort { port, .. } => {
-                        Diagnostic::new(Code::SubtreeModel, node.span, error.to_string())
+                        Diagnostic::new(Code::SubtreeModel, node.span(), error.to_string())
                             .with_help(format!("add {port}=\"{{…}}\" or _autoremap=\"true\""))
                     }
                 };
@@ -179,22 +185,22 @@ impl<'d> Loader<'_, 'd> {
                 return Err(Stop);
             }
         };
-        let Some(target) = self.trees.get(&node.id) else {
+        let Some(target) = self.trees.get(node.id()) else {
             self.out.push(Diagnostic::new(
                 Code::UnknownTree,
-                node.id_span,
-                format!("Can't find a tree with name: {}", node.id),
+                node.id_span(),
+                format!("Can't find a tree with name: {}", node.id()),
             ));
             return Err(Stop);
         };
-        match self.blackboards.enter(parent, node.id.as_str(), &call, |_| PortType::Any) {
+        match self.blackboards.enter(parent, node.id(), &call, |_| PortType::Any) {
             Ok(scope) => Ok((target, scope)),
             Err(_) => {
                 self.out.push(
                     Diagnostic::new(
                         Code::SubtreeCycle,
-                        node.id_span,
-                        format!("Recursive behavior tree cycle detected: tree '{}' references itself (directly or indirectly)", node.id),
+                        node.id_span(),
+                        format!("Recursive behavior tree cycle detected: tree '{}' references itself (directly or indirectly)", node.id()),
                     )
                     .with_help("BehaviorTree.CPP 4.8.2 recurses until it crashes on this tree"),
                 );
@@ -206,8 +212,8 @@ impl<'d> Loader<'_, 'd> {
     /// Creates the blackboard entries of `node`'s referenced ports and checks their types agree.
     fn type_blackboard(&mut self, node: &Node, manifest: &NodeManifest, scope: ScopeId) -> Result<(), Stop> {
         for port in &manifest.ports {
-            let Some(attribute) = node.attributes.iter().find(|a| a.name == port.name) else { continue };
-            let Some(key) = port_key(&port.name, &attribute.value) else { continue };
+            let Some(attribute) = node.attributes().named(&port.name) else { continue };
+            let Some(key) = port_key(&port.name, attribute.value) else { continue };
             match self.blackboards.get(scope, key).copied() {
                 Some(earlier) => {
                     if earlier.is_strong() && port.ty.is_strong() && earlier != port.ty && earlier != PortType::String {
@@ -232,9 +238,9 @@ impl<'d> Loader<'_, 'd> {
 
 /// The manifest BT.CPP instantiates `node` from: none for a SubTree (its ID names a tree).
 fn manifest_of<'r>(node: &Node, registry: &'r Registry) -> Option<&'r NodeManifest> {
-    match node.form {
+    match node.form() {
         NodeForm::Explicit(NodeKind::SubTree) => None,
-        _ => registry.get(&node.id),
+        _ => registry.get(node.id()),
     }
 }
 
@@ -243,27 +249,27 @@ fn manifest_of<'r>(node: &Node, registry: &'r Registry) -> Option<&'r NodeManife
 /// conversion), constructor-required ports, then script syntax. Returns `false` after the first
 /// error, as BT.CPP throws there.
 pub fn node_checks(node: &Node, manifest: Option<&NodeManifest>, out: &mut Findings) -> bool {
-    if node.form == NodeForm::Compact {
-        if node.id == "BehaviorTree" {
+    if node.form() == NodeForm::Compact {
+        if node.id() == "BehaviorTree" {
             out.push(
-                Diagnostic::new(Code::UnknownNode, node.id_span, "BehaviorTree is not a registered node")
+                Diagnostic::new(Code::UnknownNode, node.id_span(), "BehaviorTree is not a registered node")
                     .with_help("a <BehaviorTree> belongs directly under <root>; reference it with <SubTree ID=\"…\"/>"),
             );
             return false;
         }
-        if let Some(id) = node.attributes.iter().find(|a| a.name == "ID") {
+        if let Some(id) = node.attributes().named("ID") {
             out.push(
                 Diagnostic::new(
                     Code::MissingId,
                     id.name_span,
-                    format!("Attribute [ID] is not allowed in <{}>", node.id),
+                    format!("Attribute [ID] is not allowed in <{}>", node.id()),
                 )
                 .with_help(format!("write <Action ID=\"{}\" …> or drop the ID", id.value)),
             );
             return false;
         }
     }
-    for attribute in &node.attributes {
+    for attribute in node.attributes() {
         if attribute.name == "__shared_blackboard" {
             out.push(
                 Diagnostic::new(
@@ -275,10 +281,10 @@ pub fn node_checks(node: &Node, manifest: Option<&NodeManifest>, out: &mut Findi
             );
         }
         let Some(manifest) = manifest else { continue };
-        if !is_port_name(&attribute.name) {
+        if !is_port_name(attribute.name) {
             continue;
         }
-        let Some(port) = manifest.port(&attribute.name) else {
+        let Some(port) = manifest.port(attribute.name) else {
             out.push(
                 Diagnostic::new(
                     Code::UndeclaredPort,
@@ -289,11 +295,11 @@ pub fn node_checks(node: &Node, manifest: Option<&NodeManifest>, out: &mut Findi
                         node.tag()
                     ),
                 )
-                .with_help(suggest::undeclared_port(&attribute.name, manifest)),
+                .with_help(suggest::undeclared_port(attribute.name, manifest)),
             );
             return false;
         };
-        if port.ty.is_strong() && !skips_conversion(&attribute.value) && !convert::converts(&attribute.value, port.ty) {
+        if port.ty.is_strong() && !skips_conversion(attribute.value) && !convert::converts(attribute.value, port.ty) {
             out.push(Diagnostic::new(
                 Code::BadPortValue,
                 attribute.value_span,
@@ -309,15 +315,19 @@ pub fn node_checks(node: &Node, manifest: Option<&NodeManifest>, out: &mut Findi
     }
     if let Some(manifest) = manifest {
         for port in manifest.ports.iter().filter(|p| p.required == Requirement::AtLoad) {
-            match node.attributes.iter().find(|a| a.name == port.name) {
+            match node.attributes().named(&port.name) {
                 None => {
                     let code = if port.script { Code::MissingLoadPort } else { Code::MissingEntryPort };
-                    out.push(Diagnostic::new(code, node.span, format!("Missing port [{}] in {}", port.name, node.id)));
+                    out.push(Diagnostic::new(
+                        code,
+                        node.span(),
+                        format!("Missing port [{}] in {}", port.name, node.id()),
+                    ));
                     return false;
                 }
                 // An empty Script/Precondition code loads (BT.CPP skips it); blanks do not.
-                Some(a) if port.script && !a.value.is_empty() && !skips_conversion(&a.value) => {
-                    if let Err(reason) = script::check(&a.value) {
+                Some(a) if port.script && !a.value.is_empty() && !skips_conversion(a.value) => {
+                    if let Err(reason) = script::check(a.value) {
                         out.push(Diagnostic::new(
                             Code::Script,
                             a.value_span,
@@ -330,9 +340,11 @@ pub fn node_checks(node: &Node, manifest: Option<&NodeManifest>, out: &mut Findi
             }
         }
     }
-    for hook in SCRIPT_HOOKS {
-        if let Some(a) = node.attributes.iter().find(|a| a.name.starts_with('_') && a.name == hook)
-            && let Err(reason) = script::check(&a.value)
+    // Every hook starts with `_`: most nodes have no such attribute to look for.
+    let hooked = node.attributes().any(|a| a.name.starts_with('_'));
+    for hook in SCRIPT_HOOKS.iter().filter(|_| hooked) {
+        if let Some(a) = node.attributes().named(hook)
+            && let Err(reason) = script::check(a.value)
         {
             out.push(Diagnostic::new(
                 Code::Script,

@@ -38,7 +38,7 @@ pub fn check(doc: &Document, registry: &Registry, out: &mut Findings) -> Option<
         out.push(
             Diagnostic::new(
                 Code::MissingFormat,
-                doc.root_span,
+                doc.root_span(),
                 "the first tag of the XML (<root>) should contain the attribute [BTCPP_format=\"4\"]",
             )
             .with_help("add BTCPP_format=\"4\" to <root>; BT.CPP 4 loads the file anyway"),
@@ -46,7 +46,7 @@ pub fn check(doc: &Document, registry: &Registry, out: &mut Findings) -> Option<
     }
     let errors_before = out.errors();
     let other = |name: &'static str| {
-        doc.items.iter().filter_map(move |item| match item {
+        doc.items().filter_map(move |item| match item {
             RootItem::Other(e) if e.name == name => Some(e),
             _ => None,
         })
@@ -64,18 +64,18 @@ pub fn check(doc: &Document, registry: &Registry, out: &mut Findings) -> Option<
         return None;
     }
 
-    if doc.root_tag != "root" {
+    if doc.root_tag() != "root" {
         out.push(
             Diagnostic::new(
                 Code::RootName,
-                doc.root_span,
-                format!("The XML must have a root node called <root> (found <{}>)", doc.root_tag),
+                doc.root_span(),
+                format!("The XML must have a root node called <root> (found <{}>)", doc.root_tag()),
             )
             .with_help("wrap the trees in <root BTCPP_format=\"4\"> … </root>"),
         );
         return None;
     }
-    let models: Vec<&XmlElement> = other("TreeNodesModel").collect();
+    let models: Vec<XmlElement> = other("TreeNodesModel").collect();
     if let [_, second, ..] = models.as_slice() {
         out.push(Diagnostic::new(
             Code::MultipleModels,
@@ -85,9 +85,9 @@ pub fn check(doc: &Document, registry: &Registry, out: &mut Findings) -> Option<
         return None;
     }
     if !models.is_empty() {
-        for item in &doc.items {
+        for item in doc.items() {
             if let RootItem::Other(e) = item
-                && NodeKind::from_explicit_tag(&e.name).is_some()
+                && NodeKind::from_explicit_tag(e.name).is_some()
                 && e.attribute("ID").is_none_or(str::is_empty)
             {
                 out.push(Diagnostic::new(
@@ -98,10 +98,9 @@ pub fn check(doc: &Document, registry: &Registry, out: &mut Findings) -> Option<
             }
         }
     }
-    let walk =
-        Walker { registry, root_children: doc.items.iter().filter(|i| !matches!(i, RootItem::Comment(_))).count() };
+    let walk = Walker { registry, root_children: doc.items().filter(|i| !matches!(i, RootItem::Comment(_))).count() };
     for tree in doc.trees() {
-        walk.tree(tree, out);
+        walk.tree(&tree, out);
     }
     if stopped(out, errors_before) {
         return None;
@@ -114,9 +113,9 @@ pub fn check(doc: &Document, registry: &Registry, out: &mut Findings) -> Option<
             return None;
         }
     }
-    let mut trees: HashMap<Cow<'_, str>, &BehaviorTree> = HashMap::new();
+    let mut trees: HashMap<Cow<'_, str>, BehaviorTree> = HashMap::new();
     for (index, tree) in doc.trees().enumerate() {
-        let name = tree_name(index, tree);
+        let name = tree_name(index, &tree);
         if let Some(earlier) = trees.insert(name.clone(), tree) {
             out.push(
                 Diagnostic::new(
@@ -142,10 +141,10 @@ struct Walker<'r> {
 
 impl Walker<'_> {
     fn tree(&self, tree: &BehaviorTree, out: &mut Findings) {
-        let id = tree.id.as_deref().unwrap_or("");
+        let id = tree.id.unwrap_or("");
         self.behavior_tree_rules(id, tree.span, tree.nodes().count(), out);
         for node in tree.nodes() {
-            self.node(node, out);
+            self.node(&node, out);
         }
     }
 
@@ -176,11 +175,11 @@ impl Walker<'_> {
     /// Checks `node` and its descendants; the depth is bounded by the XML parser's depth limit.
     fn node(&self, node: &Node, out: &mut Findings) {
         let children = node.nodes().count();
-        match node.form {
-            NodeForm::Explicit(kind) if node.id.is_empty() => {
+        match node.form() {
+            NodeForm::Explicit(kind) if node.id().is_empty() => {
                 out.push(Diagnostic::new(
                     Code::MissingId,
-                    node.span,
+                    node.span(),
                     format!("The tag <{}> must have the attribute [ID]", kind.explicit_tag()),
                 ));
             }
@@ -188,58 +187,60 @@ impl Walker<'_> {
                 if children != 0 {
                     out.push(Diagnostic::new(
                         Code::ChildCount,
-                        node.span,
-                        format!("<SubTree> with ID '{}' should not have any child", node.id),
+                        node.span(),
+                        format!("<SubTree> with ID '{}' should not have any child", node.id()),
                     ));
-                } else if self.registry.contains(&node.id) {
+                } else if self.registry.contains(node.id()) {
                     out.push(Diagnostic::new(
                         Code::ReservedId,
-                        node.id_span,
+                        node.id_span(),
                         format!(
                             "The attribute [ID] of tag <SubTree> must not use the name of a registered Node ({})",
-                            node.id
+                            node.id()
                         ),
                     ));
                 }
             }
-            NodeForm::Compact if node.id == "BehaviorTree" => {
+            NodeForm::Compact if node.id() == "BehaviorTree" => {
                 let id = node.attribute("ID").unwrap_or("");
-                self.behavior_tree_rules(id, node.span, children, out);
+                self.behavior_tree_rules(id, node.span(), children, out);
             }
             _ => self.registered_node(node, children, out),
         }
         for child in node.nodes() {
-            self.node(child, out);
+            self.node(&child, out);
         }
     }
 
     fn registered_node(&self, node: &Node, children: usize, out: &mut Findings) {
         // The model resolved the node type against this registry when it was built.
-        let Some(kind) = node.kind else {
+        let Some(kind) = node.kind() else {
             out.push(
-                Diagnostic::new(Code::UnknownNode, node.id_span, format!("Node not recognized: {}", node.id))
-                    .with_help_opt(suggest::unknown_node(&node.id, self.registry)),
+                Diagnostic::new(Code::UnknownNode, node.id_span(), format!("Node not recognized: {}", node.id()))
+                    .with_help_opt(suggest::unknown_node(node.id(), self.registry)),
             );
             return;
         };
         let problem = match kind {
             NodeKind::Decorator if children != 1 => {
-                Some(format!("The node '{}' must have exactly 1 child (it has {children})", node.id))
+                Some(format!("The node '{}' must have exactly 1 child (it has {children})", node.id()))
             }
-            NodeKind::Control if children == 0 => Some(format!("The node '{}' must have 1 or more children", node.id)),
+            NodeKind::Control if children == 0 => {
+                Some(format!("The node '{}' must have 1 or more children", node.id()))
+            }
             NodeKind::Action | NodeKind::Condition if children != 0 => {
-                Some(format!("The node '{}' must not have any child", node.id))
+                Some(format!("The node '{}' must not have any child", node.id()))
             }
             _ => None,
         };
         if let Some(message) = problem {
-            out.push(Diagnostic::new(Code::ChildCount, node.span, message));
+            out.push(Diagnostic::new(Code::ChildCount, node.span(), message));
             return;
         }
-        if node.id == "ReactiveSequence" {
+        if node.id() == "ReactiveSequence" {
             for child in node.nodes().filter(|c| !self.registry.contains(c.tag())) {
                 out.push(
-                    Diagnostic::new(Code::UnknownNode, child.span, format!("Unknown node type: {}", child.tag()))
+                    Diagnostic::new(Code::UnknownNode, child.span(), format!("Unknown node type: {}", child.tag()))
                         .with_help("children of ReactiveSequence must use the compact form (<GRASP obj=\"…\"/>)"),
                 );
             }
@@ -260,9 +261,7 @@ fn subtree_models(model: &XmlElement, out: &mut Findings) -> HashMap<String, Vec
             continue;
         };
         let mut ports = Vec::new();
-        for port in
-            entry.child_elements().filter(|p| matches!(p.name.as_str(), "input_port" | "output_port" | "inout_port"))
-        {
+        for port in entry.child_elements().filter(|p| matches!(p.name, "input_port" | "output_port" | "inout_port")) {
             match port.attribute("name") {
                 Some(name) => ports
                     .push(ModelPort { name: name.to_owned(), default: port.attribute("default").map(str::to_owned) }),

@@ -18,10 +18,14 @@ pub fn node_warnings(node: &Node, manifest: &NodeManifest, out: &mut Findings) {
                 out.push(
                     Diagnostic::new(
                         Code::TickMissingPort,
-                        node.span,
-                        format!("Missing parameter [{}] in {}", port.name, node.id),
+                        node.span(),
+                        format!("Missing parameter [{}] in {}", port.name, node.id()),
                     )
-                    .with_help(format!("{} fails on its first tick without {}", node.id, port.name)),
+                    .with_help(format!(
+                        "{} fails on its first tick without {}",
+                        node.id(),
+                        port.name
+                    )),
                 );
             }
         }
@@ -37,22 +41,22 @@ pub fn node_warnings(node: &Node, manifest: &NodeManifest, out: &mut Findings) {
         };
         out.push(Diagnostic::new(
             Code::TickChildCount,
-            node.span,
-            format!("{} must have {wanted} children (it has {children}); it fails at its first tick", node.id),
+            node.span(),
+            format!("{} must have {wanted} children (it has {children}); it fails at its first tick", node.id()),
         ));
     }
     for (port, limit_name) in
         [("success_count", "Parallel"), ("failure_count", "Parallel"), ("max_failures", "ParallelAll")]
     {
-        if node.id != limit_name {
+        if node.id() != limit_name {
             continue;
         }
         let Some(value) = node.attribute(port).and_then(|v| v.parse::<i64>().ok()) else { continue };
         if value > children as i64 {
             out.push(Diagnostic::new(
                 Code::TickChildCount,
-                node.span,
-                format!("{port}={value} exceeds the {children} children of {}: Number of children is less than threshold. Can never succeed.", node.id),
+                node.span(),
+                format!("{port}={value} exceeds the {children} children of {}: Number of children is less than threshold. Can never succeed.", node.id()),
             ));
         }
     }
@@ -64,8 +68,8 @@ pub fn node_warnings(node: &Node, manifest: &NodeManifest, out: &mut Findings) {
             out.push(
                 Diagnostic::new(
                     Code::TickBadValue,
-                    node.span,
-                    format!("{}=\"{value}\" is not a NodeStatus; {} fails at its first tick", port.name, node.id),
+                    node.span(),
+                    format!("{}=\"{value}\" is not a NodeStatus; {} fails at its first tick", port.name, node.id()),
                 )
                 .with_help("use SUCCESS, FAILURE, RUNNING, IDLE or SKIPPED"),
             );

@@ -2,7 +2,8 @@
 //! given a second parameter (the object held since the last GRASP), comments regenerated, and
 //! the tree re-serialised as the reference's ElementTree writer does.
 
-use bt_core::tree::{Attribute, Child, Document, Node, RootItem};
+use bt_core::NodeForm;
+use bt_core::owned::{Attribute, Child, Document, RootItem};
 use bt_core::xml::write::{Layout, to_xml};
 use bt_core::{NodeKind, Registry};
 use rand::{Rng, SeedableRng};
@@ -121,7 +122,7 @@ pub enum LexicalError {
 /// Calls `f(siblings, position)` for every Action, in document order.
 fn visit_actions(children: &mut [Child], f: &mut dyn FnMut(&mut [Child], usize)) {
     for i in 0..children.len() {
-        let is_action = matches!(&children[i], Child::Node(n) if is_action(n));
+        let is_action = matches!(&children[i], Child::Node(n) if is_action(n.kind, n.form));
         if is_action {
             f(children, i);
         }
@@ -131,8 +132,9 @@ fn visit_actions(children: &mut [Child], f: &mut dyn FnMut(&mut [Child], usize))
     }
 }
 
-fn is_action(node: &Node) -> bool {
-    node.kind == Some(NodeKind::Action) || matches!(node.form, bt_core::NodeForm::Explicit(NodeKind::Action))
+/// Whether a node of category `kind` written in `form` is an Action.
+fn is_action(kind: Option<NodeKind>, form: NodeForm) -> bool {
+    kind == Some(NodeKind::Action) || matches!(form, NodeForm::Explicit(NodeKind::Action))
 }
 
 fn trees_mut(document: &mut Document) -> impl Iterator<Item = &mut Vec<Child>> {
@@ -155,7 +157,7 @@ pub fn write_elementtree(document: &Document) -> String {
 /// re-serialised tree.
 pub fn apply(xml: &str, changes: &[LexicalChange], config: &LexicalConfig) -> Result<String, LexicalError> {
     let registry = Registry::pal_v1();
-    let mut document = bt_core::parse(xml, &registry).map_err(|e| LexicalError::Parse(e.to_string()))?;
+    let mut document = bt_core::parse(xml, &registry).map_err(|e| LexicalError::Parse(e.to_string()))?.to_owned_tree();
     let by_index: BTreeMap<usize, &LexicalChange> = changes.iter().map(|c| (c.action_index, c)).collect();
     let mut index = 0usize;
     let mut error = None;
@@ -217,9 +219,9 @@ pub fn allowed_actions(xml: &str) -> Result<String, LexicalError> {
     let document = bt_core::parse(xml, &registry).map_err(|e| LexicalError::Parse(e.to_string()))?;
     let mut signatures: Vec<String> = Vec::new();
     for tree in document.trees() {
-        for node in tree.walk().filter(|n| is_action(n)) {
-            let params: Vec<&str> = node.attributes.iter().map(|a| a.name.as_str()).collect();
-            let signature = format!("{}({})", node.id, params.join(", "));
+        for node in tree.walk().filter(|n| is_action(n.kind(), n.form())) {
+            let params: Vec<&str> = node.attributes().map(|a| a.name).collect();
+            let signature = format!("{}({})", node.id(), params.join(", "));
             if !signatures.contains(&signature) {
                 signatures.push(signature);
             }
@@ -251,9 +253,9 @@ pub fn draw_changes(
     let document = bt_core::parse(xml, &registry).map_err(|e| LexicalError::Parse(e.to_string()))?;
     let mut changes = Vec::new();
     let mut held: Option<String> = None;
-    let actions = document.trees().flat_map(|t| t.walk().filter(|n| is_action(n)).cloned().collect::<Vec<_>>());
+    let actions = document.trees().flat_map(|t| t.walk().filter(|n| is_action(n.kind(), n.form())));
     for (index, node) in actions.enumerate() {
-        let id = node.id.to_string();
+        let id = node.id().to_string();
         let obj = node.attribute("obj").unwrap_or("").to_owned();
         let transform = rng.random_bool(config.action_probability);
         let chosen = if transform { choose(config, &id, &obj, held.as_deref(), rng) } else { None };

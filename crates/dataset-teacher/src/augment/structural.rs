@@ -227,8 +227,8 @@ pub fn actions_of(xml: &str) -> Result<Vec<(String, String)>, String> {
     let document = bt_core::parse(xml, &Registry::pal_v1()).map_err(|e| e.to_string())?;
     Ok(document
         .trees()
-        .flat_map(|t| t.walk().filter(|n| n.kind == Some(NodeKind::Action)).cloned().collect::<Vec<_>>())
-        .map(|n| (n.id.to_string(), n.attribute("obj").unwrap_or("").to_owned()))
+        .flat_map(|t| t.walk().filter(|n| n.kind() == Some(NodeKind::Action)))
+        .map(|n| (n.id().to_string(), n.attribute("obj").unwrap_or("").to_owned()))
         .collect())
 }
 
@@ -358,7 +358,7 @@ pub fn validate(
         return Err(format!("the augmented tree lost {}(obj={:?})", missing.0, missing.1));
     }
     let document = bt_core::parse(&xml, &Registry::pal_v1()).map_err(|e| e.to_string())?;
-    let tags: BTreeSet<String> = document.trees().flat_map(|t| t.walk().map(node_tag).collect::<Vec<_>>()).collect();
+    let tags: BTreeSet<String> = document.trees().flat_map(|t| t.walk().map(|n| node_tag(&n))).collect();
     for component in &selection.components {
         let tag = config.tags.get(component).ok_or_else(|| format!("unknown component {component}"))?;
         if !tags.contains(tag) {
@@ -372,14 +372,14 @@ pub fn validate(
             return Err(format!("new action {id} is not an allowed Plan B ({})", selection.valid_fallbacks.join(", ")));
         }
     }
-    Ok(write_elementtree(&document))
+    Ok(write_elementtree(&document.to_owned_tree()))
 }
 
 /// The tag a node stands for: `Condition` and `SubTree` for those categories, else its ID.
 fn node_tag(node: &bt_core::Node) -> String {
-    match node.kind {
+    match node.kind() {
         Some(kind @ (NodeKind::Condition | NodeKind::SubTree)) => kind.explicit_tag().to_owned(),
-        _ => node.id.to_string(),
+        _ => node.id().to_string(),
     }
 }
 
@@ -399,14 +399,14 @@ pub fn augmented_prompt(
     let document = bt_core::parse(xml, &Registry::pal_v1()).map_err(|e| e.to_string())?;
     let mut actions: Vec<String> = Vec::new();
     let mut conditions: Vec<String> = Vec::new();
-    for node in document.trees().flat_map(|t| t.walk().cloned().collect::<Vec<_>>()) {
-        let list = match node.kind {
+    for node in document.trees().flat_map(|t| t.walk()) {
+        let list = match node.kind() {
             Some(NodeKind::Action) => &mut actions,
             Some(NodeKind::Condition) => &mut conditions,
             _ => continue,
         };
-        if !list.contains(&node.id.to_string()) {
-            list.push(node.id.to_string());
+        if !list.contains(&node.id().to_string()) {
+            list.push(node.id().to_string());
         }
     }
     actions.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));

@@ -40,11 +40,11 @@ impl Conformance {
             let document = bt_core::parse(xml, self.validator.registry()).map_err(|e| e.to_string())?;
             for tree in document.trees() {
                 for node in tree.walk() {
-                    if FORBIDDEN.contains(&node.id.as_str()) {
-                        return Err(format!("forbidden_tag: {} in a linear tree", node.id));
+                    if FORBIDDEN.contains(&node.id()) {
+                        return Err(format!("forbidden_tag: {} in a linear tree", node.id()));
                     }
-                    if node.kind != Some(NodeKind::Action) && node.id != "Sequence" {
-                        return Err(format!("not_linear: {} is neither Sequence nor an Action", node.id));
+                    if node.kind() != Some(NodeKind::Action) && node.id() != "Sequence" {
+                        return Err(format!("not_linear: {} is neither Sequence nor an Action", node.id()));
                     }
                 }
             }
