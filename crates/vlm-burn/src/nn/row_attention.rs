@@ -75,7 +75,7 @@ fn merge(ranges: &[Partial], g: usize, d: usize, out: &mut [f32]) {
     out.fill(0.0);
     let mut total = 0.0;
     for p in ranges {
-        let c = if ranges.len() == 1 { 1.0 } else { (p.max[g] - max).exp() };
+        let c = (p.max[g] - max).exp();
         total += c * p.sum[g];
         out.iter_mut().zip(&p.weighted[g * d..(g + 1) * d]).for_each(|(o, &w)| *o += c * w);
     }

@@ -750,9 +750,8 @@ mod avx512 {
     }
 
     /// Rows `r0..r1` (a multiple of `R` of them, `tile` starting at row `r0`), `R` at a time,
-    /// against `M` rows of `x`. Each
-    /// (row, x row) pair keeps two partial sums, one for the even and one for the odd elements,
-    /// scaled per block.
+    /// against `M` rows of `x`. Each (row, x row) pair keeps two partial sums, one for the even
+    /// and one for the odd elements, scaled per block.
     #[target_feature(enable = "avx512f,avx2,fma")]
     #[allow(clippy::too_many_arguments)]
     fn gemv_row_groups<const M: usize, const R: usize>(
