@@ -40,6 +40,14 @@ for target in ("scene_analysis", "teacher_parse"):
     other.mkdir(parents=True, exist_ok=True)
     (other / "model-answer.txt").write_text(answer, encoding="utf-8")
 PY
+# strict_xml: the XML seeds above, and documents with a DTD, entities, CDATA, a BOM and names
+# outside ASCII (what the fast path leaves to the strict check).
+strict="$here/corpus/strict_xml"
+mkdir -p "$strict"
+cp "$out"/case-*.xml "$strict/"
+printf '%s' "<?xml version='1.0' encoding='UTF-8' standalone='no'?><!DOCTYPE root SYSTEM 'bt.dtd' [<!ENTITY obj 'cup'><!ENTITY step '<Action ID=\"GRASP\" obj=\"&obj;\"/>'><!ENTITY % p 'x'><!ELEMENT root ANY><!-- c --><?pi x?>]><root><BehaviorTree ID='M'><Sequence>&step;<Action ID='PLACE' obj='&obj;&#x20;'/></Sequence></BehaviorTree></root>" >"$strict/dtd-entities.xml"
+printf '\xef\xbb\xbf%s' "<root><Séquence nom='é'><![CDATA[a < b]]><?note ok?><p:GRASP xmlns:p='urn:p' p:obj='x'/></Séquence></root>" >"$strict/bom-cdata-unicode.xml"
+
 mkdir -p "$here/corpus/bddl_parse"
 for problem in "$here"/../data/benchmarks/behavior1k/*/problem.bddl; do
     cp "$problem" "$here/corpus/bddl_parse/$(basename "$(dirname "$problem")").bddl"

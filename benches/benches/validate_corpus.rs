@@ -41,7 +41,7 @@ fn validate_corpus(c: &mut Criterion) {
     group.bench_function(format!("{name}/parse_only"), |b| {
         b.iter(|| trees.iter().filter(|t| bt_core::parse(t, &registry).is_ok()).count());
     });
-    group.bench_function(format!("{name}/roxmltree_strict_xml"), |b| {
+    group.bench_function(format!("{name}/full_strict_check"), |b| {
         b.iter(|| trees.iter().filter(|t| bt_validate::checks::strict::full_check(t).is_none()).count());
     });
     group.finish();

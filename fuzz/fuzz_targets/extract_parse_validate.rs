@@ -3,7 +3,8 @@
 //!
 //! Beyond "no panic", two properties are asserted: whatever `bt_core::tree::parse` accepts, writing
 //! it (in either layout) gives a text that parses again and writes back identically (write → parse
-//! → write is idempotent); and whatever the strict-XML fast path vouches for, roxmltree accepts.
+//! → write is idempotent); and whatever the strict-XML fast path vouches for, the full strict check
+//! accepts (strict_xml checks that one against roxmltree).
 
 #![no_main]
 

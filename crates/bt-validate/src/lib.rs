@@ -2,7 +2,7 @@
 //!
 //! Judges BehaviorTree.CPP XML the way the paper scores generated trees, with three verdicts:
 //!
-//! * `xml_valid`: strict XML 1.0 well-formedness (roxmltree);
+//! * `xml_valid`: strict XML 1.0 well-formedness (one pass, no tree; roxmltree's verdicts and messages);
 //! * `btcpp_valid`: BehaviorTree.CPP 4.8.2's `createTreeFromText` would accept the text with the
 //!   primitive library registered: tinyxml2's leniencies and BT.CPP's quirks included (undeclared
 //!   attributes rejected, `_`-prefixed ones ignored, typed port values converted at load, unused
@@ -183,18 +183,8 @@ impl Validator {
     /// Validates one XML text and hands back its document (`None` when it does not parse).
     fn validate_parsed<'t>(&self, text: &'t str) -> (Report, Option<Document<'t>>) {
         let mut diagnostics = Findings::default();
-        let mut parsed = bt_core::xml::parse(text);
-        // When the fast path cannot vouch for the text, the strict parser's tree and ours would
-        // coexist: ours is dropped while the strict check runs and parsed again after it (linear
-        // either way; the peak is the larger tree, not the two together).
-        let strict = if parsed.as_ref().is_ok_and(|doc| !checks::strict::vouched(doc)) {
-            drop(parsed);
-            let strict = checks::strict::full_check(text);
-            parsed = bt_core::xml::parse(text);
-            strict
-        } else {
-            checks::strict::check(text, parsed.as_ref().ok())
-        };
+        let parsed = bt_core::xml::parse(text);
+        let strict = checks::strict::check(text, parsed.as_ref().ok());
         let xml_valid = strict.is_none();
         let doc = match parsed {
             Ok(xml) => {

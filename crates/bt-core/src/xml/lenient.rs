@@ -30,7 +30,6 @@ pub fn parse(text: &str) -> Result<XmlDocument<'_>, XmlError> {
         src: &text[..parsed_len],
         pos: 0,
         simple: parsed_len == text.len(),
-        max_attributes: 0,
         entries: Vec::with_capacity(parsed_len / BYTES_PER_NODE),
         attributes: Vec::with_capacity(parsed_len / BYTES_PER_NODE),
         decoded: String::new(),
@@ -45,7 +44,6 @@ pub fn parse(text: &str) -> Result<XmlDocument<'_>, XmlError> {
         decoded: parser.decoded,
         parsed_len,
         simple_subset,
-        max_attributes: parser.max_attributes,
     })
 }
 
@@ -66,8 +64,6 @@ struct Parser<'a> {
     pos: usize,
     /// Everything read so far is in the simple subset of XML 1.0 (see [`simple`]).
     simple: bool,
-    /// The most attributes a tag read so far has.
-    max_attributes: usize,
     /// The document's nodes so far.
     entries: Vec<Entry>,
     /// The document's attributes so far.
@@ -433,7 +429,6 @@ impl<'a> Parser<'a> {
             }
         }
         let tag = Tag { span: Span::new(start, self.pos), name: Span32::new(name_start, name_start + name.len()) };
-        self.max_attributes = self.max_attributes.max(self.attributes.len() - first_attribute);
         if closing != Closing::EndTag {
             let index = self.entries.len();
             self.entries.push(Entry {
@@ -577,7 +572,7 @@ mod tests {
         let attributes: String = (0..100_000).map(|i| format!(" a{i}='x'")).collect();
         let wide = format!("<root{attributes}/>");
         let doc = parse(&wide).unwrap();
-        assert_eq!(doc.max_attributes, 100_000);
+        assert_eq!(doc.root_element().unwrap().attributes().len(), 100_000);
         let repeated = format!("<root{attributes} a99999='y'/>");
         let e = parse(&repeated).unwrap_err();
         assert_eq!(e.kind, XmlErrorKind::ParsingAttribute);

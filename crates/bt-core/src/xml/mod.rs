@@ -47,8 +47,6 @@ pub struct XmlDocument<'t> {
     /// characters, one root, no DTD or CDATA, no declaration but a plain `<?xml version="1.0"?>`
     /// first): it is certainly well-formed XML. `false` says nothing either way.
     pub simple_subset: bool,
-    /// The most attributes any one element has (a strict check may refuse very wide tags).
-    pub max_attributes: usize,
 }
 
 impl<'t> XmlDocument<'t> {

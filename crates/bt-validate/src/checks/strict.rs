@@ -1,10 +1,11 @@
 //! `xml_valid`: strict XML 1.0 well-formedness, independent of BT.CPP's leniencies.
 //!
-//! Hostile text is refused before the strict parser could spend unbounded time or memory on it:
-//! too many entity declarations, or entity references that expand past [`expansion`]'s budget.
-//! docs/limits.md lists every limit.
+//! Hostile text is refused before the check could spend unbounded time on it: too many entity
+//! declarations, or entity references that expand past [`expansion`]'s budget.
+//! The check itself ([`wellformed`]) builds no tree. docs/limits.md lists every limit.
 
 pub mod expansion;
+pub mod wellformed;
 
 use crate::codes::Code;
 use crate::diagnostic::Diagnostic;
@@ -13,10 +14,6 @@ use bt_core::xml::XmlDocument;
 
 /// Entity declarations allowed in a DTD before the document counts as hostile.
 pub const MAX_ENTITY_DECLARATIONS: usize = 1_000;
-
-/// Attributes one element may have before the document counts as hostile: the strict parser
-/// compares each attribute with every earlier one of its element.
-pub const MAX_ATTRIBUTES: usize = 1_024;
 
 /// Checks well-formedness; `None` when the text is well-formed XML 1.0. `parsed` is the text's
 /// tinyxml2 parse when the caller has it: a document in the simple subset needs no second look.
@@ -29,10 +26,10 @@ pub fn check(text: &str, parsed: Option<&XmlDocument>) -> Option<Diagnostic> {
 
 /// Whether `doc`'s parse alone shows its text to be well-formed (the fast path of [`check`]).
 pub fn vouched(doc: &XmlDocument) -> bool {
-    doc.simple_subset && doc.max_attributes <= MAX_ATTRIBUTES
+    doc.simple_subset
 }
 
-/// The full check (roxmltree), for everything the fast path does not vouch for.
+/// The full check, for everything the fast path does not vouch for.
 pub fn full_check(text: &str) -> Option<Diagnostic> {
     if text.contains("<!ENTITY") && text.matches("<!ENTITY").count() > MAX_ENTITY_DECLARATIONS {
         return Some(Diagnostic::new(
@@ -41,79 +38,14 @@ pub fn full_check(text: &str) -> Option<Diagnostic> {
             format!("more than {MAX_ENTITY_DECLARATIONS} entity declarations; refused as hostile"),
         ));
     }
-    if let Some(wide) = widest_tag(text).filter(|wide| wide.attributes > MAX_ATTRIBUTES) {
-        return Some(Diagnostic::new(
-            Code::NotWellFormed,
-            Span::point(wide.at),
-            format!("an element with {} attributes, more than {MAX_ATTRIBUTES}; refused as hostile", wide.attributes),
-        ));
-    }
     if text.contains("<!ENTITY")
         && let Err(refusal) = expansion::check(text, expansion::MAX_EXPANDED_BYTES)
     {
         return Some(Diagnostic::new(Code::NotWellFormed, Span::point(refusal.at()), refusal.to_string()));
     }
-    let options = roxmltree::ParsingOptions { allow_dtd: true, ..roxmltree::ParsingOptions::default() };
-    let error = roxmltree::Document::parse_with_options(text, options).err()?;
-    // Namespace binding is not part of XML 1.0 well-formedness (expat without namespace
-    // processing accepts `<a:GRASP/>`); roxmltree checks it anyway.
-    if matches!(error, roxmltree::Error::UnknownNamespace(..)) {
-        return None;
-    }
+    let error = wellformed::check(text).err()?;
     let at = offset_of(text, error.pos());
     Some(Diagnostic::new(Code::NotWellFormed, Span::point(at), format!("not well-formed XML 1.0: {error}")))
-}
-
-/// A start tag and how many attributes it has.
-struct Tag {
-    /// Offset of its `<`.
-    at: usize,
-    /// `=` signs outside quotes between its name and its `>`.
-    attributes: usize,
-}
-
-/// The start tag with the most attributes, in one linear pass (comments, CDATA sections,
-/// processing instructions and declarations are skipped).
-fn widest_tag(text: &str) -> Option<Tag> {
-    let bytes = text.as_bytes();
-    let mut widest: Option<Tag> = None;
-    let mut pos = 0;
-    while let Some(lt) = memchr::memchr(b'<', &bytes[pos..]).map(|i| pos + i) {
-        let rest = &bytes[lt..];
-        let opaque: Option<&[u8]> = if rest.starts_with(b"<!--") {
-            Some(b"-->")
-        } else if rest.starts_with(b"<![CDATA[") {
-            Some(b"]]>")
-        } else if rest.starts_with(b"<?") {
-            Some(b"?>")
-        } else {
-            None
-        };
-        if let Some(close) = opaque {
-            pos = memchr::memmem::find(&rest[2..], close).map_or(bytes.len(), |i| lt + 2 + i + close.len());
-            continue;
-        }
-        pos = lt + 1;
-        if !rest.get(1).is_some_and(|&b| b.is_ascii_alphabetic() || b == b'_' || b == b':' || b >= 0x80) {
-            continue;
-        }
-        let (mut attributes, mut quote) = (0, None);
-        while let Some(&b) = bytes.get(pos) {
-            match (quote, b) {
-                (Some(q), _) if b == q => quote = None,
-                (Some(_), _) => {}
-                (None, b'"' | b'\'') => quote = Some(b),
-                (None, b'=') => attributes += 1,
-                (None, b'>' | b'<') => break,
-                (None, _) => {}
-            }
-            pos += 1;
-        }
-        if widest.as_ref().is_none_or(|w| attributes > w.attributes) {
-            widest = Some(Tag { at: lt, attributes });
-        }
-    }
-    widest
 }
 
 /// The byte offset of roxmltree's 1-based row and column (columns count characters).
@@ -148,7 +80,7 @@ mod tests {
     }
 
     proptest! {
-        /// Whatever the fast path vouches for, roxmltree accepts.
+        /// Whatever the fast path vouches for, roxmltree accepts (and so does the full check).
         #[test]
         fn the_fast_path_never_accepts_malformed_xml(
             parts in proptest::collection::vec(prop_oneof![
@@ -165,6 +97,7 @@ mod tests {
         ) {
             let text = parts.concat();
             if simple_subset_is_well_formed(&text) {
+                prop_assert!(roxmltree::Document::parse(&text).is_ok(), "fast path accepted {:?}", text);
                 prop_assert!(full_check(&text).is_none(), "fast path accepted {:?}", text);
             }
         }
@@ -214,24 +147,6 @@ mod tests {
         assert!(d.message.starts_with("entity references expand to more than 1048576 bytes"), "{}", d.message);
         // The eleventh reference crosses the cap.
         assert_eq!(d.span.start, text.find("&big;").unwrap() + 10 * "&big;".len());
-    }
-
-    #[test]
-    fn wide_tags_are_refused_on_both_paths() {
-        let tag = |n: usize| {
-            let attributes: String = (0..n).map(|i| format!(" a{i}='x'")).collect();
-            format!("<root><e{attributes}/></root>")
-        };
-        let widest = super::MAX_ATTRIBUTES;
-        assert!(check(&tag(widest)).is_none());
-        assert!(check(&format!("<?xml version='1.0'?>{}", tag(widest))).is_none());
-        for text in [tag(widest + 1), format!("<?xml version='1.0'?>{}", tag(widest + 1))] {
-            let d = check(&text).unwrap();
-            assert!(d.message.contains("more than 1024"), "{}", d.message);
-            assert_eq!(&text[d.span.start..d.span.start + 2], "<e");
-        }
-        // A quoted '=' is not an attribute.
-        assert!(check(&format!("<root><e a='{}'/></root>", "=".repeat(5000))).is_none());
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //! than timings.
 
 use crate::util::validator;
-use bt_validate::checks::strict::{self, expansion};
+use bt_validate::checks::strict::expansion;
 
 const TREE_START: &str = "<root BTCPP_format=\"4\"><BehaviorTree ID=\"A\"><Sequence>";
 const TREE_END: &str = "</Sequence></BehaviorTree></root>";
@@ -63,9 +63,11 @@ fn wide_tag(declaration: bool, count: usize) -> String {
 
 #[test]
 fn a_tag_with_a_hundred_thousand_attributes_gets_all_its_verdicts() {
+    // Well-formed on both paths (the strict check finds repeated names through a hash set too);
+    // BT.CPP refuses the unknown ports.
     for declaration in [false, true] {
         let report = validator().validate(&wide_tag(declaration, 100_000));
-        assert!(!report.xml_valid, "more than {} attributes are refused", strict::MAX_ATTRIBUTES);
+        assert!(report.xml_valid);
         assert!(!report.btcpp_valid && !report.conformant);
         assert_eq!(report.load_error().unwrap().message.matches("[a0]").count(), 1);
     }
