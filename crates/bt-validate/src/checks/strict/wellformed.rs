@@ -292,16 +292,24 @@ impl<'t> Checker<'t> {
 
     /// No attribute of the tag just read repeats an earlier one's name (prefix and local part).
     fn no_repeated_attribute(&self) -> Result<()> {
-        let name = |i: usize| split_qname(&self.text[self.tag[i].1.clone()]);
+        // Local parts first: they usually differ in length, which needs no byte comparison.
+        let name = |i: usize| {
+            let (prefix, local) = split_qname(&self.text[self.tag[i].1.clone()]);
+            (local, prefix)
+        };
         let repeated = if self.tag.len() <= LINEAR_ATTRIBUTES {
-            (1..self.tag.len()).find(|&i| (0..i).any(|earlier| name(earlier) == name(i)))
+            let mut names = [("", ""); LINEAR_ATTRIBUTES];
+            for (i, slot) in names.iter_mut().take(self.tag.len()).enumerate() {
+                *slot = name(i);
+            }
+            (1..self.tag.len()).find(|&i| names[..i].contains(&names[i]))
         } else {
             let mut seen = HashSet::with_capacity(self.tag.len());
             (0..self.tag.len()).find(|&i| !seen.insert(name(i)))
         };
         match repeated {
             None => Ok(()),
-            Some(i) => Err(Error::DuplicatedAttribute(name(i).1.to_owned(), position(self.text, self.tag[i].0))),
+            Some(i) => Err(Error::DuplicatedAttribute(name(i).0.to_owned(), position(self.text, self.tag[i].0))),
         }
     }
 
@@ -556,16 +564,22 @@ impl<'t> Cursor<'t> {
     fn qname(&mut self) -> Result<Range<usize>> {
         let start = self.pos;
         let mut colon = None;
-        while let Some(c) = self.peek_char() {
-            if c == ':' {
-                if colon.is_some() {
-                    return Err(Error::InvalidName(position(self.text, start)));
+        while let Some(byte) = self.peek() {
+            let len = match byte {
+                b':' if colon.is_some() => return Err(Error::InvalidName(position(self.text, start))),
+                b':' => {
+                    colon = Some(self.pos);
+                    1
                 }
-                colon = Some(self.pos);
-            } else if !is_name_char(c) {
-                break;
-            }
-            self.pos += c.len_utf8();
+                // ASCII without a character decode: most names are.
+                ..0x80 if byte.is_ascii_alphanumeric() || matches!(byte, b'_' | b'-' | b'.') => 1,
+                ..0x80 => break,
+                _ => match self.peek_char() {
+                    Some(c) if is_name_char(c) => c.len_utf8(),
+                    _ => break,
+                },
+            };
+            self.pos += len;
         }
         let local_start = colon.map_or(start, |c| c + 1);
         let starts_well = |from: usize| self.text[from..self.pos].chars().next().is_some_and(is_name_start);
