@@ -18,15 +18,10 @@ pub const MAX_ENTITY_DECLARATIONS: usize = 1_000;
 /// Checks well-formedness; `None` when the text is well-formed XML 1.0. `parsed` is the text's
 /// tinyxml2 parse when the caller has it: a document in the simple subset needs no second look.
 pub fn check(text: &str, parsed: Option<&XmlDocument>) -> Option<Diagnostic> {
-    if parsed.is_some_and(vouched) {
+    if parsed.is_some_and(|doc| doc.simple_subset) {
         return None;
     }
     full_check(text)
-}
-
-/// Whether `doc`'s parse alone shows its text to be well-formed (the fast path of [`check`]).
-pub fn vouched(doc: &XmlDocument) -> bool {
-    doc.simple_subset
 }
 
 /// The full check, for everything the fast path does not vouch for.
