@@ -1,7 +1,7 @@
 //! Resolving the arguments and running the validator over the inputs.
 
 use crate::args::{Args, Color, Extract};
-use crate::inputs::{self, InputError};
+use crate::inputs::{self, Input, InputError, Item};
 use crate::outputs;
 use crate::render::{self, Style};
 use anyhow::{Context, Result};
@@ -10,6 +10,7 @@ use bt_core::{PrimitiveLibrary, Registry};
 use bt_validate::render::json::JsonReport;
 use bt_validate::{Code, Options, Validator};
 use rayon::prelude::*;
+use std::borrow::Cow;
 use std::io::{IsTerminal, Write};
 
 /// Runs bt-lint.
@@ -42,43 +43,40 @@ pub fn run(args: &Args) -> Result<Exit> {
         verbose: args.verbose,
     };
 
-    let inputs = inputs::read(&args.files, args.jsonl)?;
+    let sources = inputs::read(&args.files)?;
+    let items = inputs::items(&sources, args.jsonl);
     let writes_files = args.groot.is_some() || args.render.is_some();
-    if writes_files && inputs.len() != 1 {
+    if writes_files && items.len() != 1 {
         anyhow::bail!(
             "--groot and --render write one file from one input, but there are {} inputs; run bt-lint once per tree",
-            inputs.len()
+            items.len()
         );
     }
 
-    let mut stdout = std::io::stdout().lock();
-    let (mut total, mut clean, mut failed_inputs) = (0usize, 0usize, 0usize);
-    let mut file_error = None;
-    for batch in inputs.chunks(BATCH) {
-        // Judged in parallel, written in input order.
-        let judged: Vec<Judged> = batch.par_iter().map(|input| judge(args, &validator, &style, input)).collect();
-        for (input, judged) in batch.iter().zip(judged) {
-            let (text, is_clean, extract) = match judged {
-                Judged::Failed(message) => {
-                    eprintln!("bt-lint: error: {message}");
-                    failed_inputs += 1;
-                    continue;
-                }
-                Judged::Report { text, clean, extract } => (text, clean, extract),
-            };
-            total += 1;
-            clean += usize::from(is_clean);
-            if let Err(e) = stdout.write_all(&text) {
-                if e.kind() == std::io::ErrorKind::BrokenPipe {
-                    return Ok(Exit::Failure);
-                }
-                return Err(e).context("cannot write the report");
-            }
-            if writes_files && let Ok(input) = input {
-                file_error = write_files(args, &input.id, &input.bytes, extract, validator.registry()).err();
-            }
+    // Batches are judged in parallel while the batch before is written: the output keeps the
+    // input order and the writer never holds the judges up for long.
+    let judge_batch = |batch: &[Item<'_>]| -> Vec<Part> {
+        batch.par_chunks(CHUNK).map(|chunk| judge_chunk(args, &validator, &style, chunk)).collect()
+    };
+    let mut tally = Tally::default();
+    let mut pending = Vec::new();
+    for batch in items.chunks(BATCH) {
+        let (written, judged) = rayon::join(|| write_parts(&pending, &mut tally), || judge_batch(batch));
+        if !written? {
+            return Ok(Exit::Failure);
         }
+        pending = judged;
     }
+    if !write_parts(&pending, &mut tally)? {
+        return Ok(Exit::Failure);
+    }
+    let Tally { total, clean, failed: failed_inputs } = tally;
+    let mut file_error = None;
+    if writes_files && let Some(Ok(input)) = items.first().map(inputs::load) {
+        let extract = extracts(args, &input);
+        file_error = write_files(args, &input.id, &input.bytes, extract, validator.registry()).err();
+    }
+    let mut stdout = std::io::stdout().lock();
     if !args.json {
         let _ = writeln!(stdout, "{}", render::summary(total, clean, failed_inputs, &style));
     }
@@ -94,42 +92,113 @@ pub fn run(args: &Args) -> Result<Exit> {
     })
 }
 
-/// Inputs judged at once (in parallel) before their reports are written.
-const BATCH: usize = 4096;
+/// Inputs judged while the batch before them is written.
+const BATCH: usize = 2048;
 
-/// One input's report, rendered.
-enum Judged {
-    /// The input could not be judged (an unreadable file, a bad JSONL line).
-    Failed(String),
-    /// The rendered report, whether the tree is BT.CPP-valid and conformant, and whether it was
-    /// judged on the tree extracted from the text.
-    Report { text: Vec<u8>, clean: bool, extract: bool },
+/// Inputs one parallel task judges, their reports rendered into one buffer.
+const CHUNK: usize = 32;
+
+/// The counts the exit status and the summary line are made from.
+#[derive(Default)]
+struct Tally {
+    /// Inputs judged.
+    total: usize,
+    /// Inputs BT.CPP-valid and conformant.
+    clean: usize,
+    /// Inputs that could not be judged.
+    failed: usize,
 }
 
-/// Validates one input and renders its report as `--json` or the human form asks.
-fn judge(args: &Args, validator: &Validator, style: &Style, input: &Result<inputs::Input, InputError>) -> Judged {
-    let input = match input {
-        Ok(input) => input,
-        Err(InputError(message)) => return Judged::Failed(message.clone()),
-    };
-    let extract = match args.extract {
+/// The reports of consecutive inputs, rendered, and the errors of those that could not be judged.
+struct Part {
+    /// The reports, in input order.
+    out: Vec<u8>,
+    /// Each error with the length `out` had when it came (so that it is printed in its place).
+    errors: Vec<(usize, String)>,
+    /// Inputs judged.
+    judged: usize,
+    /// Inputs BT.CPP-valid and conformant.
+    clean: usize,
+}
+
+/// Writes the parts in order, each error message to standard error in its place; `false` when
+/// standard output is closed (a broken pipe).
+fn write_parts(parts: &[Part], tally: &mut Tally) -> Result<bool> {
+    let mut stdout = std::io::stdout().lock();
+    for part in parts {
+        let mut from = 0;
+        for (at, message) in &part.errors {
+            if !write_out(&mut stdout, &part.out[from..*at])? {
+                return Ok(false);
+            }
+            from = *at;
+            eprintln!("bt-lint: error: {message}");
+        }
+        if !write_out(&mut stdout, &part.out[from..])? {
+            return Ok(false);
+        }
+        tally.total += part.judged;
+        tally.clean += part.clean;
+        tally.failed += part.errors.len();
+    }
+    Ok(true)
+}
+
+fn write_out(stdout: &mut std::io::StdoutLock<'_>, bytes: &[u8]) -> Result<bool> {
+    match stdout.write_all(bytes).and_then(|()| stdout.flush()) {
+        Ok(()) => Ok(true),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(false),
+        Err(e) => Err(e).context("cannot write the report"),
+    }
+}
+
+/// Judges consecutive inputs and renders their reports into one [`Part`].
+fn judge_chunk(args: &Args, validator: &Validator, style: &Style, chunk: &[Item<'_>]) -> Part {
+    let mut part = Part { out: Vec::with_capacity(chunk.len() * 512), errors: Vec::new(), judged: 0, clean: 0 };
+    for item in chunk {
+        match inputs::load(item) {
+            Ok(input) => {
+                let clean = judge(args, validator, style, &input, &mut part.out);
+                part.judged += 1;
+                part.clean += usize::from(clean);
+            }
+            Err(InputError(message)) => part.errors.push((part.out.len(), message)),
+        }
+    }
+    part
+}
+
+/// Whether the input is judged on the tree extracted from its text.
+fn extracts(args: &Args, input: &Input<'_>) -> bool {
+    match args.extract {
         Extract::Auto => !input.is_xml,
         Extract::Always => true,
         Extract::Never => false,
-    };
-    let report = match std::str::from_utf8(&input.bytes) {
+    }
+}
+
+/// Validates one input and renders its report to `out` as `--json` or the human form asks;
+/// whether the tree is BT.CPP-valid and conformant.
+fn judge(args: &Args, validator: &Validator, style: &Style, input: &Input<'_>, out: &mut Vec<u8>) -> bool {
+    let extract = extracts(args, input);
+    let text = std::str::from_utf8(&input.bytes);
+    let report = match text {
         Ok(text) if extract && args.extract == Extract::Always => validator.validate_extracted(text),
         Ok(text) if extract => validator.validate_model_output(text),
-        _ => validator.validate_bytes(&input.bytes),
+        Ok(text) => validator.validate(text),
+        Err(_) => validator.validate_bytes(&input.bytes),
     };
-    let text = if args.json {
-        let mut line = serde_json::to_vec(&JsonReport::new(&input.id, &report)).expect("a report serialises");
-        line.push(b'\n');
-        line
+    if args.json {
+        serde_json::to_writer(&mut *out, &JsonReport::new(&input.id, &report)).expect("a report serialises");
+        out.push(b'\n');
     } else {
-        render::human(&input.id, &String::from_utf8_lossy(&input.bytes), &report, style).into_bytes()
-    };
-    Judged::Report { text, clean: report.btcpp_valid && report.conformant, extract }
+        let source = match text {
+            Ok(text) => Cow::Borrowed(text),
+            Err(_) => String::from_utf8_lossy(&input.bytes),
+        };
+        out.extend_from_slice(render::human(&input.id, &source, &report, style).as_bytes());
+    }
+    report.btcpp_valid && report.conformant
 }
 
 /// Writes what `--groot` and `--render` ask for from one input: its XML, or the tree extracted
