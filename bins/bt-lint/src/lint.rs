@@ -43,36 +43,58 @@ pub fn run(args: &Args) -> Result<Exit> {
         verbose: args.verbose,
     };
 
-    let sources = inputs::read(&args.files)?;
-    let items = inputs::items(&sources, args.jsonl);
+    let mut reader = inputs::Reader::new(&args.files, args.jsonl);
     let writes_files = args.groot.is_some() || args.render.is_some();
-    if writes_files && items.len() != 1 {
-        anyhow::bail!(
-            "--groot and --render write one file from one input, but there are {} inputs; run bt-lint once per tree",
-            items.len()
-        );
-    }
-
-    // Batches are judged in parallel while the batch before is written: the output keeps the
-    // input order and the writer never holds the judges up for long.
-    let judge_batch = |batch: &[Item<'_>]| -> Vec<Part> {
-        batch.par_chunks(CHUNK).map(|chunk| judge_chunk(args, &validator, &style, chunk)).collect()
-    };
     let mut tally = Tally::default();
-    let mut pending = Vec::new();
-    for batch in items.chunks(BATCH) {
-        let (written, judged) = rayon::join(|| write_parts(&pending, &mut tally), || judge_batch(batch));
-        if !written? {
+    let mut single = None;
+    if writes_files {
+        // One input only: every batch is read before anything is judged, to count them.
+        let mut batches = Vec::new();
+        while let Some(batch) = reader.next_batch(Vec::new())? {
+            batches.push(batch);
+        }
+        let count: usize = batches.iter().map(|b| b.items().len()).sum();
+        if count != 1 {
+            anyhow::bail!(
+                "--groot and --render write one file from one input, but there are {count} inputs; run bt-lint once per tree"
+            );
+        }
+        for batch in &batches {
+            if !write_parts(&judge_batch(args, &validator, &style, &batch.items()), &mut tally)? {
+                return Ok(Exit::Failure);
+            }
+        }
+        single = batches.into_iter().find(|batch| !batch.items().is_empty());
+    } else {
+        // Each batch is judged in parallel while the next is read and the one before is
+        // written: the output keeps the input order and neither reading nor writing holds the
+        // judges up for long.
+        let mut current = reader.next_batch(Vec::new())?;
+        let (mut pending, mut spare) = (Vec::new(), Vec::new());
+        while let Some(batch) = current {
+            let (next, (written, judged)) = rayon::join(
+                || reader.next_batch(spare),
+                || {
+                    rayon::join(
+                        || write_parts(&pending, &mut tally),
+                        || judge_batch(args, &validator, &style, &batch.items()),
+                    )
+                },
+            );
+            if !written? {
+                return Ok(Exit::Failure);
+            }
+            (current, pending, spare) = (next?, judged, batch.into_spare());
+        }
+        if !write_parts(&pending, &mut tally)? {
             return Ok(Exit::Failure);
         }
-        pending = judged;
-    }
-    if !write_parts(&pending, &mut tally)? {
-        return Ok(Exit::Failure);
     }
     let Tally { total, clean, failed: failed_inputs } = tally;
     let mut file_error = None;
-    if writes_files && let Some(Ok(input)) = items.first().map(inputs::load) {
+    if let Some(batch) = &single
+        && let Some(Ok(input)) = batch.items().first().map(inputs::load)
+    {
         let extract = extracts(args, &input);
         file_error = write_files(args, &input.id, &input.bytes, extract, validator.registry()).err();
     }
@@ -92,11 +114,8 @@ pub fn run(args: &Args) -> Result<Exit> {
     })
 }
 
-/// Inputs judged while the batch before them is written.
-const BATCH: usize = 2048;
-
 /// Inputs one parallel task judges, their reports rendered into one buffer.
-const CHUNK: usize = 32;
+const CHUNK: usize = 16;
 
 /// The counts the exit status and the summary line are made from.
 #[derive(Default)]
@@ -150,6 +169,11 @@ fn write_out(stdout: &mut std::io::StdoutLock<'_>, bytes: &[u8]) -> Result<bool>
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(false),
         Err(e) => Err(e).context("cannot write the report"),
     }
+}
+
+/// Judges a batch's inputs in parallel, their reports in input order.
+fn judge_batch(args: &Args, validator: &Validator, style: &Style, items: &[Item<'_>]) -> Vec<Part> {
+    items.par_chunks(CHUNK).map(|chunk| judge_chunk(args, validator, style, chunk)).collect()
 }
 
 /// Judges consecutive inputs and renders their reports into one [`Part`].
