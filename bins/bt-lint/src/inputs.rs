@@ -5,8 +5,8 @@
 //! judged) and a batch's [`Item`]s borrow from it; [`load`] then decodes one item (a JSONL
 //! record's JSON parse included) where it is judged.
 
+use crate::jsonl;
 use anyhow::{Context, Result};
-use serde::de::{Deserialize, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 use std::borrow::Cow;
 use std::io::{IsTerminal, Read};
 use std::path::{Path, PathBuf};
@@ -74,10 +74,36 @@ pub enum Item<'a> {
 pub struct Input<'a> {
     /// The name reported (`id`, or the file name).
     pub id: Cow<'a, str>,
-    /// The raw bytes.
-    pub bytes: Cow<'a, [u8]>,
+    /// The text.
+    pub content: Content<'a>,
     /// The input is XML by its nature (a `.xml` file, a JSONL `xml` field), not model text.
     pub is_xml: bool,
+}
+
+/// An input's text: a JSONL field (a string), or a whole source (bytes, maybe not UTF-8).
+pub enum Content<'a> {
+    /// Text known to be UTF-8.
+    Text(Cow<'a, str>),
+    /// Bytes as read.
+    Bytes(&'a [u8]),
+}
+
+impl Content<'_> {
+    /// The raw bytes.
+    pub fn bytes(&self) -> &[u8] {
+        match self {
+            Content::Text(text) => text.as_bytes(),
+            Content::Bytes(bytes) => bytes,
+        }
+    }
+
+    /// The text, when it is UTF-8.
+    pub fn text(&self) -> Result<&str, std::str::Utf8Error> {
+        match self {
+            Content::Text(text) => Ok(text),
+            Content::Bytes(bytes) => std::str::from_utf8(bytes),
+        }
+    }
 }
 
 /// A problem with one input that does not stop the others.
@@ -247,7 +273,7 @@ fn is_blank(line: &[u8]) -> bool {
 pub fn load<'a>(item: &Item<'a>) -> Result<Input<'a>, InputError> {
     match *item {
         Item::Whole { name, bytes, is_xml } => {
-            Ok(Input { id: Cow::Borrowed(name), bytes: Cow::Borrowed(bytes), is_xml })
+            Ok(Input { id: Cow::Borrowed(name), content: Content::Bytes(bytes), is_xml })
         }
         Item::Unreadable(message) => Err(InputError(message.to_owned())),
         Item::Line { source, number, line } => match std::str::from_utf8(line) {
@@ -257,103 +283,24 @@ pub fn load<'a>(item: &Item<'a>) -> Result<Input<'a>, InputError> {
     }
 }
 
-impl Input<'_> {
-    fn into_owned(self) -> Input<'static> {
-        Input { id: Cow::Owned(self.id.into_owned()), bytes: Cow::Owned(self.bytes.into_owned()), is_xml: self.is_xml }
-    }
-}
-
-/// One JSONL record: only the fields bt-lint reads, borrowed where the text allows.
-#[derive(serde::Deserialize)]
-struct Record<'a> {
-    #[serde(borrow)]
-    xml: Option<Field<'a>>,
-    #[serde(borrow)]
-    id: Option<Field<'a>>,
-}
-
-/// A field's value as bt-lint tells them apart.
-enum Field<'a> {
-    Text(Cow<'a, str>),
-    Number(serde_json::Number),
-    /// Any other value (skipped over, not kept).
-    Other,
-}
-
-impl<'de: 'a, 'a> Deserialize<'de> for Field<'a> {
-    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        deserializer.deserialize_any(FieldVisitor)
-    }
-}
-
-/// Reads a [`Field`] straight from the parser (no intermediate buffering of the value).
-struct FieldVisitor;
-
-impl<'de> Visitor<'de> for FieldVisitor {
-    type Value = Field<'de>;
-
-    fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("any JSON value")
-    }
-
-    fn visit_borrowed_str<E>(self, v: &'de str) -> Result<Self::Value, E> {
-        Ok(Field::Text(Cow::Borrowed(v)))
-    }
-
-    fn visit_str<E>(self, v: &str) -> Result<Self::Value, E> {
-        Ok(Field::Text(Cow::Owned(v.to_owned())))
-    }
-
-    fn visit_string<E>(self, v: String) -> Result<Self::Value, E> {
-        Ok(Field::Text(Cow::Owned(v)))
-    }
-
-    fn visit_u64<E>(self, v: u64) -> Result<Self::Value, E> {
-        Ok(Field::Number(v.into()))
-    }
-
-    fn visit_i64<E>(self, v: i64) -> Result<Self::Value, E> {
-        Ok(Field::Number(v.into()))
-    }
-
-    fn visit_f64<E>(self, v: f64) -> Result<Self::Value, E> {
-        Ok(serde_json::Number::from_f64(v).map_or(Field::Other, Field::Number))
-    }
-
-    fn visit_bool<E>(self, _: bool) -> Result<Self::Value, E> {
-        Ok(Field::Other)
-    }
-
-    fn visit_unit<E>(self) -> Result<Self::Value, E> {
-        Ok(Field::Other)
-    }
-
-    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
-        while seq.next_element::<IgnoredAny>()?.is_some() {}
-        Ok(Field::Other)
-    }
-
-    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
-        while map.next_entry::<IgnoredAny, IgnoredAny>()?.is_some() {}
-        Ok(Field::Other)
-    }
-}
-
+/// A JSONL record as an input; `id` defaults to `<source>:<number>`.
 fn record<'a>(source: &str, number: usize, line: &'a str) -> Result<Input<'a>, InputError> {
     let at = || format!("{source}:{number}");
-    let record: Record<'_> =
-        serde_json::from_str(line).map_err(|e| InputError(format!("{}: malformed JSON line: {e}", at())))?;
-    let Some(Field::Text(xml)) = record.xml else {
-        return Err(InputError(format!("{}: the line has no string field \"xml\"", at())));
-    };
-    let id = match record.id {
-        Some(Field::Text(s)) => s,
-        Some(Field::Number(n)) => Cow::Owned(n.to_string()),
-        _ => Cow::Owned(at()),
-    };
-    let bytes = match xml {
-        Cow::Borrowed(xml) => Cow::Borrowed(xml.as_bytes()),
-        Cow::Owned(xml) => Cow::Owned(xml.into_bytes()),
-    };
-    Ok(Input { id, bytes, is_xml: true })
+    match jsonl::record(line) {
+        Ok(jsonl::RecordFields { id, xml }) => {
+            Ok(Input { id: id.unwrap_or_else(|| Cow::Owned(at())), content: Content::Text(xml), is_xml: true })
+        }
+        Err(jsonl::RecordError::Malformed(e)) => Err(InputError(format!("{}: malformed JSON line: {e}", at()))),
+        Err(jsonl::RecordError::NoXml) => Err(InputError(format!("{}: the line has no string field \"xml\"", at()))),
+    }
+}
+
+impl Input<'_> {
+    fn into_owned(self) -> Input<'static> {
+        let content = match self.content {
+            Content::Text(text) => Content::Text(Cow::Owned(text.into_owned())),
+            Content::Bytes(bytes) => Content::Text(Cow::Owned(String::from_utf8_lossy(bytes).into_owned())),
+        };
+        Input { id: Cow::Owned(self.id.into_owned()), content, is_xml: self.is_xml }
+    }
 }

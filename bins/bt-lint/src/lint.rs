@@ -96,7 +96,7 @@ pub fn run(args: &Args) -> Result<Exit> {
         && let Some(Ok(input)) = batch.items().first().map(inputs::load)
     {
         let extract = extracts(args, &input);
-        file_error = write_files(args, &input.id, &input.bytes, extract, validator.registry()).err();
+        file_error = write_files(args, &input.id, input.content.bytes(), extract, validator.registry()).err();
     }
     let mut stdout = std::io::stdout().lock();
     if !args.json {
@@ -205,12 +205,12 @@ fn extracts(args: &Args, input: &Input<'_>) -> bool {
 /// whether the tree is BT.CPP-valid and conformant.
 fn judge(args: &Args, validator: &Validator, style: &Style, input: &Input<'_>, out: &mut Vec<u8>) -> bool {
     let extract = extracts(args, input);
-    let text = std::str::from_utf8(&input.bytes);
+    let text = input.content.text();
     let report = match text {
         Ok(text) if extract && args.extract == Extract::Always => validator.validate_extracted(text),
         Ok(text) if extract => validator.validate_model_output(text),
         Ok(text) => validator.validate(text),
-        Err(_) => validator.validate_bytes(&input.bytes),
+        Err(_) => validator.validate_bytes(input.content.bytes()),
     };
     if args.json {
         serde_json::to_writer(&mut *out, &JsonReport::new(&input.id, &report)).expect("a report serialises");
@@ -218,7 +218,7 @@ fn judge(args: &Args, validator: &Validator, style: &Style, input: &Input<'_>, o
     } else {
         let source = match text {
             Ok(text) => Cow::Borrowed(text),
-            Err(_) => String::from_utf8_lossy(&input.bytes),
+            Err(_) => String::from_utf8_lossy(input.content.bytes()),
         };
         out.extend_from_slice(render::human(&input.id, &source, &report, style).as_bytes());
     }

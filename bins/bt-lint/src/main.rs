@@ -2,6 +2,7 @@
 
 mod args;
 mod inputs;
+mod jsonl;
 mod lint;
 mod outputs;
 mod png;
