@@ -371,10 +371,11 @@ impl<'a> Node<'a> {
 
     /// The node type named: the `ID` of an explicit tag (empty when missing), otherwise the tag.
     pub fn id(&self) -> &'a str {
-        match (self.info().form, self.id_attribute()) {
-            (_, Some(id)) => id.value,
-            (NodeForm::Explicit(_), None) => "",
-            (NodeForm::Compact, None) => self.element().name,
+        let info = self.info();
+        match info.form {
+            _ if info.id_attribute != NO_ID => self.doc.xml.attribute_value(info.id_attribute),
+            NodeForm::Explicit(_) => "",
+            NodeForm::Compact => self.doc.xml.element_name(self.index),
         }
     }
 

@@ -85,7 +85,7 @@ impl<'t> XmlDocument<'t> {
     pub(crate) fn element(&self, index: u32) -> XmlElement<'_> {
         let entry = &self.entries[index as usize];
         XmlElement {
-            name: self.text(entry.name),
+            name: self.element_name(index),
             span: entry.span.get(),
             name_span: entry.name.get(),
             doc: self,
@@ -98,6 +98,12 @@ impl<'t> XmlDocument<'t> {
         &self.entries[index as usize]
     }
 
+    /// The tag name of the element stored at `index` (what [`XmlDocument::element`] gives as
+    /// `name`, without making the rest).
+    pub(crate) fn element_name(&self, index: u32) -> &str {
+        self.text(self.entries[index as usize].name)
+    }
+
     /// How many entries there are.
     pub(crate) fn len(&self) -> u32 {
         self.entries.len() as u32
@@ -106,11 +112,18 @@ impl<'t> XmlDocument<'t> {
     /// The attribute stored at `index`.
     pub(crate) fn attribute(&self, index: u32) -> XmlAttribute<'_> {
         let a = &self.attributes[index as usize];
-        let value = match a.decoded() {
+        let value = self.attribute_value(index);
+        XmlAttribute { name: self.text(a.name), value, name_span: a.name.get(), value_span: a.value.get() }
+    }
+
+    /// The value of the attribute stored at `index` (what [`XmlDocument::attribute`] gives as
+    /// `value`, without making the rest).
+    pub(crate) fn attribute_value(&self, index: u32) -> &str {
+        let a = &self.attributes[index as usize];
+        match a.decoded() {
             Some(decoded) => decoded.of(&self.decoded),
             None => self.text(a.value),
-        };
-        XmlAttribute { name: self.text(a.name), value, name_span: a.name.get(), value_span: a.value.get() }
+        }
     }
 
     /// Whether the attribute stored at `index` is called `name` (a byte comparison).
