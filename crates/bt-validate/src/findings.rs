@@ -2,8 +2,6 @@
 //! are kept; the rest are counted, so a tree of millions of offending nodes costs memory for a few
 //! hundred findings, not for millions, and the verdicts still see every error.
 
-use std::collections::HashMap;
-
 use crate::codes::{Code, Severity};
 use crate::diagnostic::Diagnostic;
 
@@ -11,11 +9,18 @@ use crate::diagnostic::Diagnostic;
 pub const MAX_PER_CODE: usize = 200;
 
 /// The findings of one validation, in the order the checks made them.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct Findings {
     kept: Vec<Diagnostic>,
-    per_code: HashMap<Code, usize>,
+    /// Findings recorded per code, indexed by the code's place in [`Code::ALL`].
+    per_code: [usize; Code::ALL.len()],
     errors: usize,
+}
+
+impl Default for Findings {
+    fn default() -> Self {
+        Self { kept: Vec::new(), per_code: [0; Code::ALL.len()], errors: 0 }
+    }
 }
 
 impl Findings {
@@ -24,7 +29,7 @@ impl Findings {
         if diagnostic.is_error() {
             self.errors += 1;
         }
-        let seen = self.per_code.entry(diagnostic.code).or_default();
+        let seen = &mut self.per_code[diagnostic.code as usize];
         *seen += 1;
         if *seen <= MAX_PER_CODE {
             self.kept.push(diagnostic);
@@ -45,11 +50,11 @@ impl Findings {
     /// (sorted by code).
     pub fn into_diagnostics(self) -> Vec<Diagnostic> {
         let mut out = self.kept;
-        let mut dropped: Vec<(Code, usize)> = self
-            .per_code
-            .into_iter()
+        let mut dropped: Vec<(Code, usize)> = Code::ALL
+            .iter()
+            .zip(self.per_code)
             .filter(|&(_, n)| n > MAX_PER_CODE)
-            .map(|(code, n)| (code, n - MAX_PER_CODE))
+            .map(|(&code, n)| (code, n - MAX_PER_CODE))
             .collect();
         dropped.sort_by_key(|&(code, _)| code.as_str());
         for (code, more) in dropped {
@@ -86,6 +91,13 @@ impl IntoIterator for Findings {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_code_counts_in_its_own_place() {
+        for (place, &code) in Code::ALL.iter().enumerate() {
+            assert_eq!(code as usize, place, "{}", code.as_str());
+        }
+    }
 
     #[test]
     fn past_the_cap_findings_are_counted_not_kept() {
