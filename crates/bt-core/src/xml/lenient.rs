@@ -99,13 +99,24 @@ fn is_space(b: u8) -> bool {
     matches!(b, b' ' | b'\t' | b'\n' | b'\r' | 0x0b | 0x0c)
 }
 
-fn is_name_start(b: u8) -> bool {
+const fn is_name_start(b: u8) -> bool {
     b >= 0x80 || b.is_ascii_alphabetic() || b == b':' || b == b'_'
 }
 
-fn is_name_char(b: u8) -> bool {
+const fn is_name_char(b: u8) -> bool {
     is_name_start(b) || b.is_ascii_digit() || b == b'.' || b == b'-'
 }
+
+/// [`is_name_char`] by byte, for the scan over a name.
+static NAME_CHARS: [bool; 256] = {
+    let mut table = [false; 256];
+    let mut b = 0;
+    while b < 256 {
+        table[b] = is_name_char(b as u8);
+        b += 1;
+    }
+    table
+};
 
 /// The first occurrence of `needle` in `haystack`: memchr on its first byte, then a comparison
 /// (cheaper than building a substring searcher for the short terminators used here).
@@ -153,11 +164,10 @@ impl<'a> Parser<'a> {
 
     fn name(&mut self) -> &'a str {
         let start = self.pos;
-        if self.peek().is_some_and(is_name_start) {
-            self.pos += 1;
-            while self.peek().is_some_and(is_name_char) {
-                self.pos += 1;
-            }
+        let bytes = &self.src.as_bytes()[start..];
+        if bytes.first().is_some_and(|&b| is_name_start(b)) {
+            let tail = &bytes[1..];
+            self.pos += 1 + tail.iter().position(|&b| !NAME_CHARS[usize::from(b)]).unwrap_or(tail.len());
         }
         // Names end on ASCII bytes or at the end, so this is a char boundary.
         &self.src[start..self.pos]
@@ -474,9 +484,10 @@ impl<'a> Parser<'a> {
 /// the earlier attributes while there are few, a hash set once a tag has many (see docs/limits.md).
 /// The set uses std's randomly keyed hasher: names are the input's, and a fixed hash could be
 /// made to collide.
+/// The set is made only for such a tag (making one reads the thread's random keys).
 #[derive(Default)]
 struct SeenNames<'a> {
-    many: HashSet<&'a str>,
+    many: Option<HashSet<&'a str>>,
 }
 
 /// Attributes a start tag may have before duplicates are looked up in a hash set.
@@ -488,10 +499,8 @@ impl<'a> SeenNames<'a> {
         if earlier.len() < SCANNED_ATTRIBUTES {
             return !earlier.iter().any(|a| a.name.of(src) == name);
         }
-        if self.many.is_empty() {
-            self.many.extend(earlier.iter().map(|a| a.name.of(src)));
-        }
-        self.many.insert(name)
+        let many = self.many.get_or_insert_with(|| earlier.iter().map(|a| a.name.of(src)).collect());
+        many.insert(name)
     }
 }
 
