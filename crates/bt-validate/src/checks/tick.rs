@@ -45,10 +45,11 @@ pub fn node_warnings(node: &Node, manifest: &NodeManifest, out: &mut Findings) {
             format!("{} must have {wanted} children (it has {children}); it fails at its first tick", node.id()),
         ));
     }
+    let id = node.id();
     for (port, limit_name) in
         [("success_count", "Parallel"), ("failure_count", "Parallel"), ("max_failures", "ParallelAll")]
     {
-        if node.id() != limit_name {
+        if id != limit_name {
             continue;
         }
         let Some(value) = node.attribute(port).and_then(|v| v.parse::<i64>().ok()) else { continue };
