@@ -334,7 +334,7 @@ impl<'a> BehaviorTree<'a> {
 
     /// Every node of the tree, depth first, parents before children.
     pub fn walk(&self) -> Walk<'a> {
-        Walk { stack: vec![self.nodes()] }
+        Walk::starting_at(self.nodes())
     }
 }
 
@@ -432,7 +432,7 @@ impl<'a> Node<'a> {
 
     /// This node and its descendants, depth first.
     pub fn walk(&self) -> Walk<'a> {
-        Walk { stack: vec![self.alone()] }
+        Walk::starting_at(self.alone())
     }
 }
 
@@ -486,6 +486,18 @@ impl<'a> Iterator for NodeRun<'a> {
 pub struct Walk<'a> {
     /// The siblings left at each level, innermost last.
     stack: Vec<NodeRun<'a>>,
+}
+
+/// Levels a walk makes room for at once (deeper trees grow the stack as usual).
+const WALK_LEVELS: usize = 8;
+
+impl<'a> Walk<'a> {
+    /// A walk over `top` and everything below it.
+    fn starting_at(top: NodeRun<'a>) -> Self {
+        let mut stack = Vec::with_capacity(WALK_LEVELS);
+        stack.push(top);
+        Self { stack }
+    }
 }
 
 impl<'a> Iterator for Walk<'a> {
