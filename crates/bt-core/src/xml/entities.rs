@@ -9,7 +9,7 @@ const PREDEFINED: [(&str, char); 5] = [("quot", '"'), ("amp", '&'), ("apos", '\'
 /// Decodes `raw` as tinyxml2 decodes an attribute value or a text node, appending the result to
 /// `out`; `false`, with `out` untouched, when `raw` holds nothing to decode.
 pub(crate) fn decode(raw: &str, out: &mut String) -> bool {
-    if memchr::memchr2(b'&', b'\r', raw.as_bytes()).is_none() {
+    if !needs_decoding(raw.as_bytes()) {
         return false;
     }
     out.reserve(raw.len());
@@ -38,6 +38,19 @@ pub(crate) fn decode(raw: &str, out: &mut String) -> bool {
         }
     }
     true
+}
+
+/// Below this length a plain loop finds `&` or `\r` sooner than a call into memchr (most
+/// attribute values are a few bytes).
+const SHORT: usize = 32;
+
+/// Whether `raw` holds a `&` or a `\r`.
+fn needs_decoding(raw: &[u8]) -> bool {
+    if raw.len() < SHORT {
+        raw.iter().any(|&b| b == b'&' || b == b'\r')
+    } else {
+        memchr::memchr2(b'&', b'\r', raw).is_some()
+    }
 }
 
 enum Expansion {
