@@ -42,6 +42,11 @@ impl Registry {
         self.by_id.get(id).map(|&i| &self.manifests[i])
     }
 
+    /// Where [`Registry::manifests`] holds the manifest registered under `id`.
+    pub(crate) fn place(&self, id: &str) -> Option<usize> {
+        self.by_id.get(id).copied()
+    }
+
     /// Whether `id` is registered.
     pub fn contains(&self, id: &str) -> bool {
         self.by_id.contains_key(id)

@@ -12,6 +12,7 @@
 //! [`crate::owned`] trees, which [`Document::to_owned_tree`] makes from a parsed one.
 
 use crate::kind::NodeKind;
+use crate::manifest::NodeManifest;
 use crate::owned;
 use crate::registry::Registry;
 use crate::span::Span;
@@ -123,6 +124,8 @@ struct NodeInfo {
     kind: Option<NodeKind>,
     /// The form it is written in.
     form: NodeForm,
+    /// Where the registry keeps the manifest of the node's type, or [`NO_MANIFEST`].
+    manifest: u16,
     /// The index of the explicit form's `ID` attribute, or [`NO_ID`].
     id_attribute: u32,
 }
@@ -130,26 +133,35 @@ struct NodeInfo {
 /// No `ID` attribute (or not the explicit form).
 const NO_ID: u32 = u32::MAX;
 
+/// No manifest looked up (a SubTree, an unknown type, or a place past `u16`).
+const NO_MANIFEST: u16 = u16::MAX;
+
 impl NodeInfo {
     /// Classifies `element` with `registry`.
     fn of(element: &XmlElement<'_>, registry: &Registry) -> Self {
+        let looked_up = |id: &str| {
+            let found = registry.place(id);
+            let kind = found.and_then(|place| registry.manifests().get(place)).map(|m| m.kind);
+            let manifest = found.and_then(|place| u16::try_from(place).ok()).filter(|&p| p != NO_MANIFEST);
+            (kind, manifest.unwrap_or(NO_MANIFEST))
+        };
         let Some(explicit) = NodeKind::from_explicit_tag(element.name) else {
-            let kind = registry.get(element.name).map(|m| m.kind);
-            return Self { kind, form: NodeForm::Compact, id_attribute: NO_ID };
+            let (kind, manifest) = looked_up(element.name);
+            return Self { kind, form: NodeForm::Compact, manifest, id_attribute: NO_ID };
         };
         let doc = element.document();
         let id_attribute = doc.attribute_range(element.index()).find(|&i| doc.attribute(i).name == "ID");
-        let kind = match explicit {
-            NodeKind::SubTree => Some(NodeKind::SubTree),
-            _ => registry.get(id_attribute.map_or("", |i| doc.attribute(i).value)).map(|m| m.kind),
+        let (kind, manifest) = match explicit {
+            NodeKind::SubTree => (Some(NodeKind::SubTree), NO_MANIFEST),
+            _ => looked_up(id_attribute.map_or("", |i| doc.attribute(i).value)),
         };
-        Self { kind, form: NodeForm::Explicit(explicit), id_attribute: id_attribute.unwrap_or(NO_ID) }
+        Self { kind, form: NodeForm::Explicit(explicit), manifest, id_attribute: id_attribute.unwrap_or(NO_ID) }
     }
 }
 
 impl Default for NodeInfo {
     fn default() -> Self {
-        Self { kind: None, form: NodeForm::Compact, id_attribute: NO_ID }
+        Self { kind: None, form: NodeForm::Compact, manifest: NO_MANIFEST, id_attribute: NO_ID }
     }
 }
 
@@ -389,6 +401,17 @@ impl<'a> Node<'a> {
         self.info().form
     }
 
+    /// The manifest `registry` has under [`Node::id`] (what `registry.get(node.id())` gives),
+    /// found without a lookup when `registry` is the one the document was built with.
+    pub fn manifest<'r>(&self, registry: &'r Registry) -> Option<&'r NodeManifest> {
+        let place = self.info().manifest;
+        let id = self.id();
+        match registry.manifests().get(usize::from(place)) {
+            Some(manifest) if place != NO_MANIFEST && manifest.id == id => Some(manifest),
+            _ => registry.get(id),
+        }
+    }
+
     /// The registered category of [`Node::id`]; `None` when the registry does not know it.
     pub fn kind(&self) -> Option<NodeKind> {
         self.info().kind
@@ -576,6 +599,28 @@ mod tests {
         assert_eq!(doc.nodes.len(), doc.xml.len() as usize);
         assert_eq!(size_of::<NodeInfo>(), 8);
         assert_eq!(size_of::<Node>(), 2 * size_of::<usize>());
+    }
+
+    #[test]
+    fn a_node_finds_its_manifest_as_a_lookup_by_id_would_in_any_registry() {
+        let registry = Registry::pal_v1();
+        let text = r#"<root><BehaviorTree ID="T"><Sequence><GRASP obj="a"/><Action ID="RELEASE"/>
+            <NOT_A_NODE/><SubTree ID="T"/><Condition ID="IS_OPEN" obj="b"/></Sequence></BehaviorTree></root>"#;
+        let doc = parse(text, &registry).unwrap();
+        let other =
+            Registry::new(crate::PrimitiveLibrary::from_json(r#"{"primitives":{"IS_OPEN":{},"RELEASE":{}}}"#).unwrap())
+                .unwrap();
+        let ids = |r: &Registry| {
+            doc.main_tree().unwrap().walk().map(|n| (n.id(), n.manifest(r).map(|m| m.id.clone()))).collect::<Vec<_>>()
+        };
+        for r in [&registry, &other] {
+            let expected: Vec<_> =
+                doc.main_tree().unwrap().walk().map(|n| (n.id(), r.get(n.id()).map(|m| m.id.clone()))).collect();
+            assert_eq!(ids(r), expected);
+        }
+        assert_eq!(ids(&registry)[1], ("GRASP", Some("GRASP".to_owned())));
+        assert_eq!(ids(&other)[1], ("GRASP", None));
+        assert_eq!(ids(&registry)[3], ("NOT_A_NODE", None));
     }
 
     #[test]
