@@ -41,7 +41,7 @@ fn check_node(node: &Node, registry: &Registry, options: &Options, out: &mut Fin
     }
     // Library nodes' manifests carry their parameters as ports and their required parameters as
     // `Requirement::AtTick`.
-    let Some(manifest) = registry.get(node.id()).filter(|m| !m.builtin) else {
+    let Some(manifest) = node.manifest(registry).filter(|m| !m.builtin) else {
         out.push(
             Diagnostic::new(
                 Code::NotAllowed,

@@ -240,7 +240,7 @@ impl<'d> Loader<'_, 'd> {
 fn manifest_of<'r>(node: &Node, registry: &'r Registry) -> Option<&'r NodeManifest> {
     match node.form() {
         NodeForm::Explicit(NodeKind::SubTree) => None,
-        _ => registry.get(node.id()),
+        _ => node.manifest(registry),
     }
 }
 
