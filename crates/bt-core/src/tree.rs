@@ -435,7 +435,7 @@ impl<'a> Node<'a> {
 
     /// The value of attribute `name`.
     pub fn attribute(&self, name: &str) -> Option<&'a str> {
-        self.attributes().named(name).map(|a| a.value)
+        self.attributes().value_of(name)
     }
 
     /// Children in source order.

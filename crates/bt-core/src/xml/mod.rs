@@ -178,7 +178,7 @@ impl<'a> XmlElement<'a> {
 
     /// The value of attribute `name`, if present.
     pub fn attribute(&self, name: &str) -> Option<&'a str> {
-        self.find_attribute(name).map(|a| a.value)
+        self.attributes().value_of(name)
     }
 
     /// The attribute called `name`, if present.
@@ -232,8 +232,20 @@ impl<'a> Attributes<'a> {
     /// matches).
     pub fn named(self, name: &str) -> Option<XmlAttribute<'a>> {
         let doc = self.doc;
+        self.place_of(name).map(|i| doc.attribute(i))
+    }
+
+    /// The value of the first of these attributes called `name` ([`Attributes::named`]'s value,
+    /// without making the rest).
+    pub fn value_of(self, name: &str) -> Option<&'a str> {
+        let doc = self.doc;
+        self.place_of(name).map(|i| doc.attribute_value(i))
+    }
+
+    /// Where the first of these attributes called `name` is stored.
+    fn place_of(&self, name: &str) -> Option<u32> {
         let skip = self.skip;
-        self.range.clone().find(|&i| Some(i) != skip && doc.attribute_is_named(i, name)).map(|i| doc.attribute(i))
+        self.range.clone().find(|&i| Some(i) != skip && self.doc.attribute_is_named(i, name))
     }
 }
 
