@@ -150,10 +150,10 @@ impl NodeInfo {
             return Self { kind, form: NodeForm::Compact, manifest, id_attribute: NO_ID };
         };
         let doc = element.document();
-        let id_attribute = doc.attribute_range(element.index()).find(|&i| doc.attribute(i).name == "ID");
+        let id_attribute = doc.attribute_range(element.index()).find(|&i| doc.attribute_is_named(i, "ID"));
         let (kind, manifest) = match explicit {
             NodeKind::SubTree => (Some(NodeKind::SubTree), NO_MANIFEST),
-            _ => looked_up(id_attribute.map_or("", |i| doc.attribute(i).value)),
+            _ => looked_up(id_attribute.map_or("", |i| doc.attribute_value(i))),
         };
         Self { kind, form: NodeForm::Explicit(explicit), manifest, id_attribute: id_attribute.unwrap_or(NO_ID) }
     }

@@ -127,7 +127,7 @@ impl<'t> XmlDocument<'t> {
     }
 
     /// Whether the attribute stored at `index` is called `name` (a byte comparison).
-    fn attribute_is_named(&self, index: u32, name: &str) -> bool {
+    pub(crate) fn attribute_is_named(&self, index: u32, name: &str) -> bool {
         self.attributes[index as usize].name.bytes_of(&self.source) == name.as_bytes()
     }
 
