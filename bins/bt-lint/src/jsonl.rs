@@ -128,7 +128,7 @@ impl<'a> Cursor<'a> {
                     if run == start {
                         return Some(Cow::Borrowed(&self.text[start..i]));
                     }
-                    out.extend_from_slice(&bytes[run..i]);
+                    copy_run(&mut out, bytes, run, i);
                     // Runs end on ASCII bytes and escapes decode to whole characters.
                     return String::from_utf8(out).ok().map(Cow::Owned);
                 }
@@ -136,17 +136,53 @@ impl<'a> Cursor<'a> {
                     if out.capacity() == 0 {
                         out.reserve(bytes.len() - start);
                     }
-                    out.extend_from_slice(&bytes[run..i]);
-                    let (decoded, len) = escape(&self.text[i + 1..])?;
-                    let mut utf8 = [0; 4];
-                    out.extend_from_slice(decoded.encode_utf8(&mut utf8).as_bytes());
-                    run = i + 1 + len;
+                    copy_run(&mut out, bytes, run, i);
+                    match bytes.get(i + 1).map(|&b| SIMPLE_ESCAPES[usize::from(b)]) {
+                        Some(decoded) if decoded != 0 => {
+                            out.push(decoded);
+                            run = i + 2;
+                        }
+                        _ => {
+                            // `\u`, or no escape at all.
+                            let (decoded, len) = escape(&self.text[i + 1..])?;
+                            out.extend_from_slice(decoded.encode_utf8(&mut [0; 4]).as_bytes());
+                            run = i + 1 + len;
+                        }
+                    }
                 }
                 _ => return None,
             }
         }
     }
 }
+
+/// Appends `bytes[from..to]` to `out`. The runs between escapes are short: one of up to 16
+/// bytes is copied as a fixed 16-byte block and the surplus cut off again (no call into memcpy).
+fn copy_run(out: &mut Vec<u8>, bytes: &[u8], from: usize, to: usize) {
+    match bytes.get(from..from + 16) {
+        Some(block) if to - from <= 16 => {
+            let len = out.len();
+            out.extend_from_slice(block);
+            out.truncate(len + (to - from));
+        }
+        _ => out.extend_from_slice(&bytes[from..to]),
+    }
+}
+
+/// What each one-letter escape (the byte after the backslash) stands for; 0 for `u` and for
+/// bytes that are no escape.
+static SIMPLE_ESCAPES: [u8; 256] = {
+    let mut table = [0; 256];
+    table[b'"' as usize] = b'"';
+    table[b'\\' as usize] = b'\\';
+    table[b'/' as usize] = b'/';
+    table[b'b' as usize] = 0x08;
+    table[b'f' as usize] = 0x0c;
+    table[b'n' as usize] = b'\n';
+    table[b'r' as usize] = b'\r';
+    table[b't' as usize] = b'\t';
+    table
+};
 
 /// 1 for the bytes a JSON string holds as they are; 0 for the quote, the backslash and the
 /// control characters.
@@ -165,24 +201,18 @@ static PLAIN: [u8; 256] = {
 /// The character of the escape that `rest` (what follows a backslash) starts with, and the bytes
 /// it takes; `None` for a surrogate or an invalid escape.
 fn escape(rest: &str) -> Option<(char, usize)> {
-    Some(match *rest.as_bytes().first()? {
-        b'"' => ('"', 1),
-        b'\\' => ('\\', 1),
-        b'/' => ('/', 1),
-        b'b' => ('\u{8}', 1),
-        b'f' => ('\u{c}', 1),
-        b'n' => ('\n', 1),
-        b'r' => ('\r', 1),
-        b't' => ('\t', 1),
-        b'u' => {
+    let first = *rest.as_bytes().first()?;
+    match SIMPLE_ESCAPES[usize::from(first)] {
+        0 if first == b'u' => {
             let hex = rest.get(1..5)?;
             if !hex.bytes().all(|b| b.is_ascii_hexdigit()) {
                 return None;
             }
-            (char::from_u32(u32::from_str_radix(hex, 16).ok()?)?, 5)
+            Some((char::from_u32(u32::from_str_radix(hex, 16).ok()?)?, 5))
         }
-        _ => return None,
-    })
+        0 => None,
+        decoded => Some((char::from(decoded), 1)),
+    }
 }
 
 /// A record as serde_json reads it: only the fields bt-lint reads, borrowed where the text allows.
