@@ -83,7 +83,7 @@ impl<'t> XmlDocument<'t> {
     pub(crate) fn element(&self, index: u32) -> XmlElement<'_> {
         let entry = &self.entries[index as usize];
         XmlElement {
-            name: self.text(entry.name),
+            name: self.element_name(index),
             span: entry.span.get(),
             name_span: entry.name.get(),
             doc: self,
@@ -96,6 +96,12 @@ impl<'t> XmlDocument<'t> {
         &self.entries[index as usize]
     }
 
+    /// The tag name of the element stored at `index` (what [`XmlDocument::element`] gives as
+    /// `name`, without making the rest).
+    pub(crate) fn element_name(&self, index: u32) -> &str {
+        self.text(self.entries[index as usize].name)
+    }
+
     /// How many entries there are.
     pub(crate) fn len(&self) -> u32 {
         self.entries.len() as u32
@@ -104,15 +110,22 @@ impl<'t> XmlDocument<'t> {
     /// The attribute stored at `index`.
     pub(crate) fn attribute(&self, index: u32) -> XmlAttribute<'_> {
         let a = &self.attributes[index as usize];
-        let value = match a.decoded() {
-            Some(decoded) => decoded.of(&self.decoded),
-            None => self.text(a.value),
-        };
+        let value = self.attribute_value(index);
         XmlAttribute { name: self.text(a.name), value, name_span: a.name.get(), value_span: a.value.get() }
     }
 
+    /// The value of the attribute stored at `index` (what [`XmlDocument::attribute`] gives as
+    /// `value`, without making the rest).
+    pub(crate) fn attribute_value(&self, index: u32) -> &str {
+        let a = &self.attributes[index as usize];
+        match a.decoded() {
+            Some(decoded) => decoded.of(&self.decoded),
+            None => self.text(a.value),
+        }
+    }
+
     /// Whether the attribute stored at `index` is called `name` (a byte comparison).
-    fn attribute_is_named(&self, index: u32, name: &str) -> bool {
+    pub(crate) fn attribute_is_named(&self, index: u32, name: &str) -> bool {
         self.attributes[index as usize].name.bytes_of(&self.source) == name.as_bytes()
     }
 
@@ -163,7 +176,7 @@ impl<'a> XmlElement<'a> {
 
     /// The value of attribute `name`, if present.
     pub fn attribute(&self, name: &str) -> Option<&'a str> {
-        self.find_attribute(name).map(|a| a.value)
+        self.attributes().value_of(name)
     }
 
     /// The attribute called `name`, if present.
@@ -217,8 +230,20 @@ impl<'a> Attributes<'a> {
     /// matches).
     pub fn named(self, name: &str) -> Option<XmlAttribute<'a>> {
         let doc = self.doc;
+        self.place_of(name).map(|i| doc.attribute(i))
+    }
+
+    /// The value of the first of these attributes called `name` ([`Attributes::named`]'s value,
+    /// without making the rest).
+    pub fn value_of(self, name: &str) -> Option<&'a str> {
+        let doc = self.doc;
+        self.place_of(name).map(|i| doc.attribute_value(i))
+    }
+
+    /// Where the first of these attributes called `name` is stored.
+    fn place_of(&self, name: &str) -> Option<u32> {
         let skip = self.skip;
-        self.range.clone().find(|&i| Some(i) != skip && doc.attribute_is_named(i, name)).map(|i| doc.attribute(i))
+        self.range.clone().find(|&i| Some(i) != skip && self.doc.attribute_is_named(i, name))
     }
 }
 
