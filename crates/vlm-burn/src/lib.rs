@@ -9,6 +9,7 @@
 pub mod chat_model;
 pub mod config;
 pub mod error;
+pub mod fused;
 pub mod generate;
 pub mod loading;
 pub mod lora;

@@ -5,6 +5,8 @@ use burn::tensor::module::attention;
 use burn::tensor::ops::AttentionModuleOptions;
 use burn::tensor::{Bool, Device, Tensor, TensorData};
 
+use crate::fused::{causal_attention, causal_attention_available};
+
 /// Which keys each query may see. Query `i` of a call sits at absolute position `offset + i`;
 /// keys are the absolute positions `0..offset + len` (cache plus the new ones).
 #[derive(Debug, Clone)]
@@ -63,9 +65,14 @@ impl AttentionMask {
 /// instead of being repeated per query head on every step. A single query (a decode step) is
 /// answered with two matmuls over the keys and values as given, which read strided views (the
 /// cache's filled prefix) without copying them; longer queries go to burn's fused attention.
+/// Training (autodiff) on flex with a causal mask and no cache runs [`causal_attention`], whose
+/// backward pass is written out.
 pub fn attend(q: Tensor<4>, k: Tensor<4>, v: Tensor<4>, mask: &AttentionMask, scale: f64) -> Tensor<4> {
     let [batch, heads, len_q, head_dim] = q.dims();
     let [_, kv_heads, len_k, _] = k.dims();
+    if len_q == len_k && matches!(mask, AttentionMask::Causal) && q.is_autodiff() && causal_attention_available(&q) {
+        return causal_attention(q, k, v, scale);
+    }
     let val_dim = v.dims()[3];
     let groups = heads / kv_heads;
     let offset = len_k - len_q;
