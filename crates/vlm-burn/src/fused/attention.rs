@@ -346,7 +346,7 @@ mod tests {
     }
 
     fn host(t: Tensor<4>) -> Vec<f32> {
-        t.into_data().convert::<f32>().into_vec().unwrap()
+        t.into_data().convert::<f32>().try_into_vec::<f32>().unwrap()
     }
 
     fn assert_close(got: Vec<f32>, want: Vec<f32>, what: &str) {

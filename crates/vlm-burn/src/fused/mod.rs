@@ -4,6 +4,8 @@
 //! layers fall back to the composed operations elsewhere.
 
 pub mod attention;
+pub mod cross_entropy;
 mod gemm;
 
 pub use attention::{causal_attention, causal_attention_available};
+pub use cross_entropy::{cross_entropy_available, cross_entropy_sum};

@@ -15,6 +15,7 @@ use burn::tensor::{Int, Tensor, TensorData};
 use super::record::TrainRecord;
 use crate::chat_model::{ChatModel, PreparedInput};
 use crate::error::{Result, VlmError};
+use crate::fused::{cross_entropy_available, cross_entropy_sum};
 use crate::processing::image::load_image;
 use crate::processing::{ChatMessage, ContentPart, ContentStyle};
 
@@ -92,10 +93,16 @@ impl TrainExample {
     /// The summed cross-entropy of the labelled tokens, `-Σ_t log p(ids[t] | logits[t-1])` for
     /// `t` in `start..end`, as a one-element tensor (differentiable); `logits` are those of
     /// [`TrainExample::predicting_rows`] only.
+    ///
+    /// On flex in f32 this is [`cross_entropy_sum`], one operation forward and back.
     pub fn answer_loss_sum(&self, logits: Tensor<2>) -> Tensor<1> {
+        let labels = &self.input.ids()[self.start..self.end];
+        if cross_entropy_available(&logits) {
+            return cross_entropy_sum(logits, labels);
+        }
         let device = logits.device();
         let n = self.n_labels();
-        let targets: Vec<i64> = self.input.ids()[self.start..self.end].iter().map(|&t| t as i64).collect();
+        let targets: Vec<i64> = labels.iter().map(|&t| t as i64).collect();
         let targets = Tensor::<2, Int>::from_data(TensorData::new(targets, [n, 1]), &device);
         log_softmax(logits, 1).gather(1, targets).sum().neg()
     }
