@@ -15,7 +15,7 @@ use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::{FlexTensor, Layout};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Autodiff, AutodiffBackend, Backend, Dispatch, Flex, backend_extension};
-use burn::tensor::{Bytes, DType, Device, Shape, Tensor};
+use burn::tensor::{Bytes, DType, Shape, Tensor};
 use rayon::prelude::*;
 
 use super::gemm::{MatRef, gemm_into};
@@ -47,11 +47,6 @@ pub trait CausalAttentionOps: Backend {
         grad: FloatTensor<Self>,
         scale: f64,
     ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>);
-}
-
-/// Whether [`causal_attention`] runs on `q`'s device and dtype (flex, f32).
-pub fn causal_attention_available(q: &Tensor<4>) -> bool {
-    q.device().inner() == Device::flex() && q.dtype() == DType::F32
 }
 
 /// `softmax(q kᵀ · scale + causal mask) v` with the shapes of [`CausalAttentionOps::causal_attention`],
@@ -321,8 +316,8 @@ impl<B: CausalAttentionOps, C: CheckpointStrategy> CausalAttentionOps for Autodi
 
 #[cfg(test)]
 mod tests {
-    use burn::tensor::TensorData;
     use burn::tensor::activation::softmax;
+    use burn::tensor::{Device, TensorData};
 
     use super::*;
 

@@ -13,7 +13,7 @@ use burn::backend::autodiff::ops::{Backward, Ops, OpsKind, unary};
 use burn::backend::flex::{FlexTensor, Layout};
 use burn::backend::tensor::{FloatTensor, IntTensor};
 use burn::backend::{Autodiff, AutodiffBackend, Backend, Dispatch, Flex, backend_extension};
-use burn::tensor::{Bytes, DType, Device, Int, Shape, Tensor, TensorData};
+use burn::tensor::{Bytes, DType, Int, Shape, Tensor, TensorData};
 use rayon::prelude::*;
 
 /// Backends that compute a summed cross-entropy with a fused backward pass.
@@ -32,11 +32,6 @@ pub trait CrossEntropyOps: Backend {
         lse: FloatTensor<Self>,
         grad: FloatTensor<Self>,
     ) -> FloatTensor<Self>;
-}
-
-/// Whether [`cross_entropy_sum`] runs on `logits`' device and dtype (flex, f32).
-pub fn cross_entropy_available(logits: &Tensor<2>) -> bool {
-    logits.device().inner() == Device::flex() && logits.dtype() == DType::F32
 }
 
 /// `−Σ_i log softmax(logits[i])[targets[i]]` as a one-element tensor, differentiable in
@@ -157,6 +152,8 @@ impl<B: CrossEntropyOps, C: CheckpointStrategy> CrossEntropyOps for Autodiff<B, 
 #[cfg(test)]
 mod tests {
     use burn::tensor::activation::log_softmax;
+
+    use burn::tensor::Device;
 
     use super::*;
 

@@ -3,9 +3,18 @@
 //! memory, each recorded and walked back) where one loop does. They run on flex in f32; the
 //! layers fall back to the composed operations elsewhere.
 
+use burn::tensor::{DType, Device, Tensor};
+
 pub mod attention;
 pub mod cross_entropy;
+pub mod gated;
 mod gemm;
 
-pub use attention::{causal_attention, causal_attention_available};
-pub use cross_entropy::{cross_entropy_available, cross_entropy_sum};
+pub use attention::causal_attention;
+pub use cross_entropy::cross_entropy_sum;
+pub use gated::gated_silu;
+
+/// Whether the fused operations run on `t`'s device and dtype (flex, f32).
+pub fn fused_available<const D: usize>(t: &Tensor<D>) -> bool {
+    t.device().inner() == Device::flex() && t.dtype() == DType::F32
+}

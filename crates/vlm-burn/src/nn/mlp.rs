@@ -5,6 +5,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 
 use super::Linear;
 use crate::error::{Result, VlmError};
+use crate::fused::{fused_available, gated_silu};
 use crate::loading::Weights;
 use crate::nn::to_vec;
 
@@ -91,9 +92,15 @@ impl GatedMlp {
         })
     }
 
-    /// Applies the block to `[batch, len, hidden]`.
+    /// Applies the block to `[batch, len, hidden]`. Training (autodiff) on flex runs the
+    /// SiLU-gated product as [`gated_silu`].
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         let gate_up = self.gate_up.forward(x);
+        if self.act == Activation::Silu && gate_up.is_autodiff() && fused_available(&gate_up) {
+            let [b, len, width] = gate_up.dims();
+            let gated = gated_silu(gate_up.reshape([b * len, width]));
+            return self.down.forward(gated.reshape([b, len, self.inner]));
+        }
         let gate = gate_up.clone().narrow(2, 0, self.inner);
         let up = gate_up.narrow(2, self.inner, self.inner);
         self.down.forward(self.act.apply(gate) * up)

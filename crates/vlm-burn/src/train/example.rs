@@ -15,7 +15,7 @@ use burn::tensor::{Int, Tensor, TensorData};
 use super::record::TrainRecord;
 use crate::chat_model::{ChatModel, PreparedInput};
 use crate::error::{Result, VlmError};
-use crate::fused::{cross_entropy_available, cross_entropy_sum};
+use crate::fused::{cross_entropy_sum, fused_available};
 use crate::processing::image::load_image;
 use crate::processing::{ChatMessage, ContentPart, ContentStyle};
 
@@ -97,7 +97,7 @@ impl TrainExample {
     /// On flex in f32 this is [`cross_entropy_sum`], one operation forward and back.
     pub fn answer_loss_sum(&self, logits: Tensor<2>) -> Tensor<1> {
         let labels = &self.input.ids()[self.start..self.end];
-        if cross_entropy_available(&logits) {
+        if fused_available(&logits) {
             return cross_entropy_sum(logits, labels);
         }
         let device = logits.device();
