@@ -82,7 +82,8 @@ impl LoraSlot {
             Some((p, seed)) => drop_inputs(x, p, seed),
             None => x,
         };
-        x.matmul(pair.a.transpose()).matmul(pair.b.transpose()).mul_scalar(self.scaling)
+        // Scaled at rank width rather than output width: the same products, a smaller pass.
+        x.matmul(pair.a.transpose()).mul_scalar(self.scaling).matmul(pair.b.transpose())
     }
 
     /// The drop probability and the seed of this call's mask, while dropout is on.

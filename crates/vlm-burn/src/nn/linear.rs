@@ -185,10 +185,9 @@ impl Linear {
         if let Some(b) = &self.bias {
             y = y + b.clone().unsqueeze();
         }
-        let d_out = self.d_out();
-        for slot in &self.lora {
-            let delta = slot.delta(x.clone());
-            y = y + pad_columns(delta, slot.offset, d_out);
+        if !self.lora.is_empty() {
+            let deltas = self.lora.iter().map(|slot| (slot.offset, slot.delta(x.clone()))).collect();
+            y = y + place_columns(deltas, self.d_out());
         }
         y
     }
@@ -247,20 +246,24 @@ impl Weight {
     }
 }
 
-/// `[rows, n]` placed at columns `offset..offset + n` of a zero `[rows, width]` matrix.
-fn pad_columns(x: Tensor<2>, offset: usize, width: usize) -> Tensor<2> {
-    let [rows, n] = x.dims();
-    if n == width {
-        return x;
+/// `[rows, n_i]` blocks placed at columns `offset_i..offset_i + n_i` of a zero `[rows, width]`
+/// matrix (the blocks do not overlap): one concatenation, so that a layer of several adapted
+/// parts adds its updates in one pass.
+fn place_columns(mut parts: Vec<(usize, Tensor<2>)>, width: usize) -> Tensor<2> {
+    parts.sort_by_key(|(offset, _)| *offset);
+    let rows = parts[0].1.dims()[0];
+    let device = parts[0].1.device();
+    let mut blocks = Vec::with_capacity(2 * parts.len() + 1);
+    let mut end = 0;
+    for (offset, block) in parts {
+        if offset > end {
+            blocks.push(Tensor::zeros([rows, offset - end], &device));
+        }
+        end = offset + block.dims()[1];
+        blocks.push(block);
     }
-    let device = x.device();
-    let mut parts = Vec::with_capacity(3);
-    if offset > 0 {
-        parts.push(Tensor::zeros([rows, offset], &device));
+    if end < width {
+        blocks.push(Tensor::zeros([rows, width - end], &device));
     }
-    parts.push(x);
-    if offset + n < width {
-        parts.push(Tensor::zeros([rows, width - offset - n], &device));
-    }
-    Tensor::cat(parts, 1)
+    if blocks.len() == 1 { blocks.remove(0) } else { Tensor::cat(blocks, 1) }
 }
