@@ -9,10 +9,14 @@ pub mod attention;
 pub mod cross_entropy;
 pub mod gated;
 mod gemm;
+pub mod rms_norm;
+pub mod rope;
 
 pub use attention::causal_attention;
 pub use cross_entropy::cross_entropy_sum;
 pub use gated::gated_silu;
+pub use rms_norm::rms_norm;
+pub use rope::rope;
 
 /// Whether the fused operations run on `t`'s device and dtype (flex, f32).
 pub fn fused_available<const D: usize>(t: &Tensor<D>) -> bool {

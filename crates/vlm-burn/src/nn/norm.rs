@@ -3,6 +3,7 @@
 use burn::tensor::Tensor;
 
 use crate::error::Result;
+use crate::fused::{fused_available, rms_norm};
 use crate::loading::Weights;
 use crate::nn::to_vec;
 
@@ -35,8 +36,15 @@ impl RmsNorm {
         Ok(RmsNorm { scale_row: to_vec(scale.clone())?, scale, eps })
     }
 
-    /// Normalises the last dimension.
+    /// Normalises the last dimension. Training (autodiff) on flex runs [`rms_norm`] (the scale
+    /// is frozen).
     pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
+        if x.is_autodiff() && !self.scale.is_autodiff() && fused_available(&x) {
+            let dims = x.dims();
+            let n = dims[D - 1];
+            let rows = dims[..D - 1].iter().product();
+            return rms_norm(x.reshape([rows, n]), self.scale.clone(), self.eps).reshape(dims);
+        }
         let inv_rms = x.clone().powi_scalar(2).mean_dim(D - 1).add_scalar(self.eps).sqrt().recip();
         let mut shape = [1usize; D];
         shape[D - 1] = self.scale.dims()[0];

@@ -5,6 +5,8 @@
 
 use burn::tensor::{Device, Tensor, TensorData};
 
+use crate::fused::{fused_available, rope};
+
 /// `inv_freq[i] = theta^(−2i/d) / factor` for `i < d/2` (`factor` is linear RoPE scaling).
 pub fn inverse_frequencies(head_dim: usize, theta: f64, linear_factor: f64) -> Vec<f64> {
     (0..head_dim / 2).map(|i| theta.powf(-((2 * i) as f64) / head_dim as f64) / linear_factor).collect()
@@ -42,8 +44,12 @@ impl RopeAngles {
         Self::from_half_angles(&half, len, device)
     }
 
-    /// Rotates `[batch, heads, len, head_dim]`.
+    /// Rotates `[batch, heads, len, head_dim]`. Training (autodiff) on flex runs [`rope`].
     pub fn apply(&self, x: Tensor<4>) -> Tensor<4> {
+        if x.is_autodiff() && fused_available(&x) {
+            let [_, _, len, d] = self.cos.dims();
+            return rope(x, self.cos.clone().reshape([len, d]), self.sin.clone().reshape([len, d]));
+        }
         let d = x.dims()[3];
         let first = x.clone().narrow(3, 0, d / 2);
         let second = x.clone().narrow(3, d / 2, d / 2);
