@@ -141,12 +141,14 @@ fn forward(q: &[f32], k: &[f32], v: &[f32], s: Sizes, scale: f32) -> (Vec<f32>, 
     (out, probs)
 }
 
-/// The backward pass on host slices: `(dq, dk, dv)`.
+/// The backward pass on host slices: `(dq, dk, dv)`. `probs` is overwritten by the score
+/// gradients (it is not needed afterwards, and a second `len × len` buffer per head would cost
+/// as much memory again).
 fn backward(
     q: &[f32],
     k: &[f32],
     v: &[f32],
-    probs: &[f32],
+    probs: &mut [f32],
     grad: &[f32],
     s: Sizes,
     scale: f32,
@@ -158,63 +160,67 @@ fn backward(
     if len == 0 {
         return (dq, dk, dvs);
     }
-    // The score gradients dS = P ⊙ (dP − rowsum(dO ⊙ O)) · scale, dP = dO vᵀ, and dq = dS k,
-    // by blocks of query rows. rowsum(dO ⊙ O) is rowsum(dP ⊙ P), which needs no output.
-    let mut ds = vec![0.0; s.batch * s.heads * len * len];
-    ds.par_chunks_mut(len * len).zip(dq.par_chunks_mut(len * d)).enumerate().for_each(|(bh, (ds_head, dq_head))| {
+    let group = s.heads / s.kv_heads;
+    // Key block `j0..` of kv head `kv` receives from query rows `j0..len` (i ≥ j) of the group's
+    // heads: `(bh, offset of (j0, j0) in the per-head squares, rows left)`.
+    let group_heads = move |kv: usize, j0: usize| {
+        let (b, kh) = (kv / s.kv_heads, kv % s.kv_heads);
+        (0..group).map(move |g| {
+            let bh = b * s.heads + kh * group + g;
+            (bh, bh * len * len + j0 * len + j0, len - j0)
+        })
+    };
+    // dv = Pᵀ dO by blocks of key rows, summed over the query heads of a group.
+    dvs.par_chunks_mut(len * dv).enumerate().for_each(|(kv, dv_head)| {
+        dv_head.par_chunks_mut(BLOCK * dv).enumerate().for_each(|(block, dv_rows)| {
+            let j0 = block * BLOCK;
+            let cols = dv_rows.len() / dv;
+            for (g, (bh, at, queries)) in group_heads(kv, j0).enumerate() {
+                let g_h = &grad[(bh * len + j0) * dv..(bh + 1) * len * dv];
+                let p_t = MatRef::transposed(&probs[at..], cols, queries, len);
+                gemm_into(dv_rows, dv, p_t, MatRef::rows(g_h, queries, dv, dv), 1.0, g > 0);
+            }
+        });
+    });
+    // The score gradients dS = P ⊙ (dP − rowsum(dO ⊙ O)) · scale with dP = dO vᵀ, written over
+    // P, and dq = dS k, by blocks of query rows. rowsum(dO ⊙ O) is rowsum(dP ⊙ P).
+    probs.par_chunks_mut(len * len).zip(dq.par_chunks_mut(len * d)).enumerate().for_each(|(bh, (p_head, dq_head))| {
         let kv = s.kv_of(bh);
         let k_h = &k[kv * len * d..(kv + 1) * len * d];
         let v_h = &v[kv * len * dv..(kv + 1) * len * dv];
-        let p_head = &probs[bh * len * len..(bh + 1) * len * len];
         let g_h = &grad[bh * len * dv..(bh + 1) * len * dv];
-        ds_head.par_chunks_mut(BLOCK * len).zip(dq_head.par_chunks_mut(BLOCK * d)).enumerate().for_each(
-            |(block, (ds_rows, dq_rows))| {
+        p_head.par_chunks_mut(BLOCK * len).zip(dq_head.par_chunks_mut(BLOCK * d)).enumerate().for_each_init(
+            Vec::new,
+            |dp, (block, (p_rows, dq_rows))| {
                 let r0 = block * BLOCK;
-                let rows = ds_rows.len() / len;
+                let rows = p_rows.len() / len;
                 let keys = r0 + rows;
+                dp.resize(rows * keys, 0.0);
                 let g = MatRef::rows(&g_h[r0 * dv..], rows, dv, dv);
-                gemm_into(ds_rows, len, g, MatRef::transposed(v_h, dv, keys, dv), 1.0, false);
-                for (i, (row, p_row)) in
-                    ds_rows.chunks_exact_mut(len).zip(p_head[r0 * len..].chunks_exact(len)).enumerate()
-                {
+                gemm_into(dp, keys, g, MatRef::transposed(v_h, dv, keys, dv), 1.0, false);
+                for (i, (p_row, dp_row)) in p_rows.chunks_exact_mut(len).zip(dp.chunks_exact(keys)).enumerate() {
                     let visible = r0 + i + 1;
-                    let dot: f32 = row[..visible].iter().zip(&p_row[..visible]).map(|(g, p)| g * p).sum();
-                    row[..visible].iter_mut().zip(&p_row[..visible]).for_each(|(g, p)| *g = p * (*g - dot) * scale);
-                    row[visible..keys].fill(0.0);
+                    let (p_row, dp_row) = (&mut p_row[..visible], &dp_row[..visible]);
+                    let dot: f32 = dp_row.iter().zip(p_row.iter()).map(|(g, p)| g * p).sum();
+                    p_row.iter_mut().zip(dp_row).for_each(|(p, g)| *p = *p * (g - dot) * scale);
                 }
-                gemm_into(
-                    dq_rows,
-                    d,
-                    MatRef::rows(ds_rows, rows, keys, len),
-                    MatRef::rows(k_h, keys, d, d),
-                    1.0,
-                    false,
-                );
+                let ds = MatRef::rows(p_rows, rows, keys, len);
+                gemm_into(dq_rows, d, ds, MatRef::rows(k_h, keys, d, d), 1.0, false);
             },
         );
     });
-    // dk = dSᵀ q and dv = Pᵀ dO by blocks of key rows, summed over the query heads of a group;
-    // key j only receives from queries i ≥ j.
-    let group = s.heads / s.kv_heads;
-    dk.par_chunks_mut(len * d).zip(dvs.par_chunks_mut(len * dv)).enumerate().for_each(|(kv, (dk_head, dv_head))| {
-        dk_head.par_chunks_mut(BLOCK * d).zip(dv_head.par_chunks_mut(BLOCK * dv)).enumerate().for_each(
-            |(block, (dk_rows, dv_rows))| {
-                let j0 = block * BLOCK;
-                let cols = dk_rows.len() / d;
-                let queries = len - j0;
-                let (b, kh) = (kv / s.kv_heads, kv % s.kv_heads);
-                for g in 0..group {
-                    let bh = b * s.heads + kh * group + g;
-                    let head = bh * len * len + j0 * len + j0;
-                    let q_h = &q[(bh * len + j0) * d..(bh + 1) * len * d];
-                    let g_h = &grad[(bh * len + j0) * dv..(bh + 1) * len * dv];
-                    let ds_t = MatRef::transposed(&ds[head..], cols, queries, len);
-                    gemm_into(dk_rows, d, ds_t, MatRef::rows(q_h, queries, d, d), 1.0, g > 0);
-                    let p_t = MatRef::transposed(&probs[head..], cols, queries, len);
-                    gemm_into(dv_rows, dv, p_t, MatRef::rows(g_h, queries, dv, dv), 1.0, g > 0);
-                }
-            },
-        );
+    // dk = dSᵀ q by blocks of key rows, summed over the query heads of a group.
+    let ds = &*probs;
+    dk.par_chunks_mut(len * d).enumerate().for_each(|(kv, dk_head)| {
+        dk_head.par_chunks_mut(BLOCK * d).enumerate().for_each(|(block, dk_rows)| {
+            let j0 = block * BLOCK;
+            let cols = dk_rows.len() / d;
+            for (g, (bh, at, queries)) in group_heads(kv, j0).enumerate() {
+                let q_h = &q[(bh * len + j0) * d..(bh + 1) * len * d];
+                let ds_t = MatRef::transposed(&ds[at..], cols, queries, len);
+                gemm_into(dk_rows, d, ds_t, MatRef::rows(q_h, queries, d, d), 1.0, g > 0);
+            }
+        });
     });
     (dq, dk, dvs)
 }
@@ -236,10 +242,11 @@ impl CausalAttentionOps for Flex {
         scale: f64,
     ) -> (FlexTensor, FlexTensor, FlexTensor) {
         let s = Sizes::of(&q, &k, &v);
-        let (q, k, v) = (q.to_contiguous(), k.to_contiguous(), v.to_contiguous());
-        let (probs, grad) = (probs.to_contiguous(), grad.to_contiguous());
+        let (q, k, v, grad) = (q.to_contiguous(), k.to_contiguous(), v.to_contiguous(), grad.to_contiguous());
+        // The forward pass's buffer, owned by this backward step alone: overwritten in place.
+        let mut probs = if probs.is_contiguous() { probs } else { probs.to_contiguous() };
         let (dq, dk, dv) =
-            backward(q.storage(), k.storage(), v.storage(), probs.storage(), grad.storage(), s, scale as f32);
+            backward(q.storage(), k.storage(), v.storage(), probs.storage_mut(), grad.storage(), s, scale as f32);
         (
             flex_f32(dq, [s.batch, s.heads, s.len, s.head_dim]),
             flex_f32(dk, [s.batch, s.kv_heads, s.len, s.head_dim]),
