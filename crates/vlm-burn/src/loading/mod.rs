@@ -7,6 +7,7 @@
 
 pub mod fingerprint;
 pub mod gguf;
+pub mod huge_pages;
 pub mod safetensors;
 
 use std::path::Path;

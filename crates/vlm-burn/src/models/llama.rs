@@ -10,6 +10,7 @@ use crate::config::{AttentionShape, Bound, ConfigObject, SizeCheck, rope_setting
 use crate::error::Result;
 use crate::loading::Weights;
 use crate::loading::gguf::GgufFile;
+use crate::loading::huge_pages::tensors_onto_huge_pages;
 use crate::nn::rope::inverse_frequencies;
 use crate::nn::{
     Activation, AttentionMask, GatedMlp, KvCache, LayerCache, Linear, RmsNorm, RmsNormKind, RopeAngles, RowAngles,
@@ -170,13 +171,16 @@ impl Llama {
                     Embedding::Nf4 { absmax: m.absmax_f32(), matrix: m }
                 }
                 (None, Some(blocks)) => Embedding::Ggml(blocks),
-                (None, None) => Embedding::Dense(w.tensor::<2>(&embed_name, [c.vocab_size, c.hidden_size])?),
+                (None, None) => {
+                    let table = w.tensor::<2>(&embed_name, [c.vocab_size, c.hidden_size])?;
+                    Embedding::Dense(tensors_onto_huge_pages(vec![table]).remove(0))
+                }
             };
         let mut layers = Vec::with_capacity(c.num_layers);
         let (q_dim, kv_dim) = (c.num_heads * c.head_dim, c.num_kv_heads * c.head_dim);
         for i in 0..c.num_layers {
             let p = format!("{prefix}layers.{i}");
-            layers.push(Layer {
+            let mut layer = Layer {
                 input_norm: RmsNorm::load(
                     w,
                     &format!("{p}.input_layernorm"),
@@ -205,11 +209,18 @@ impl Llama {
                     c.mlp_bias,
                     c.activation,
                 )?,
-            });
+            };
+            // The layer's dense matrices side by side on huge pages (14 MB in SmolLM2's f32),
+            // moved as soon as they load so that the next layer reuses the memory they leave.
+            let [gate_up, down] = layer.mlp.linears_mut();
+            Linear::place_on_huge_pages(&mut [&mut layer.qkv, &mut layer.o, gate_up, down]);
+            layers.push(layer);
         }
         let norm = RmsNorm::load(w, &format!("{prefix}norm"), c.hidden_size, c.rms_norm_eps, RmsNormKind::Scale)?;
         let lm_head = if !tied {
-            Linear::load(w, "lm_head", c.hidden_size, c.vocab_size, false)?
+            let mut head = Linear::load(w, "lm_head", c.hidden_size, c.vocab_size, false)?;
+            Linear::place_on_huge_pages(&mut [&mut head]);
+            head
         } else {
             match &embed {
                 Embedding::Dense(e) => Linear::from_weight(e.clone(), None),

@@ -5,6 +5,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::error::Result;
 use crate::loading::Weights;
+use crate::loading::huge_pages::tensors_onto_huge_pages;
 use crate::lora::{LayerLora, LoraSlot};
 use crate::nn::to_vec;
 use crate::quant::dense::{dense_gemv_available, dense_gemv_tensor};
@@ -120,6 +121,24 @@ impl Linear {
         }
         let weights: Vec<Weight> = parts.into_iter().map(|p| p.weight).collect();
         Linear { weight: Weight::concat(weights), bias: biases.map(|b| Tensor::cat(b, 0)), lora }
+    }
+
+    /// Moves the dense weights of `layers` into one mapping on transparent huge pages
+    /// ([`crate::loading::huge_pages`]), where a decode step streams them without a page walk
+    /// every 4 KiB; quantised weights, and weights off the CPU, stay where they are.
+    pub fn place_on_huge_pages(layers: &mut [&mut Linear]) {
+        let dense: Vec<&mut Tensor<2>> = layers
+            .iter_mut()
+            .filter_map(|l| match &mut l.weight {
+                Weight::Dense(w_t) => Some(w_t),
+                _ => None,
+            })
+            .collect();
+        // The stored `[out, in]` matrices (the transposed views' sources, so no copy reorders).
+        let stored = dense.iter().map(|w_t| (*w_t).clone().transpose()).collect();
+        for (w_t, placed) in dense.into_iter().zip(tensors_onto_huge_pages(stored)) {
+            *w_t = placed.transpose();
+        }
     }
 
     /// Output features.

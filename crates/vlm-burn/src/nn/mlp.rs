@@ -107,6 +107,11 @@ impl GatedMlp {
         gate.iter_mut().zip(up.iter()).for_each(|(g, &u)| *g *= u);
         self.down.forward_row(gate, device)
     }
+
+    /// The block's two linear layers, `[gate | up]` and `down`.
+    pub fn linears_mut(&mut self) -> [&mut Linear; 2] {
+        [&mut self.gate_up, &mut self.down]
+    }
 }
 
 /// `fc2(act(fc1(x)))` (SigLIP).
