@@ -1,7 +1,9 @@
 //! `bt-bench-nf4`: in one run, the machine's read bandwidth, the NF4 GEMV, the GEMVs on GGUF's
 //! Q4_1 and Q8_0 blocks, burn flex's f32 GEMV and mmbt's own (where the CPU has AVX-512) on one
 //! matrix (by default the 576-in × 49152-out SmolLM2 output head), each as weight bytes read per
-//! GEMV over the median time. Run in release on a quiet machine:
+//! GEMV over the median time; mmbt's f32 GEMV and the bandwidth also with the matrix and the
+//! buffer on transparent huge pages, as a loaded model's dense weights are, in alternate calls
+//! with the small-page copies. Run in release on a quiet machine:
 //! `cargo run --release -p mmbt-benches --bin bt-bench-nf4 -- --json`.
 
 use std::hint::black_box;
@@ -11,6 +13,7 @@ use anyhow::{Result, ensure};
 use burn::tensor::{Device, Tensor, TensorData};
 use clap::Parser;
 use mmbt_benches::{read_pass, values};
+use vlm_burn::loading::huge_pages::onto_huge_pages;
 use vlm_burn::quant::dense::{dense_gemv, dense_gemv_available};
 use vlm_burn::quant::ggml::{BLOCK, BlockFormat, GgmlMatrix, ggml_matmul};
 use vlm_burn::quant::{Nf4Matrix, Nf4Params, Nf4View, kernel_name, nf4_matmul};
@@ -63,6 +66,38 @@ fn time(runs: usize, mut f: impl FnMut() + Send) -> Duration {
     })
 }
 
+/// Median times of `f` and `g`, called in turn (each pair on the same stretch of the host), after
+/// 5 warm-up calls of each.
+fn time_alternately(runs: usize, mut f: impl FnMut() + Send, mut g: impl FnMut() + Send) -> (Duration, Duration) {
+    rayon::scope(|_| {
+        for _ in 0..5 {
+            f();
+            g();
+        }
+        let (mut tf, mut tg) = (Vec::with_capacity(runs), Vec::with_capacity(runs));
+        for _ in 0..runs {
+            let t = Instant::now();
+            f();
+            tf.push(t.elapsed());
+            let t = Instant::now();
+            g();
+            tg.push(t.elapsed());
+        }
+        (median(tf), median(tg))
+    })
+}
+
+/// `values` moved onto transparent huge pages (where the system gives them); read them with
+/// `as_slice`.
+fn on_huge_pages(values: Vec<f32>) -> TensorData {
+    let n = values.len();
+    onto_huge_pages(vec![TensorData::new(values, [n])]).remove(0)
+}
+
+fn as_f32(data: &TensorData) -> Result<&[f32]> {
+    data.as_slice::<f32>().map_err(|e| anyhow::anyhow!("{e:?}"))
+}
+
 /// A `rows × cols` matrix of `format` blocks with small scales and varied codes (the GEMV's speed
 /// does not depend on the values).
 fn blocks(format: BlockFormat, rows: usize, cols: usize) -> Result<GgmlMatrix> {
@@ -80,13 +115,23 @@ fn blocks(format: BlockFormat, rows: usize, cols: usize) -> Result<GgmlMatrix> {
     Ok(GgmlMatrix::new(format, rows, cols, bytes)?)
 }
 
-/// Read bandwidth, bytes/s: every core sums its share of a large buffer.
-fn read_bandwidth(mib: usize, threads: usize, runs: usize) -> f64 {
+/// Read bandwidth, bytes/s, of a buffer on small pages and of one on huge pages (in alternate
+/// passes): every core sums its share of the buffer.
+fn read_bandwidth(mib: usize, threads: usize, runs: usize) -> Result<(f64, f64)> {
     let buf = vec![1.0f32; mib * (1 << 20) / 4];
-    let t = time(runs, || {
-        black_box(read_pass(&buf, threads));
-    });
-    (buf.len() * 4) as f64 / t.as_secs_f64()
+    let huge = on_huge_pages(buf.clone());
+    let huge = as_f32(&huge)?;
+    let (small, large) = time_alternately(
+        runs,
+        || {
+            black_box(read_pass(&buf, threads));
+        },
+        || {
+            black_box(read_pass(huge, threads));
+        },
+    );
+    let bytes = (buf.len() * 4) as f64;
+    Ok((bytes / small.as_secs_f64(), bytes / large.as_secs_f64()))
 }
 
 fn main() -> Result<()> {
@@ -117,13 +162,27 @@ fn main() -> Result<()> {
     let (q4_1_bytes, q4_1) = block_gemv(BlockFormat::Q4_1)?;
     let (q8_0_bytes, q8_0) = block_gemv(BlockFormat::Q8_0)?;
 
-    // mmbt's own f32 GEMV (decode steps' dense products), where the CPU runs it.
-    let dense = dense_gemv_available().then(|| {
-        time(args.runs, || {
-            dense_gemv(&w, rows, cols, &x, &mut out);
-            black_box(&out);
-        })
-    });
+    // mmbt's own f32 GEMV (decode steps' dense products), where the CPU runs it: the matrix on
+    // small pages and on huge pages, in alternate calls.
+    let w_huge = on_huge_pages(w.clone());
+    let dense = if dense_gemv_available() {
+        let w_huge = as_f32(&w_huge)?;
+        let mut out_huge = vec![0.0f32; rows];
+        Some(time_alternately(
+            args.runs,
+            || {
+                dense_gemv(&w, rows, cols, &x, &mut out);
+                black_box(&out);
+            },
+            || {
+                dense_gemv(w_huge, rows, cols, &x, &mut out_huge);
+                black_box(&out_huge);
+            },
+        ))
+    } else {
+        None
+    };
+    drop(w_huge);
 
     let device = Device::flex();
     let w_t: Tensor<2> = Tensor::<2>::from_data(TensorData::new(w, [rows, cols]), &device).transpose();
@@ -143,7 +202,7 @@ fn main() -> Result<()> {
     let gemm_gflops = 2.0 * (n * n * n) as f64 / gemm.as_secs_f64() / 1e9;
 
     let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
-    let mem_bw = read_bandwidth(args.bandwidth_mib.max(1), threads, 9);
+    let (mem_bw, mem_bw_huge) = read_bandwidth(args.bandwidth_mib.max(1), threads, 9)?;
     let gbs = |bytes: usize, t: Duration| bytes as f64 / t.as_secs_f64() / 1e9;
     let value = serde_json::json!({
         "shape_out_in": [rows, cols],
@@ -159,9 +218,13 @@ fn main() -> Result<()> {
         "q8_0_vs_mem_bw": gbs(q8_0_bytes, q8_0) / (mem_bw / 1e9),
         "f32_gemv_ms": f32_time.as_secs_f64() * 1e3,
         "f32_gemv_gbs": gbs(f32_bytes, f32_time),
-        "dense_gemv_ms": dense.map(|t| t.as_secs_f64() * 1e3),
-        "dense_gemv_gbs": dense.map(|t| gbs(f32_bytes, t)),
-        "dense_vs_mem_bw": dense.map(|t| gbs(f32_bytes, t) / (mem_bw / 1e9)),
+        "dense_gemv_ms": dense.map(|(t, _)| t.as_secs_f64() * 1e3),
+        "dense_gemv_gbs": dense.map(|(t, _)| gbs(f32_bytes, t)),
+        "dense_vs_mem_bw": dense.map(|(t, _)| gbs(f32_bytes, t) / (mem_bw / 1e9)),
+        "mem_bw_huge_gbs": mem_bw_huge / 1e9,
+        "dense_huge_gemv_ms": dense.map(|(_, t)| t.as_secs_f64() * 1e3),
+        "dense_huge_gemv_gbs": dense.map(|(_, t)| gbs(f32_bytes, t)),
+        "dense_huge_vs_mem_bw_huge": dense.map(|(_, t)| gbs(f32_bytes, t) / (mem_bw_huge / 1e9)),
         "nf4_vs_f32": f32_time.as_secs_f64() / nf4.as_secs_f64(),
         "f32_gemm_gflops": gemm_gflops,
     });
@@ -189,12 +252,19 @@ fn main() -> Result<()> {
             f32_time.as_secs_f64() * 1e3,
             gbs(f32_bytes, f32_time)
         );
-        if let Some(t) = dense {
+        if let Some((t, t_huge)) = dense {
             println!(
                 "  f32 GEMV   {:8.3} ms  {:8.2} GB/s ({:.0}% of bandwidth; mmbt's dense GEMV)",
                 t.as_secs_f64() * 1e3,
                 gbs(f32_bytes, t),
                 100.0 * gbs(f32_bytes, t) / (mem_bw / 1e9)
+            );
+            println!(
+                "  f32 GEMV   {:8.3} ms  {:8.2} GB/s ({:.0}% of the {:.2} GB/s huge-page bandwidth; on huge pages)",
+                t_huge.as_secs_f64() * 1e3,
+                gbs(f32_bytes, t_huge),
+                100.0 * gbs(f32_bytes, t_huge) / (mem_bw_huge / 1e9),
+                mem_bw_huge / 1e9
             );
         }
         println!("  nf4 speed-up over f32: {:.2}x", f32_time.as_secs_f64() / nf4.as_secs_f64());
