@@ -14,8 +14,8 @@ prompt (bt-bench-decode's default question) and the long one (LONG_PROMPT below)
 Decode tok/s is tokens after the first over the time of the decode steps for mmbt and transformers
 (the first token comes out of the prefill) and 64 single-token steps for llama-bench. Peak RSS is
 /usr/bin/time's maximum resident set size of each process. The bound of a decode figure is the
-read bandwidth (bt-bench-nf4's mem_bw_gbs, measured before and after the rounds; the higher of the
-two) over the weight bytes one token streams: every tensor's bytes in the GGUF for the llama.cpp
+read bandwidth (bt-bench-nf4's mem_bw_gbs and, on transparent huge pages as mmbt keeps its dense
+weights, mem_bw_huge_gbs, measured before and after the rounds; the highest of them) over the weight bytes one token streams: every tensor's bytes in the GGUF for the llama.cpp
 formats (the tied embedding counted once: it is the output head), 4 bytes a weight for f32, and
 0.5 bytes a weight plus one f32 absmax per 64 weights for mmbt's NF4 (what its kernel reads). The
 KV cache is not counted. The bound of a prefill figure is the f32 GEMM rate bt-bench-nf4 measures
@@ -332,7 +332,8 @@ def main():
         out = subprocess.run([a.bt_bench_nf4, "--json", "--threads", str(a.threads)], capture_output=True,
                              text=True, env=env, check=True).stdout
         j = last_json(out)
-        say(f"read bandwidth (bt-bench-nf4 --json): mem_bw_gbs {j['mem_bw_gbs']:.2f}")
+        say(f"read bandwidth (bt-bench-nf4 --json): mem_bw_gbs {j['mem_bw_gbs']:.2f}, "
+            f"on huge pages {j.get('mem_bw_huge_gbs') or 0.0:.2f}")
         return j
 
     nf4_runs = [bandwidth()]
@@ -380,8 +381,9 @@ def main():
                 f"RSS {r['peak_rss_mb']:6.0f} MB")
     runs = [r for r in runs if r["engine"] in streamed]
     nf4_runs.append(bandwidth())
-    # The bound takes the better of the two measurements: a busy machine reads low, never high.
-    bw_gbs = [j["mem_bw_gbs"] for j in nf4_runs]
+    # The bound takes the best of the measurements: a busy machine reads low, never high; huge
+    # pages read faster than small ones, and the faster is the machine's limit.
+    bw_gbs = [max(j["mem_bw_gbs"], j.get("mem_bw_huge_gbs") or 0.0) for j in nf4_runs]
     bw = max(bw_gbs) * 1e9
     # The FLOP bound of a prefill: the best f32 GEMM rate bt-bench-nf4 measured (flex's matmul,
     # 1024^3, every thread), against 2 FLOPs per layer weight per prompt token.
@@ -421,8 +423,10 @@ def main():
         f"after {'/'.join(f'{x:.2f}' for x in load_after)}."
     )
     bandwidth_line = (
-        f"Read bandwidth (bt-bench-nf4 --json, {a.threads} threads) {bw_gbs[0]:.2f} GB/s before the rounds, "
-        f"{bw_gbs[1]:.2f} GB/s after; the bound uses {max(bw_gbs):.2f} GB/s. "
+        f"Read bandwidth (bt-bench-nf4 --json, {a.threads} threads; small pages / huge pages) "
+        f"{nf4_runs[0]['mem_bw_gbs']:.2f} / {nf4_runs[0].get('mem_bw_huge_gbs') or 0.0:.2f} GB/s before the rounds, "
+        f"{nf4_runs[1]['mem_bw_gbs']:.2f} / {nf4_runs[1].get('mem_bw_huge_gbs') or 0.0:.2f} GB/s after; "
+        f"the bound uses {max(bw_gbs):.2f} GB/s. "
         f"Prefill GFLOP/s count 2 FLOPs per layer weight per prompt token ({flops_per_token / 1e6:.1f} MFLOP; "
         f"attention and the head not counted), against flex's best f32 GEMM rate in those two runs, "
         f"{max(gemm_gflops):.1f} GFLOP/s (1024 × 1024 × 1024)."
