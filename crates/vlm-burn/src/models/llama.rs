@@ -176,11 +176,12 @@ impl Llama {
                     Embedding::Dense(tensors_onto_huge_pages(vec![table]).remove(0))
                 }
             };
-        let mut layers = Vec::with_capacity(c.num_layers);
+        let mut layers: Vec<Layer> = Vec::with_capacity(c.num_layers);
+        let mut placed = 0;
         let (q_dim, kv_dim) = (c.num_heads * c.head_dim, c.num_kv_heads * c.head_dim);
         for i in 0..c.num_layers {
             let p = format!("{prefix}layers.{i}");
-            let mut layer = Layer {
+            let layer = Layer {
                 input_norm: RmsNorm::load(
                     w,
                     &format!("{p}.input_layernorm"),
@@ -210,17 +211,20 @@ impl Llama {
                     c.activation,
                 )?,
             };
-            // The layer's dense matrices side by side on huge pages (14 MB in SmolLM2's f32),
-            // moved as soon as they load so that the next layer reuses the memory they leave.
-            let [gate_up, down] = layer.mlp.linears_mut();
-            Linear::place_on_huge_pages(&mut [&mut layer.qkv, &mut layer.o, gate_up, down]);
             layers.push(layer);
+            // Layers' matrices side by side on huge pages, a few layers at a time (SmolLM2's
+            // f32 layer alone is 14 MB, its NF4 one 2 MB), moved as soon as a group loads so that
+            // the next one reuses the memory they leave.
+            let pending = &mut layers[placed..];
+            if i + 1 == c.num_layers || pending.iter().map(Layer::placeable_bytes).sum::<usize>() >= HUGE_PAGE_GROUP {
+                let mut linears: Vec<&mut Linear> = pending.iter_mut().flat_map(Layer::linears_mut).collect();
+                Linear::place_on_huge_pages(&mut linears);
+                placed = layers.len();
+            }
         }
         let norm = RmsNorm::load(w, &format!("{prefix}norm"), c.hidden_size, c.rms_norm_eps, RmsNormKind::Scale)?;
-        let lm_head = if !tied {
-            let mut head = Linear::load(w, "lm_head", c.hidden_size, c.vocab_size, false)?;
-            Linear::place_on_huge_pages(&mut [&mut head]);
-            head
+        let mut lm_head = if !tied {
+            Linear::load(w, "lm_head", c.hidden_size, c.vocab_size, false)?
         } else {
             match &embed {
                 Embedding::Dense(e) => Linear::from_weight(e.clone(), None),
@@ -228,6 +232,11 @@ impl Llama {
                 Embedding::Ggml(matrix) => Linear::from_ggml(matrix, w.device()),
             }
         };
+        // A tied dense head shares the embedding's table, already on huge pages; any other head
+        // (an NF4 one is a copy of its own: the embedding's rows stay on the host) moves there.
+        if !(tied && matches!(embed, Embedding::Dense(_))) {
+            Linear::place_on_huge_pages(&mut [&mut lm_head]);
+        }
         let inv_freq = inverse_frequencies(c.head_dim, c.rope_theta, c.rope_factor);
         Ok(Llama { config, embed, layers, norm, lm_head, inv_freq, device: w.device().clone() })
     }
@@ -332,12 +341,27 @@ impl Llama {
     }
 }
 
+/// Weight bytes of the layers moved onto huge pages together: four 2 MiB pages.
+const HUGE_PAGE_GROUP: usize = 8 << 20;
+
 /// `x += y` over one row.
 fn add_row(x: &mut [f32], y: &[f32]) {
     x.iter_mut().zip(y).for_each(|(a, b)| *a += b);
 }
 
 impl Layer {
+    /// The layer's linear maps.
+    fn linears_mut(&mut self) -> [&mut Linear; 4] {
+        let [gate_up, down] = self.mlp.linears_mut();
+        [&mut self.qkv, &mut self.o, gate_up, down]
+    }
+
+    /// Bytes its weights put on huge pages.
+    fn placeable_bytes(&self) -> usize {
+        let [gate_up, down] = self.mlp.linears();
+        [&self.qkv, &self.o, gate_up, down].iter().map(|l| l.placeable_bytes()).sum()
+    }
+
     fn forward(&self, x: Tensor<3>, rope: &RopeAngles, cache: &mut LayerCache, c: &LlamaConfig) -> Tensor<3> {
         let qkv = self.qkv.forward(self.input_norm.forward(x.clone()));
         let (q_dim, kv_dim) = (c.num_heads * c.head_dim, c.num_kv_heads * c.head_dim);

@@ -5,7 +5,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::error::Result;
 use crate::loading::Weights;
-use crate::loading::huge_pages::tensors_onto_huge_pages;
+use crate::loading::huge_pages::onto_huge_pages;
 use crate::lora::{LayerLora, LoraSlot};
 use crate::nn::to_vec;
 use crate::quant::dense::{dense_gemv_available, dense_gemv_tensor};
@@ -123,21 +123,49 @@ impl Linear {
         Linear { weight: Weight::concat(weights), bias: biases.map(|b| Tensor::cat(b, 0)), lora }
     }
 
-    /// Moves the dense weights of `layers` into one mapping on transparent huge pages
+    /// Moves the weights of `layers`, dense and NF4, into one mapping on transparent huge pages
     /// ([`crate::loading::huge_pages`]), where a decode step streams them without a page walk
-    /// every 4 KiB; quantised weights, and weights off the CPU, stay where they are.
+    /// every 4 KiB; GGUF blocks, and every weight when one of them is off the CPU, stay where
+    /// they are.
     pub fn place_on_huge_pages(layers: &mut [&mut Linear]) {
-        let dense: Vec<&mut Tensor<2>> = layers
-            .iter_mut()
-            .filter_map(|l| match &mut l.weight {
-                Weight::Dense(w_t) => Some(w_t),
-                _ => None,
-            })
-            .collect();
-        // The stored `[out, in]` matrices (the transposed views' sources, so no copy reorders).
-        let stored = dense.iter().map(|w_t| (*w_t).clone().transpose()).collect();
-        for (w_t, placed) in dense.into_iter().zip(tensors_onto_huge_pages(stored)) {
-            *w_t = placed.transpose();
+        let flex = Device::flex();
+        let on_cpu = layers.iter().all(|l| match &l.weight {
+            Weight::Dense(w_t) => w_t.device() == flex,
+            Weight::Nf4(w) => w.device() == flex,
+            Weight::Ggml(_) => true,
+        });
+        if !on_cpu {
+            return;
+        }
+        let mut parts = Vec::new();
+        for l in layers.iter() {
+            match &l.weight {
+                // The stored `[out, in]` matrix (the transposed view's source: no copy reorders).
+                Weight::Dense(w_t) => parts.push(w_t.clone().transpose().into_data()),
+                Weight::Nf4(w) => parts.extend(w.data()),
+                Weight::Ggml(_) => {}
+            }
+        }
+        let mut placed = onto_huge_pages(parts).into_iter();
+        let mut next = || placed.next().expect("one placed part per part");
+        for l in layers.iter_mut() {
+            match &mut l.weight {
+                Weight::Dense(w_t) => *w_t = Tensor::<2>::from_data(next(), &flex).transpose(),
+                Weight::Nf4(w) => *w = w.with_data([next(), next()]),
+                Weight::Ggml(_) => {}
+            }
+        }
+    }
+
+    /// Bytes that [`Self::place_on_huge_pages`] moves for this layer (none for GGUF blocks).
+    pub fn placeable_bytes(&self) -> usize {
+        match &self.weight {
+            Weight::Dense(w_t) => w_t.shape().num_elements() * 4,
+            Weight::Nf4(w) => {
+                let s = w.shape();
+                (s.rows * s.cols).div_ceil(8) * 4 + (s.rows * s.cols).div_ceil(s.blocksize) * 4
+            }
+            Weight::Ggml(_) => 0,
         }
     }
 

@@ -109,6 +109,11 @@ impl GatedMlp {
     }
 
     /// The block's two linear layers, `[gate | up]` and `down`.
+    pub fn linears(&self) -> [&Linear; 2] {
+        [&self.gate_up, &self.down]
+    }
+
+    /// [`Self::linears`], to replace their weights' storage.
     pub fn linears_mut(&mut self) -> [&mut Linear; 2] {
         [&mut self.gate_up, &mut self.down]
     }

@@ -65,6 +65,22 @@ impl Nf4Tensor {
         ))
     }
 
+    /// The packed words and the absmax as host data, to move them (see [`Self::with_data`]).
+    pub fn data(&self) -> [TensorData; 2] {
+        [self.packed.clone().into_data(), self.absmax.clone().into_data()]
+    }
+
+    /// The same matrix with its packed words and absmax replaced by `data` (as [`Self::data`]
+    /// gave them, now stored elsewhere), on the device it lives on.
+    pub fn with_data(&self, [packed, absmax]: [TensorData; 2]) -> Self {
+        let device = self.device();
+        Nf4Tensor {
+            packed: Tensor::<1, Int>::from_data(packed, (&device, DType::U32)),
+            absmax: Tensor::<1>::from_data(absmax, &device),
+            shape: self.shape,
+        }
+    }
+
     /// The matrix, read back to the host (absmax as plain f32).
     pub fn to_matrix(&self) -> Nf4Matrix {
         let packed = self.packed_bytes();
