@@ -1,6 +1,6 @@
 //! Weight storage on transparent huge pages. A CPU decode step streams every weight matrix once
 //! per token; on 4 KiB pages each page of that stream costs a TLB walk and restarts the
-//! hardware prefetcher, which on the 2-core AVX-512 host cost a fifth of the f32 GEMVs' rate.
+//! hardware prefetcher, which on the 2-core AVX-512 host made the f32 head GEMV 1.18× slower.
 //! [`onto_huge_pages`] copies a group of tensors into one anonymous mapping whose start is
 //! 2 MiB aligned and which is advised `MADV_HUGEPAGE` before its first touch, so that the kernel
 //! backs it with 2 MiB pages where it can (the hint is best effort: the system's THP setting
