@@ -10,6 +10,7 @@ use crate::config::{AttentionShape, Bound, ConfigObject, SizeCheck, rope_setting
 use crate::error::Result;
 use crate::loading::Weights;
 use crate::loading::gguf::GgufFile;
+use crate::loading::huge_pages::tensors_onto_huge_pages;
 use crate::nn::rope::inverse_frequencies;
 use crate::nn::{
     Activation, AttentionMask, GatedMlp, KvCache, LayerCache, Linear, RmsNorm, RmsNormKind, RopeAngles, RowAngles,
@@ -170,13 +171,17 @@ impl Llama {
                     Embedding::Nf4 { absmax: m.absmax_f32(), matrix: m }
                 }
                 (None, Some(blocks)) => Embedding::Ggml(blocks),
-                (None, None) => Embedding::Dense(w.tensor::<2>(&embed_name, [c.vocab_size, c.hidden_size])?),
+                (None, None) => {
+                    let table = w.tensor::<2>(&embed_name, [c.vocab_size, c.hidden_size])?;
+                    Embedding::Dense(tensors_onto_huge_pages(vec![table]).remove(0))
+                }
             };
-        let mut layers = Vec::with_capacity(c.num_layers);
+        let mut layers: Vec<Layer> = Vec::with_capacity(c.num_layers);
+        let mut placed = 0;
         let (q_dim, kv_dim) = (c.num_heads * c.head_dim, c.num_kv_heads * c.head_dim);
         for i in 0..c.num_layers {
             let p = format!("{prefix}layers.{i}");
-            layers.push(Layer {
+            let layer = Layer {
                 input_norm: RmsNorm::load(
                     w,
                     &format!("{p}.input_layernorm"),
@@ -205,10 +210,20 @@ impl Llama {
                     c.mlp_bias,
                     c.activation,
                 )?,
-            });
+            };
+            layers.push(layer);
+            // Layers' matrices side by side on huge pages, a few layers at a time (SmolLM2's
+            // f32 layer alone is 14 MB, its NF4 one 2 MB), moved as soon as a group loads so that
+            // the next one reuses the memory they leave.
+            let pending = &mut layers[placed..];
+            if i + 1 == c.num_layers || pending.iter().map(Layer::placeable_bytes).sum::<usize>() >= HUGE_PAGE_GROUP {
+                let mut linears: Vec<&mut Linear> = pending.iter_mut().flat_map(Layer::linears_mut).collect();
+                Linear::place_on_huge_pages(&mut linears);
+                placed = layers.len();
+            }
         }
         let norm = RmsNorm::load(w, &format!("{prefix}norm"), c.hidden_size, c.rms_norm_eps, RmsNormKind::Scale)?;
-        let lm_head = if !tied {
+        let mut lm_head = if !tied {
             Linear::load(w, "lm_head", c.hidden_size, c.vocab_size, false)?
         } else {
             match &embed {
@@ -217,6 +232,11 @@ impl Llama {
                 Embedding::Ggml(matrix) => Linear::from_ggml(matrix, w.device()),
             }
         };
+        // A tied dense head shares the embedding's table, already on huge pages; any other head
+        // (an NF4 one is a copy of its own: the embedding's rows stay on the host) moves there.
+        if !(tied && matches!(embed, Embedding::Dense(_))) {
+            Linear::place_on_huge_pages(&mut [&mut lm_head]);
+        }
         let inv_freq = inverse_frequencies(c.head_dim, c.rope_theta, c.rope_factor);
         Ok(Llama { config, embed, layers, norm, lm_head, inv_freq, device: w.device().clone() })
     }
@@ -321,12 +341,27 @@ impl Llama {
     }
 }
 
+/// Weight bytes of the layers moved onto huge pages together: four 2 MiB pages.
+const HUGE_PAGE_GROUP: usize = 8 << 20;
+
 /// `x += y` over one row.
 fn add_row(x: &mut [f32], y: &[f32]) {
     x.iter_mut().zip(y).for_each(|(a, b)| *a += b);
 }
 
 impl Layer {
+    /// The layer's linear maps.
+    fn linears_mut(&mut self) -> [&mut Linear; 4] {
+        let [gate_up, down] = self.mlp.linears_mut();
+        [&mut self.qkv, &mut self.o, gate_up, down]
+    }
+
+    /// Bytes its weights put on huge pages.
+    fn placeable_bytes(&self) -> usize {
+        let [gate_up, down] = self.mlp.linears();
+        [&self.qkv, &self.o, gate_up, down].iter().map(|l| l.placeable_bytes()).sum()
+    }
+
     fn forward(&self, x: Tensor<3>, rope: &RopeAngles, cache: &mut LayerCache, c: &LlamaConfig) -> Tensor<3> {
         let qkv = self.qkv.forward(self.input_norm.forward(x.clone()));
         let (q_dim, kv_dim) = (c.num_heads * c.head_dim, c.num_kv_heads * c.head_dim);

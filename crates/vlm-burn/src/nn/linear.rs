@@ -5,6 +5,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::error::Result;
 use crate::loading::Weights;
+use crate::loading::huge_pages::onto_huge_pages;
 use crate::lora::{LayerLora, LoraSlot};
 use crate::nn::to_vec;
 use crate::quant::dense::{dense_gemv_available, dense_gemv_tensor};
@@ -120,6 +121,52 @@ impl Linear {
         }
         let weights: Vec<Weight> = parts.into_iter().map(|p| p.weight).collect();
         Linear { weight: Weight::concat(weights), bias: biases.map(|b| Tensor::cat(b, 0)), lora }
+    }
+
+    /// Moves the weights of `layers`, dense and NF4, into one mapping on transparent huge pages
+    /// ([`crate::loading::huge_pages`]), where a decode step streams them without a page walk
+    /// every 4 KiB; GGUF blocks, and every weight when one of them is off the CPU, stay where
+    /// they are.
+    pub fn place_on_huge_pages(layers: &mut [&mut Linear]) {
+        let flex = Device::flex();
+        let on_cpu = layers.iter().all(|l| match &l.weight {
+            Weight::Dense(w_t) => w_t.device() == flex,
+            Weight::Nf4(w) => w.device() == flex,
+            Weight::Ggml(_) => true,
+        });
+        if !on_cpu {
+            return;
+        }
+        let mut parts = Vec::new();
+        for l in layers.iter() {
+            match &l.weight {
+                // The stored `[out, in]` matrix (the transposed view's source: no copy reorders).
+                Weight::Dense(w_t) => parts.push(w_t.clone().transpose().into_data()),
+                Weight::Nf4(w) => parts.extend(w.data()),
+                Weight::Ggml(_) => {}
+            }
+        }
+        let mut placed = onto_huge_pages(parts).into_iter();
+        let mut next = || placed.next().expect("one placed part per part");
+        for l in layers.iter_mut() {
+            match &mut l.weight {
+                Weight::Dense(w_t) => *w_t = Tensor::<2>::from_data(next(), &flex).transpose(),
+                Weight::Nf4(w) => *w = w.with_data([next(), next()]),
+                Weight::Ggml(_) => {}
+            }
+        }
+    }
+
+    /// Bytes that [`Self::place_on_huge_pages`] moves for this layer (none for GGUF blocks).
+    pub fn placeable_bytes(&self) -> usize {
+        match &self.weight {
+            Weight::Dense(w_t) => w_t.shape().num_elements() * 4,
+            Weight::Nf4(w) => {
+                let s = w.shape();
+                (s.rows * s.cols).div_ceil(8) * 4 + (s.rows * s.cols).div_ceil(s.blocksize) * 4
+            }
+            Weight::Ggml(_) => 0,
+        }
     }
 
     /// Output features.

@@ -114,6 +114,16 @@ impl GatedMlp {
         gate.iter_mut().zip(up.iter()).for_each(|(g, &u)| *g *= u);
         self.down.forward_row(gate, device)
     }
+
+    /// The block's two linear layers, `[gate | up]` and `down`.
+    pub fn linears(&self) -> [&Linear; 2] {
+        [&self.gate_up, &self.down]
+    }
+
+    /// [`Self::linears`], to replace their weights' storage.
+    pub fn linears_mut(&mut self) -> [&mut Linear; 2] {
+        [&mut self.gate_up, &mut self.down]
+    }
 }
 
 /// `fc2(act(fc1(x)))` (SigLIP).
