@@ -327,6 +327,7 @@ mod tests {
     use burn::tensor::{Device, TensorData};
 
     use super::*;
+    use crate::fused::assert_close;
 
     /// The attention of the composed tensor operations, with the grouped heads repeated.
     fn reference(q: Tensor<4>, k: Tensor<4>, v: Tensor<4>, scale: f64) -> Tensor<4> {
@@ -349,13 +350,6 @@ mod tests {
 
     fn host(t: Tensor<4>) -> Vec<f32> {
         t.into_data().convert::<f32>().try_into_vec::<f32>().unwrap()
-    }
-
-    fn assert_close(got: Vec<f32>, want: Vec<f32>, what: &str) {
-        assert_eq!(got.len(), want.len());
-        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
-            assert!((g - w).abs() <= 1e-5 * w.abs().max(1.0), "{what}[{i}]: {g} vs {w}");
-        }
     }
 
     #[test]
@@ -383,10 +377,10 @@ mod tests {
                 (host(out.inner()), grad(&q), grad(&k), grad(&v))
             };
             let (got, want) = (run(true), run(false));
-            assert_close(got.0, want.0, "output");
-            assert_close(got.1, want.1, "dq");
-            assert_close(got.2, want.2, "dk");
-            assert_close(got.3, want.3, "dv");
+            assert_close(&got.0, &want.0, "output");
+            assert_close(&got.1, &want.1, "dq");
+            assert_close(&got.2, &want.2, "dk");
+            assert_close(&got.3, &want.3, "dv");
         }
     }
 }

@@ -5,6 +5,7 @@
 //! back a SiLU gradient, two products and two zero-padded copies of the halves' gradients joined
 //! by an addition. Here each pass reads its inputs once and writes its result once.
 
+use crate::nn::mlp::sigmoid;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
@@ -31,16 +32,6 @@ pub trait GatedSiluOps: Backend {
 /// `silu(gate) · up` for `x = [gate | up]` of shape `[rows, 2n]`, differentiable in `x`.
 pub fn gated_silu(x: Tensor<2>) -> Tensor<2> {
     Tensor::from_dispatch(<Dispatch as GatedSiluOps>::gated_silu(x.into_dispatch()))
-}
-
-/// The logistic function, split by sign so that neither branch overflows (as flex computes it).
-fn sigmoid(x: f32) -> f32 {
-    if x >= 0.0 {
-        1.0 / (1.0 + (-x).exp())
-    } else {
-        let e = x.exp();
-        e / (1.0 + e)
-    }
 }
 
 fn flex_f32(values: Vec<f32>, rows: usize, cols: usize) -> FlexTensor {
@@ -133,6 +124,7 @@ mod tests {
     use burn::tensor::Device;
 
     use super::*;
+    use crate::fused::assert_close;
 
     #[test]
     fn output_and_gradient_match_the_composed_product() {
@@ -151,10 +143,7 @@ mod tests {
             (host(out.inner()), host(x.grad(&grads).unwrap()))
         };
         let (got, want) = (run(true), run(false));
-        for (what, g, w) in [("output", &got.0, &want.0), ("gradient", &got.1, &want.1)] {
-            for (i, (g, w)) in g.iter().zip(w).enumerate() {
-                assert!((g - w).abs() <= 1e-5 * w.abs().max(1.0), "{what}[{i}]: {g} vs {w}");
-            }
-        }
+        assert_close(&got.0, &want.0, "output");
+        assert_close(&got.1, &want.1, "gradient");
     }
 }

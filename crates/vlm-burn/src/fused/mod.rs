@@ -22,3 +22,12 @@ pub use rope::rope;
 pub fn fused_available<const D: usize>(t: &Tensor<D>) -> bool {
     t.device().inner() == Device::flex() && t.dtype() == DType::F32
 }
+
+/// Element by element, `got` is within 1e-5 of `want` (relative, or absolute below 1).
+#[cfg(test)]
+fn assert_close(got: &[f32], want: &[f32], what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}: lengths");
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!((g - w).abs() <= 1e-5 * w.abs().max(1.0), "{what}[{i}]: {g} vs {w}");
+    }
+}

@@ -141,6 +141,7 @@ mod tests {
     use burn::tensor::{Device, TensorData};
 
     use super::*;
+    use crate::fused::assert_close;
 
     #[test]
     fn output_and_gradient_match_the_composed_norm() {
@@ -165,10 +166,7 @@ mod tests {
             (host(out.inner()), host(x.grad(&grads).unwrap()))
         };
         let (got, want) = (run(true), run(false));
-        for (what, g, w) in [("output", &got.0, &want.0), ("gradient", &got.1, &want.1)] {
-            for (i, (g, w)) in g.iter().zip(w).enumerate() {
-                assert!((g - w).abs() <= 1e-5 * w.abs().max(1.0), "{what}[{i}]: {g} vs {w}");
-            }
-        }
+        assert_close(&got.0, &want.0, "output");
+        assert_close(&got.1, &want.1, "gradient");
     }
 }

@@ -60,7 +60,7 @@ impl Activation {
 }
 
 /// The logistic function, split by sign so that neither branch overflows (as burn's flex backend).
-fn sigmoid(x: f32) -> f32 {
+pub(crate) fn sigmoid(x: f32) -> f32 {
     if x >= 0.0 {
         1.0 / (1.0 + (-x).exp())
     } else {
