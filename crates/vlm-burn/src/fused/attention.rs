@@ -170,18 +170,22 @@ fn backward(
             (bh, bh * len * len + j0 * len + j0, len - j0)
         })
     };
-    // dv = Pᵀ dO by blocks of key rows, summed over the query heads of a group.
-    dvs.par_chunks_mut(len * dv).enumerate().for_each(|(kv, dv_head)| {
-        dv_head.par_chunks_mut(BLOCK * dv).enumerate().for_each(|(block, dv_rows)| {
-            let j0 = block * BLOCK;
-            let cols = dv_rows.len() / dv;
-            for (g, (bh, at, queries)) in group_heads(kv, j0).enumerate() {
-                let g_h = &grad[(bh * len + j0) * dv..(bh + 1) * len * dv];
-                let p_t = MatRef::transposed(&probs[at..], cols, queries, len);
-                gemm_into(dv_rows, dv, p_t, MatRef::rows(g_h, queries, dv, dv), 1.0, g > 0);
-            }
+    // `out = Σ scoresᵀ · rhs` over the query heads of each group, by blocks of key rows: the
+    // products of the key side, dv = Pᵀ dO and dk = dSᵀ q.
+    let key_side = |out: &mut [f32], width: usize, scores: &[f32], rhs: &[f32]| {
+        out.par_chunks_mut(len * width).enumerate().for_each(|(kv, head)| {
+            head.par_chunks_mut(BLOCK * width).enumerate().for_each(|(block, rows)| {
+                let j0 = block * BLOCK;
+                let cols = rows.len() / width;
+                for (g, (bh, at, queries)) in group_heads(kv, j0).enumerate() {
+                    let r = &rhs[(bh * len + j0) * width..(bh + 1) * len * width];
+                    let s_t = MatRef::transposed(&scores[at..], cols, queries, len);
+                    gemm_into(rows, width, s_t, MatRef::rows(r, queries, width, width), 1.0, g > 0);
+                }
+            });
         });
-    });
+    };
+    key_side(&mut dvs, dv, probs, grad);
     // The score gradients dS = P ⊙ (dP − rowsum(dO ⊙ O)) · scale with dP = dO vᵀ, written over
     // P, and dq = dS k, by blocks of query rows. rowsum(dO ⊙ O) is rowsum(dP ⊙ P).
     probs.par_chunks_mut(len * len).zip(dq.par_chunks_mut(len * d)).enumerate().for_each(|(bh, (p_head, dq_head))| {
@@ -209,19 +213,7 @@ fn backward(
             },
         );
     });
-    // dk = dSᵀ q by blocks of key rows, summed over the query heads of a group.
-    let ds = &*probs;
-    dk.par_chunks_mut(len * d).enumerate().for_each(|(kv, dk_head)| {
-        dk_head.par_chunks_mut(BLOCK * d).enumerate().for_each(|(block, dk_rows)| {
-            let j0 = block * BLOCK;
-            let cols = dk_rows.len() / d;
-            for (g, (bh, at, queries)) in group_heads(kv, j0).enumerate() {
-                let q_h = &q[(bh * len + j0) * d..(bh + 1) * len * d];
-                let ds_t = MatRef::transposed(&ds[at..], cols, queries, len);
-                gemm_into(dk_rows, d, ds_t, MatRef::rows(q_h, queries, d, d), 1.0, g > 0);
-            }
-        });
-    });
+    key_side(&mut dk, d, probs, q);
     (dq, dk, dvs)
 }
 
