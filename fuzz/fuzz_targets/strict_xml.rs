@@ -6,21 +6,13 @@
 
 use bt_validate::checks::strict::wellformed;
 use libfuzzer_sys::fuzz_target;
-use roxmltree::Error;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };
     let options = roxmltree::ParsingOptions { allow_dtd: true, ..roxmltree::ParsingOptions::default() };
     let expected = match roxmltree::Document::parse_with_options(text, options) {
         Ok(_) => Ok(()),
-        Err(
-            Error::UnknownNamespace(..)
-            | Error::DuplicatedNamespace(..)
-            | Error::InvalidElementNamePrefix(..)
-            | Error::InvalidXmlPrefixUri(..)
-            | Error::UnexpectedXmlUri(..)
-            | Error::UnexpectedXmlnsUri(..),
-        ) => return,
+        Err(e) if wellformed::namespace_rule(&e) => return,
         Err(e) => Err(e.to_string()),
     };
     let ours = wellformed::check(text).map_err(|e| e.to_string());

@@ -37,6 +37,20 @@ const LINEAR_ATTRIBUTES: usize = 16;
 
 const BYTE_ORDER_MARK: &[u8] = b"\xEF\xBB\xBF";
 
+/// Whether roxmltree reports `error` for a namespace rule, which this check leaves out: a text
+/// that roxmltree stops on for such a rule gets this check's own verdict.
+pub fn namespace_rule(error: &Error) -> bool {
+    matches!(
+        error,
+        Error::UnknownNamespace(..)
+            | Error::DuplicatedNamespace(..)
+            | Error::InvalidElementNamePrefix(..)
+            | Error::InvalidXmlPrefixUri(..)
+            | Error::UnexpectedXmlUri(..)
+            | Error::UnexpectedXmlnsUri(..)
+    )
+}
+
 /// Checks that `text` is well-formed; the error is the first one roxmltree would report.
 pub fn check(text: &str) -> Result<()> {
     Checker {
@@ -282,7 +296,7 @@ impl<'t> Checker<'t> {
                     s.valid_chars(value.clone())?;
                     s.pos = value.end;
                     s.expect(quote)?;
-                    self.attribute_references(value)?;
+                    self.references(value, Place::Attribute)?;
                     self.tag.push((at, attribute));
                 }
             }
@@ -346,11 +360,6 @@ impl<'t> Checker<'t> {
             return Err(Error::InvalidCharacterData(s.here()));
         }
         self.references(start..end, Place::Text)
-    }
-
-    /// The references of an attribute value.
-    fn attribute_references(&mut self, value: Range<usize>) -> Result<()> {
-        self.references(value, Place::Attribute)
     }
 
     /// Reads each reference in `range` (text or an attribute value), entities included.
@@ -791,14 +800,7 @@ mod tests {
         let options = roxmltree::ParsingOptions { allow_dtd: true, ..roxmltree::ParsingOptions::default() };
         match roxmltree::Document::parse_with_options(text, options) {
             Ok(_) => Some(Ok(())),
-            Err(
-                roxmltree::Error::UnknownNamespace(..)
-                | roxmltree::Error::DuplicatedNamespace(..)
-                | roxmltree::Error::InvalidElementNamePrefix(..)
-                | roxmltree::Error::InvalidXmlPrefixUri(..)
-                | roxmltree::Error::UnexpectedXmlUri(..)
-                | roxmltree::Error::UnexpectedXmlnsUri(..),
-            ) => None,
+            Err(e) if super::namespace_rule(&e) => None,
             Err(e) => Some(Err(e.to_string())),
         }
     }
