@@ -731,6 +731,9 @@ mod avx512 {
 
     nf4_gemv_rows!(available());
 
+    /// How far ahead of the block being multiplied a row's codes are prefetched, in bytes.
+    const PREFETCH_AHEAD: usize = 1024;
+
     /// Rows `r0..r1` against `M` rows of `x`: two weight rows at a time where `M` is small (their
     /// independent sums keep both FMA pipes busy; one row alone waits on its own additions).
     #[target_feature(enable = "avx512f,avx2,fma")]
@@ -773,6 +776,11 @@ mod avx512 {
             let scales = &w.absmax[r * blocks_per_row..(r + R) * blocks_per_row];
             let mut total = [[[_mm512_setzero_ps(); 2]; M]; R];
             for b in 0..blocks_per_row {
+                for i in 0..R {
+                    // Ask for the codes PREFETCH_AHEAD bytes on while this block is multiplied.
+                    let ahead = rows.as_ptr().wrapping_add(i * cols / 2 + b * bs / 2 + PREFETCH_AHEAD);
+                    _mm_prefetch::<_MM_HINT_T0>(ahead.cast());
+                }
                 let mut acc = [[[_mm512_setzero_ps(); 2]; M]; R];
                 for g in 0..bs / 32 {
                     let off = b * bs + g * 32;
