@@ -19,6 +19,7 @@ use burn::tensor::{Bytes, DType, Shape, Tensor};
 use rayon::prelude::*;
 
 use super::gemm::{MatRef, gemm_into};
+use crate::nn::vector_exp::exp_shifted;
 
 /// Query rows per task: small enough for a few dozen tasks per layer, large enough for the
 /// products to run at the kernel's rate.
@@ -101,11 +102,7 @@ fn flex_f32(values: Vec<f32>, dims: [usize; 4]) -> FlexTensor {
 /// Normalises the visible part (`..visible`) of one row of scores in place.
 fn softmax_row(row: &mut [f32]) {
     let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-    let mut sum = 0.0;
-    for x in row.iter_mut() {
-        *x = (*x - max).exp();
-        sum += *x;
-    }
+    let sum = exp_shifted::<false>(row, max);
     row.iter_mut().for_each(|x| *x /= sum);
 }
 

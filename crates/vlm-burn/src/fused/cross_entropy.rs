@@ -16,6 +16,8 @@ use burn::backend::{Autodiff, AutodiffBackend, Backend, Dispatch, Flex, backend_
 use burn::tensor::{Bytes, DType, Int, Shape, Tensor, TensorData};
 use rayon::prelude::*;
 
+use crate::nn::vector_exp::{LANES, exp_nonpositive};
+
 /// Backends that compute a summed cross-entropy with a fused backward pass.
 #[backend_extension(Flex, Autodiff)]
 pub trait CrossEntropyOps: Backend {
@@ -74,7 +76,15 @@ impl CrossEntropyOps for Flex {
             .map(|row| {
                 // Summed in f64: ~50k terms added one by one in f32 drift by about 1e-4.
                 let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-                let sum: f64 = row.iter().map(|&v| f64::from((v - max).exp())).sum();
+                let mut lanes = [0.0f64; LANES];
+                let mut chunks = row.chunks_exact(LANES);
+                for chunk in &mut chunks {
+                    for l in 0..LANES {
+                        lanes[l] += f64::from(exp_nonpositive::<false>(chunk[l] - max));
+                    }
+                }
+                let rest: f64 = chunks.remainder().iter().map(|&v| f64::from(exp_nonpositive::<false>(v - max))).sum();
+                let sum = lanes.iter().sum::<f64>() + rest;
                 (f64::from(max) + sum.ln()) as f32
             })
             .collect();
@@ -95,7 +105,8 @@ impl CrossEntropyOps for Flex {
         let mut out = vec![0.0f32; n * vocab];
         out.par_chunks_mut(vocab.max(1)).zip(x.par_chunks(vocab.max(1))).enumerate().for_each(|(i, (o, row))| {
             let l = lse[i];
-            o.iter_mut().zip(row).for_each(|(o, &v)| *o = g * (v - l).exp());
+            // `l` is at least the row's maximum, so every argument is ≤ 0.
+            o.iter_mut().zip(row).for_each(|(o, &v)| *o = g * exp_nonpositive::<false>(v - l));
             o[target(t, i, vocab)] -= g;
         });
         flex_f32(out, Shape::new([n, vocab]))

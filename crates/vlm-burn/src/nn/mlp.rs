@@ -4,6 +4,7 @@ use burn::tensor::activation::{gelu, gelu_approximate, silu};
 use burn::tensor::{Device, Tensor, TensorData};
 
 use super::Linear;
+use super::vector_exp::exp_nonpositive;
 use crate::error::{Result, VlmError};
 use crate::fused::{fused_available, gated_silu};
 use crate::loading::Weights;
@@ -59,14 +60,12 @@ impl Activation {
     }
 }
 
-/// The logistic function, split by sign so that neither branch overflows (as burn's flex backend).
+/// The logistic function from `e = exp(−|x|)`, `1 / (1 + e)` or `e / (1 + e)` by sign, so that
+/// nothing overflows (as burn's flex backend), with the vectorising exponential.
 pub(crate) fn sigmoid(x: f32) -> f32 {
-    if x >= 0.0 {
-        1.0 / (1.0 + (-x).exp())
-    } else {
-        let e = x.exp();
-        e / (1.0 + e)
-    }
+    let e = exp_nonpositive::<false>(-x.abs());
+    let s = 1.0 / (1.0 + e);
+    if x >= 0.0 { s } else { e * s }
 }
 
 /// `down(act(gate(x)) · up(x))`.

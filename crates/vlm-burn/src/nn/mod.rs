@@ -15,6 +15,7 @@ pub mod mrope;
 pub mod norm;
 pub mod rope;
 pub mod row_attention;
+pub(crate) mod vector_exp;
 
 pub use attention::{AttentionMask, attend};
 pub use heads::{merge_heads, split_heads, to_vec};
