@@ -3,7 +3,9 @@
 //! matrix (by default the 576-in × 49152-out SmolLM2 output head), each as weight bytes read per
 //! GEMV over the median time; mmbt's f32 GEMV and the bandwidth also with the matrix and the
 //! buffer on transparent huge pages, as a loaded model's dense weights are, in alternate calls
-//! with the small-page copies. Run in release on a quiet machine:
+//! with the small-page copies. With `--layers N`, also one decode step's products: N layers of
+//! SmolLM2-135M's shapes and the head, one product after another from memory (as decode streams
+//! them), in NF4 and in f32, both on huge pages. Run in release on a quiet machine:
 //! `cargo run --release -p mmbt-benches --bin bt-bench-nf4 -- --json`.
 
 use std::hint::black_box;
@@ -37,9 +39,82 @@ struct Args {
     /// kernel and flex use; set `RAYON_NUM_THREADS` to change the NF4 kernel's).
     #[arg(long)]
     threads: Option<usize>,
+    /// Also time one decode step's products: this many layers of SmolLM2-135M's matrices
+    /// (q/k/v, o, gate/up, down) and its output head, each product after the one before, the
+    /// whole set (≈ 2 MB of NF4 and 14 MB of f32 a layer) far above the last-level cache for the
+    /// model's 30 layers, so each product reads its weight from memory as a decode step does.
+    #[arg(long)]
+    layers: Option<usize>,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
+}
+
+/// SmolLM2-135M's products of one layer in a decode step, `[out, in]`: the fused q/k/v, the
+/// attention output, the fused gate/up and the down projection.
+const LAYER_SHAPES: [(usize, usize); 4] = [(960, 576), (576, 576), (3072, 576), (576, 1536)];
+/// SmolLM2-135M's output head, `[out, in]`.
+const HEAD_SHAPE: (usize, usize) = (49152, 576);
+
+/// Median times of one pass over a decode step's products (`--layers`), in NF4 and in f32 (the
+/// latter only where mmbt's f32 GEMV runs), and the weight bytes each pass reads.
+struct StepPass {
+    nf4: Duration,
+    nf4_bytes: usize,
+    dense: Option<(Duration, usize)>,
+}
+
+fn step_pass(layers: usize, runs: usize) -> Result<StepPass> {
+    let shapes: Vec<(usize, usize)> =
+        (0..layers).flat_map(|_| LAYER_SHAPES).chain(std::iter::once(HEAD_SHAPE)).collect();
+    let dense_available = dense_gemv_available();
+    // Every matrix's codes and absmax side by side in one huge-page mapping, and every f32
+    // matrix in another, as a loaded model keeps its weights.
+    let (mut nf4_parts, mut dense_parts, mut blocksizes) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, &(rows, cols)) in shapes.iter().enumerate() {
+        let w = values(rows * cols, 10 + i as u64, 0.02);
+        let q = Nf4Matrix::quantize(&w, rows, cols, Nf4Params::default())?;
+        let absmax = q.absmax_f32();
+        nf4_parts.push(TensorData::new(q.packed, [rows * cols / 2]));
+        nf4_parts.push(TensorData::new(absmax.clone(), [absmax.len()]));
+        blocksizes.push(q.blocksize);
+        if dense_available {
+            dense_parts.push(TensorData::new(w, [rows * cols]));
+        }
+    }
+    let nf4_parts = onto_huge_pages(nf4_parts);
+    let dense_parts = onto_huge_pages(dense_parts);
+    let views = nf4_parts
+        .chunks_exact(2)
+        .zip(shapes.iter().zip(&blocksizes))
+        .map(|(parts, (&(rows, cols), &blocksize))| {
+            let packed = parts[0].as_slice::<u8>().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            Ok(Nf4View::new(packed, as_f32(&parts[1])?, rows, cols, blocksize)?)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let nf4_bytes = views.iter().map(|v| v.packed.len() + 4 * v.absmax.len()).sum();
+    let xs: Vec<Vec<f32>> = shapes.iter().map(|&(_, cols)| values(cols, 2, 1.0)).collect();
+    let mut outs: Vec<Vec<f32>> = shapes.iter().map(|&(rows, _)| vec![0.0f32; rows]).collect();
+    let nf4_time = time(runs, || {
+        for ((view, x), out) in views.iter().zip(&xs).zip(outs.iter_mut()) {
+            nf4_matmul(*view, x, 1, out);
+        }
+        black_box(&outs);
+    });
+    let dense = if dense_available {
+        let weights = dense_parts.iter().map(as_f32).collect::<Result<Vec<_>>>()?;
+        let bytes = weights.iter().map(|w| 4 * w.len()).sum();
+        let t = time(runs, || {
+            for ((w, &(rows, cols)), (x, out)) in weights.iter().zip(&shapes).zip(xs.iter().zip(outs.iter_mut())) {
+                dense_gemv(w, rows, cols, x, out);
+            }
+            black_box(&outs);
+        });
+        Some((t, bytes))
+    } else {
+        None
+    };
+    Ok(StepPass { nf4: nf4_time, nf4_bytes, dense })
 }
 
 fn median(mut samples: Vec<Duration>) -> Duration {
@@ -201,6 +276,8 @@ fn main() -> Result<()> {
     });
     let gemm_gflops = 2.0 * (n * n * n) as f64 / gemm.as_secs_f64() / 1e9;
 
+    let step = args.layers.map(|layers| step_pass(layers, args.runs)).transpose()?;
+
     let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
     let (mem_bw, mem_bw_huge) = read_bandwidth(args.bandwidth_mib.max(1), threads, 9)?;
     let gbs = |bytes: usize, t: Duration| bytes as f64 / t.as_secs_f64() / 1e9;
@@ -227,6 +304,13 @@ fn main() -> Result<()> {
         "dense_huge_vs_mem_bw_huge": dense.map(|(_, t)| gbs(f32_bytes, t) / (mem_bw_huge / 1e9)),
         "nf4_vs_f32": f32_time.as_secs_f64() / nf4.as_secs_f64(),
         "f32_gemm_gflops": gemm_gflops,
+        "step_layers": args.layers,
+        "step_nf4_ms": step.as_ref().map(|p| p.nf4.as_secs_f64() * 1e3),
+        "step_nf4_gbs": step.as_ref().map(|p| gbs(p.nf4_bytes, p.nf4)),
+        "step_nf4_vs_mem_bw_huge": step.as_ref().map(|p| gbs(p.nf4_bytes, p.nf4) / (mem_bw_huge / 1e9)),
+        "step_dense_ms": step.as_ref().and_then(|p| p.dense).map(|(t, _)| t.as_secs_f64() * 1e3),
+        "step_dense_gbs": step.as_ref().and_then(|p| p.dense).map(|(t, bytes)| gbs(bytes, t)),
+        "step_dense_vs_mem_bw_huge": step.as_ref().and_then(|p| p.dense).map(|(t, bytes)| gbs(bytes, t) / (mem_bw_huge / 1e9)),
     });
     if args.json {
         println!("{value}");
@@ -269,6 +353,17 @@ fn main() -> Result<()> {
         }
         println!("  nf4 speed-up over f32: {:.2}x", f32_time.as_secs_f64() / nf4.as_secs_f64());
         println!("  f32 GEMM {n}x{n}x{n} (flex): {gemm_gflops:.1} GFLOP/s");
+        if let (Some(layers), Some(step)) = (args.layers, &step) {
+            let rows = std::iter::once(("nf4", step.nf4_bytes, step.nf4)).chain(step.dense.map(|(t, b)| ("f32", b, t)));
+            for (name, bytes, t) in rows {
+                println!(
+                    "  {name} step, {layers} layers + head: {:8.3} ms  {:8.2} GB/s ({:.0}% of the huge-page bandwidth)",
+                    t.as_secs_f64() * 1e3,
+                    gbs(bytes, t),
+                    100.0 * gbs(bytes, t) / (mem_bw_huge / 1e9)
+                );
+            }
+        }
     }
     Ok(())
 }
