@@ -15,6 +15,7 @@ pub mod loading;
 pub mod lora;
 pub mod models;
 pub mod nn;
+mod polling;
 pub mod processing;
 pub mod quant;
 pub mod train;

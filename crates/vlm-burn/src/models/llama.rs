@@ -3,7 +3,6 @@
 //! residual; final RMSNorm; `lm_head` (or the tied embedding).
 
 use std::ops::Range;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use burn::tensor::{Device, Int, Tensor, TensorData};
 
@@ -17,6 +16,7 @@ use crate::nn::{
     Activation, AttentionMask, GatedMlp, KvCache, LayerCache, Linear, RmsNorm, RmsNormKind, RopeAngles, RowAngles,
     attend, attend_row, merge_heads, split_heads, to_vec,
 };
+use crate::polling::with_workers_polling;
 use crate::quant::Nf4Matrix;
 use crate::quant::ggml::GgmlMatrix;
 
@@ -301,13 +301,10 @@ impl Llama {
     /// One decode step with every operation but the matrix products on host vectors: the same
     /// arithmetic as [`Self::forward_hidden`] on one position, without a tensor dispatch for each
     /// of the ~50 small operations of a layer. Runs on a rayon worker, so that the products'
-    /// parallel loops start without a hand-over from a thread outside the pool, and keeps the
-    /// pool's other workers awake for the step ([`keep_workers_awake`]).
+    /// parallel loops start without a hand-over from a thread outside the pool, with the pool's
+    /// other workers polling for them ([`with_workers_polling`]).
     pub fn step_rows(&self, token: u32, cache: &mut KvCache) -> Result<Vec<f32>> {
-        let step_done = AtomicBool::new(false);
-        rayon::scope(|scope| {
-            keep_workers_awake(scope, &step_done);
-            let _done = SetOnDrop(&step_done);
+        with_workers_polling(|| {
             let c = &self.config;
             let device = &self.device;
             let position = cache.len();
@@ -348,37 +345,6 @@ impl Llama {
 
 /// Weight bytes of the layers moved onto huge pages together: four 2 MiB pages.
 const HUGE_PAGE_GROUP: usize = 8 << 20;
-
-/// Has each of rayon's other workers poll the pool for work until `done` is set, instead of
-/// sleeping once it finds none: between two products of a decode step the step's own thread
-/// does a few microseconds of host work (norms, rotary, attention), long enough for an idle
-/// worker to go to sleep, and waking it again for every one of a token's ~120 products cost
-/// more than the product's own split gained. A poller that the step's own thread picks up
-/// returns at once (it would otherwise wait on itself).
-fn keep_workers_awake<'s>(scope: &rayon::Scope<'s>, done: &'s AtomicBool) {
-    let owner = rayon::current_thread_index();
-    for _ in 1..rayon::current_num_threads() {
-        scope.spawn(move |_| {
-            if rayon::current_thread_index() == owner {
-                return;
-            }
-            while !done.load(Ordering::Acquire) {
-                if rayon::yield_now() != Some(rayon::Yield::Executed) {
-                    std::hint::spin_loop();
-                }
-            }
-        });
-    }
-}
-
-/// Sets its flag when dropped: at the end of a step, on an error return or while unwinding.
-struct SetOnDrop<'a>(&'a AtomicBool);
-
-impl Drop for SetOnDrop<'_> {
-    fn drop(&mut self) {
-        self.0.store(true, Ordering::Release);
-    }
-}
 
 /// `x += y` over one row.
 fn add_row(x: &mut [f32], y: &[f32]) {
