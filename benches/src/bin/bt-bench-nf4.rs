@@ -24,10 +24,10 @@ use vlm_burn::quant::{Nf4Matrix, Nf4Params, Nf4View, kernel_name, nf4_matmul};
 #[derive(Debug, Parser)]
 struct Args {
     /// Output features of the matrix (rows of the `[out, in]` weight).
-    #[arg(long, default_value_t = 49152)]
+    #[arg(long, default_value_t = HEAD_SHAPE.0)]
     out_features: usize,
     /// Input features.
-    #[arg(long, default_value_t = 576)]
+    #[arg(long, default_value_t = HEAD_SHAPE.1)]
     in_features: usize,
     /// Timed GEMVs per path (the median is reported), after 5 warm-up calls.
     #[arg(long, default_value_t = 51)]
@@ -75,7 +75,8 @@ fn step_pass(layers: usize, runs: usize) -> Result<StepPass> {
         let w = values(rows * cols, 10 + i as u64, 0.02);
         let q = Nf4Matrix::quantize(&w, rows, cols, Nf4Params::default())?;
         let absmax = q.absmax_f32();
-        nf4_parts.push(TensorData::new(q.packed, [rows * cols / 2]));
+        let packed_len = q.packed.len();
+        nf4_parts.push(TensorData::new(q.packed, [packed_len]));
         nf4_parts.push(TensorData::new(absmax.clone(), [absmax.len()]));
         blocksizes.push(q.blocksize);
         if dense_available {

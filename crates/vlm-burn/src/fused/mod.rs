@@ -23,6 +23,12 @@ pub fn fused_available<const D: usize>(t: &Tensor<D>) -> bool {
     t.device().inner() == Device::flex() && t.dtype() == DType::F32
 }
 
+/// Whether a layer takes a fused operation for `t`: in training (under autodiff), where they
+/// run ([`fused_available`]).
+pub fn fused_for_training<const D: usize>(t: &Tensor<D>) -> bool {
+    t.is_autodiff() && fused_available(t)
+}
+
 /// Element by element, `got` is within 1e-5 of `want` (relative, or absolute below 1).
 #[cfg(test)]
 fn assert_close(got: &[f32], want: &[f32], what: &str) {

@@ -353,6 +353,12 @@ fn add_row(x: &mut [f32], y: &[f32]) {
 
 impl Layer {
     /// The layer's linear maps.
+    fn linears(&self) -> [&Linear; 4] {
+        let [gate_up, down] = self.mlp.linears();
+        [&self.qkv, &self.o, gate_up, down]
+    }
+
+    /// [`Self::linears`], to replace their weights' storage.
     fn linears_mut(&mut self) -> [&mut Linear; 4] {
         let [gate_up, down] = self.mlp.linears_mut();
         [&mut self.qkv, &mut self.o, gate_up, down]
@@ -360,8 +366,7 @@ impl Layer {
 
     /// Bytes its weights put on huge pages.
     fn placeable_bytes(&self) -> usize {
-        let [gate_up, down] = self.mlp.linears();
-        [&self.qkv, &self.o, gate_up, down].iter().map(|l| l.placeable_bytes()).sum()
+        self.linears().iter().map(|l| l.placeable_bytes()).sum()
     }
 
     fn forward(&self, x: Tensor<3>, rope: &RopeAngles, cache: &mut LayerCache, c: &LlamaConfig) -> Tensor<3> {

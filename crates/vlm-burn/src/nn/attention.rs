@@ -5,7 +5,7 @@ use burn::tensor::module::attention;
 use burn::tensor::ops::AttentionModuleOptions;
 use burn::tensor::{Bool, Device, Tensor, TensorData};
 
-use crate::fused::{causal_attention, fused_available};
+use crate::fused::{causal_attention, fused_for_training};
 
 /// Which keys each query may see. Query `i` of a call sits at absolute position `offset + i`;
 /// keys are the absolute positions `0..offset + len` (cache plus the new ones).
@@ -70,7 +70,7 @@ impl AttentionMask {
 pub fn attend(q: Tensor<4>, k: Tensor<4>, v: Tensor<4>, mask: &AttentionMask, scale: f64) -> Tensor<4> {
     let [batch, heads, len_q, head_dim] = q.dims();
     let [_, kv_heads, len_k, _] = k.dims();
-    if len_q == len_k && matches!(mask, AttentionMask::Causal) && q.is_autodiff() && fused_available(&q) {
+    if len_q == len_k && matches!(mask, AttentionMask::Causal) && fused_for_training(&q) {
         return causal_attention(q, k, v, scale);
     }
     let val_dim = v.dims()[3];

@@ -161,10 +161,7 @@ impl Linear {
     pub fn placeable_bytes(&self) -> usize {
         match &self.weight {
             Weight::Dense(w_t) => w_t.shape().num_elements() * 4,
-            Weight::Nf4(w) => {
-                let s = w.shape();
-                (s.rows * s.cols).div_ceil(8) * 4 + (s.rows * s.cols).div_ceil(s.blocksize) * 4
-            }
+            Weight::Nf4(w) => w.bytes(),
             Weight::Ggml(_) => 0,
         }
     }

@@ -6,7 +6,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use super::Linear;
 use super::vector_exp::exp_nonpositive;
 use crate::error::{Result, VlmError};
-use crate::fused::{fused_available, gated_silu};
+use crate::fused::{fused_for_training, gated_silu};
 use crate::loading::Weights;
 use crate::nn::to_vec;
 
@@ -95,7 +95,7 @@ impl GatedMlp {
     /// SiLU-gated product as [`gated_silu`].
     pub fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         let gate_up = self.gate_up.forward(x);
-        if self.act == Activation::Silu && gate_up.is_autodiff() && fused_available(&gate_up) {
+        if self.act == Activation::Silu && fused_for_training(&gate_up) {
             let [b, len, width] = gate_up.dims();
             let gated = gated_silu(gate_up.reshape([b * len, width]));
             return self.down.forward(gated.reshape([b, len, self.inner]));

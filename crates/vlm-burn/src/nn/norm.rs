@@ -3,7 +3,7 @@
 use burn::tensor::Tensor;
 
 use crate::error::Result;
-use crate::fused::{fused_available, rms_norm};
+use crate::fused::{fused_for_training, rms_norm};
 use crate::loading::Weights;
 use crate::nn::to_vec;
 
@@ -39,7 +39,7 @@ impl RmsNorm {
     /// Normalises the last dimension. Training (autodiff) on flex runs [`rms_norm`] (the scale
     /// is frozen).
     pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
-        if x.is_autodiff() && !self.scale.is_autodiff() && fused_available(&x) {
+        if fused_for_training(&x) && !self.scale.is_autodiff() {
             let dims = x.dims();
             let n = dims[D - 1];
             let rows = dims[..D - 1].iter().product();

@@ -5,7 +5,7 @@
 
 use burn::tensor::{Device, Tensor, TensorData};
 
-use crate::fused::{fused_available, rope};
+use crate::fused::{fused_for_training, rope};
 
 /// `inv_freq[i] = theta^(−2i/d) / factor` for `i < d/2` (`factor` is linear RoPE scaling).
 pub fn inverse_frequencies(head_dim: usize, theta: f64, linear_factor: f64) -> Vec<f64> {
@@ -46,7 +46,7 @@ impl RopeAngles {
 
     /// Rotates `[batch, heads, len, head_dim]`. Training (autodiff) on flex runs [`rope`].
     pub fn apply(&self, x: Tensor<4>) -> Tensor<4> {
-        if x.is_autodiff() && fused_available(&x) {
+        if fused_for_training(&x) {
             let [_, _, len, d] = self.cos.dims();
             return rope(x, self.cos.clone().reshape([len, d]), self.sin.clone().reshape([len, d]));
         }

@@ -65,6 +65,11 @@ impl Nf4Tensor {
         ))
     }
 
+    /// Bytes the packed words and the absmax take.
+    pub fn bytes(&self) -> usize {
+        4 * (self.packed.shape().num_elements() + self.absmax.shape().num_elements())
+    }
+
     /// The packed words and the absmax as host data, to move them (see [`Self::with_data`]).
     pub fn data(&self) -> [TensorData; 2] {
         [self.packed.clone().into_data(), self.absmax.clone().into_data()]
